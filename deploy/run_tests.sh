@@ -1,0 +1,37 @@
+#!/usr/bin/env bash
+# Builds and runs the whole test suite: the normal build, the same suite under AddressSanitizer +
+# UndefinedBehaviorSanitizer, and a bounded libFuzzer run of every byte decoder.
+# Usage: bash deploy/run_tests.sh      (env: AOSAT_JOBS=2, AOSAT_FUZZ_SECONDS=60, AOSAT_SKIP_SANITIZE=1)
+set -euo pipefail
+cd "$(dirname "$0")/.."
+bash deploy/install_deps.sh
+jobs="${AOSAT_JOBS:-2}"
+fuzz_seconds="${AOSAT_FUZZ_SECONDS:-60}"
+status=0
+
+echo "== build (RelWithDebInfo)"
+cmake -S . -B build -DCMAKE_BUILD_TYPE=RelWithDebInfo -DAOSAT_BUILD_BENCH=ON > build.cmake.log
+cmake --build build -j"$jobs"
+echo "== tests"
+(cd build && ctest --output-on-failure -j"$jobs" --timeout 600 --output-junit ctest-junit.xml) || status=1
+
+if [ "${AOSAT_SKIP_SANITIZE:-0}" != "1" ]; then
+  echo "== build (ASan + UBSan)"
+  cmake -S . -B build-asan -DCMAKE_BUILD_TYPE=Debug -DAOSAT_SANITIZE=ON -DAOSAT_BUILD_BENCH=OFF \
+    -DCMAKE_CXX_FLAGS="-O1" > build-asan.cmake.log
+  cmake --build build-asan -j"$jobs"
+  echo "== tests under ASan + UBSan"
+  (cd build-asan && ASAN_OPTIONS=detect_leaks=1:abort_on_error=0 UBSAN_OPTIONS=print_stacktrace=1 \
+     AOSAT_UNDER_SANITIZER=1 ctest --output-on-failure -j"$jobs" --timeout 900 -LE no_sanitizer) || status=1
+fi
+
+if [ "$fuzz_seconds" != "0" ]; then
+  echo "== libFuzzer (clang), ${fuzz_seconds} s per target"
+  CC=clang CXX=clang++ cmake -S . -B build-fuzz -DCMAKE_BUILD_TYPE=RelWithDebInfo -DAOSAT_FUZZ=ON \
+    -DAOSAT_BUILD_TESTS=OFF -DAOSAT_BUILD_BENCH=OFF > build-fuzz.cmake.log
+  cmake --build build-fuzz -j"$jobs" --target aosat_fuzz_targets
+  bash tests/fuzz/run_fuzzers.sh build-fuzz "$fuzz_seconds" || status=1
+fi
+
+if [ "$status" -eq 0 ]; then echo "run_tests: all passed"; else echo "run_tests: FAILURES"; fi
+exit "$status"

@@ -1,0 +1,59 @@
+// Receive chain, link layer: CADU byte stream -> Space Packets.
+// Stages (each its own unit, see ingest/README.md): ASM sync (CCSDS 131.0-B 9) -> derandomizer
+// (131.0-B 10) -> RS(255,223) I=5 decode via libfec (131.0-B 4) -> TM frame decode with CRC and
+// spacecraft-id filter (132.0-B 4.1) -> per-VC packet extraction by first header pointer
+// (132.0-B 4.1.2.7, 133.0-B).
+#pragma once
+
+#include <cstdint>
+#include <functional>
+#include <memory>
+#include <span>
+
+#include "aosat/ingest/decode_stats.hpp"
+#include "aosat/ingest/space_packet.hpp"
+
+namespace aosat::ingest {
+
+// Earth reception time of a byte in the stream: the station gives the TAI time of the first
+// byte and the link bit rate; ERT of a CADU = t_start + offset_bits / bit_rate. This makes ERT
+// reproducible when a pass is decoded again from its raw archive.
+struct LinkClock {
+  std::int64_t t_start_tai_ns = 0;
+  double bit_rate_bps = 1.0e6;
+  std::int64_t ert_ns(std::uint64_t stream_offset_bytes) const {
+    return t_start_tai_ns +
+           static_cast<std::int64_t>(static_cast<double>(stream_offset_bytes) * 8.0e9 / bit_rate_bps);
+  }
+};
+
+struct LinkDecoderConfig {
+  std::uint16_t spacecraft_id = kSpacecraftId;
+  LinkClock clock{};
+};
+
+// Called once per complete, well-formed packet (idle packets included: the caller decides).
+using PacketSink = std::function<void(const SpacePacket&)>;
+
+class LinkDecoder {
+ public:
+  LinkDecoder(LinkDecoderConfig config, PacketSink sink);
+  ~LinkDecoder();
+  LinkDecoder(const LinkDecoder&) = delete;
+  LinkDecoder& operator=(const LinkDecoder&) = delete;
+
+  // Feed any number of bytes; chunk boundaries are arbitrary (CADUs may straddle calls).
+  void push(std::span<const std::uint8_t> bytes);
+  // End of stream: a trailing partial CADU is counted as skipped; partial packets are discarded
+  // and counted (bad_length).
+  void finish();
+
+  // Counters are cumulative; the application layer adds its own to the same struct type.
+  const DecodeStats& stats() const;
+
+ private:
+  struct Impl;
+  std::unique_ptr<Impl> impl_;
+};
+
+}  // namespace aosat::ingest

@@ -1,0 +1,13 @@
+// Subcommands of the `aosat` tool. Each lives in its own cmd_NAME.cpp, parses its own options,
+// prints --help, and returns the process exit code (0 ok, 2 bad usage, 1 failure).
+#pragma once
+
+namespace aosat::cli {
+
+int cmd_emulate(int argc, char** argv);
+int cmd_ingest(int argc, char** argv);
+int cmd_info(int argc, char** argv);
+int cmd_twin(int argc, char** argv);
+int cmd_reconstruct(int argc, char** argv);
+
+}  // namespace aosat::cli

@@ -1,0 +1,18 @@
+# One folder of Catch2 tests per library or service; one file per unit under test.
+# aosat_add_test(NAME SOURCES... LIBS ...) builds one test binary and registers its cases with CTest.
+function(aosat_add_test name)
+  cmake_parse_arguments(T "" "" "SOURCES;LIBS" ${ARGN})
+  add_executable(${name} ${T_SOURCES})
+  target_link_libraries(${name} PRIVATE Catch2::Catch2WithMain ${T_LIBS})
+  target_compile_definitions(${name} PRIVATE
+    AOSAT_CONFIG_DIR="${AOSAT_CONFIG_DIR}"
+    AOSAT_SOURCE_DIR="${PROJECT_SOURCE_DIR}"
+    AOSAT_BINARY_DIR="${PROJECT_BINARY_DIR}")
+  catch_discover_tests(${name} TEST_PREFIX "${name}:" PROPERTIES TIMEOUT 600)
+endfunction()
+
+foreach(module geometry ingest emulator reconstruct twin products services fuzz)
+  if(EXISTS "${CMAKE_CURRENT_SOURCE_DIR}/${module}/CMakeLists.txt")
+    add_subdirectory(${module})
+  endif()
+endforeach()

@@ -1,0 +1,1 @@
+aosat_add_test(geometry_tests SOURCES laboratory_test.cpp LIBS aosat_geometry aosat_common)
