@@ -1,0 +1,3 @@
+list(APPEND AOSAT_INGEST_APP_SOURCES
+  src/time_correlation.cpp
+)

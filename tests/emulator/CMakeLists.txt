@@ -1,0 +1,3 @@
+# Tests of emulator, split by part like emulator/ itself (each file registers its own test binaries).
+include(${CMAKE_CURRENT_SOURCE_DIR}/link_tests.cmake OPTIONAL)
+include(${CMAKE_CURRENT_SOURCE_DIR}/app_tests.cmake OPTIONAL)
