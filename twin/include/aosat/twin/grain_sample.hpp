@@ -1,0 +1,35 @@
+// A set of spherical grains as plain arrays (structure of arrays), the exchange format between the
+// grain sources (generator, LAMMPS data files, checkpoints) and the engine. SI units; positions,
+// velocities and angular velocities in the body frame B (chamber coordinates).
+#pragma once
+
+#include <Eigen/Core>
+#include <cstdint>
+#include <vector>
+
+namespace aosat::twin {
+
+struct GrainSample {
+  std::vector<std::int64_t> id;  // stable grain id (LAMMPS atom id or generator index)
+  std::vector<int> material;     // index into the scene's material list
+  std::vector<double> radius_m;
+  std::vector<double> density_kg_m3;
+  std::vector<Eigen::Vector3d> position_B_m;
+  std::vector<Eigen::Vector3d> velocity_B_m_s;
+  std::vector<Eigen::Vector3d> omega_B_rad_s;
+
+  std::size_t size() const { return radius_m.size(); }
+  void reserve(std::size_t n);
+  void push(std::int64_t grain_id, int material_id, double radius, double density,
+            const Eigen::Vector3d& r_B, const Eigen::Vector3d& v_B,
+            const Eigen::Vector3d& w_B = Eigen::Vector3d::Zero());
+  double mass_kg(std::size_t i) const;
+  double total_mass_kg() const;
+  double solid_volume_m3() const;
+  // Axis-aligned bounds of the grain surfaces (position +- radius).
+  Eigen::Vector3d lower_B_m() const;
+  Eigen::Vector3d upper_B_m() const;
+  void translate(const Eigen::Vector3d& offset_B_m);
+};
+
+}  // namespace aosat::twin
