@@ -1,0 +1,10 @@
+# aosat_dds: RAII C++ layer over the Cyclone DDS C API, typed by the idlc-generated topic types,
+# with QoS classes from configs/qos.toml (embedded) and DDS Security from a daemon's [dds] table.
+add_library(aosat_dds
+  src/entity.cpp
+  src/qos_config.cpp
+  src/health.cpp
+)
+target_include_directories(aosat_dds PUBLIC include)
+target_link_libraries(aosat_dds PUBLIC aosat_dds_types aosat_common CycloneDDS::ddsc)
+aosat_embed_text(aosat_dds qos_toml "${PROJECT_SOURCE_DIR}/configs/qos.toml")

@@ -1,0 +1,4 @@
+# Tests of the DDS layer, the daemons and the multi-process runs (owner: dds).
+aosat_add_test(dds_entity_test SOURCES dds_entity_test.cpp LIBS aosat_dds)
+aosat_add_test(dds_qos_config_test SOURCES dds_qos_config_test.cpp LIBS aosat_dds)
+aosat_add_test(dds_durability_test SOURCES dds_durability_test.cpp LIBS aosat_dds)
