@@ -1,3 +1,7 @@
+// SCLK -> TAI correlation from TIMECORR points (APID 0x070, ICD 4): per clock segment, an
+// ordinary least-squares line TAI = tai0 + rate * (SCLK - sclk0), refitted at every point. A point
+// whose residual from the segment in force is far above the fit noise is a clock jump and starts
+// a new segment (the approach of CCSDS 301.0-B time correlation: a linear fit between resets).
 #include <cmath>
 #include <limits>
 
@@ -12,13 +16,98 @@ std::int64_t TimeCorrelation::to_tai_ns(std::uint64_t sclk_ticks) const {
   double best_distance = std::numeric_limits<double>::infinity();
   for (const auto& s : segments) {
     double d = 0.0;
-    if (sclk_ticks < s.sclk_first_ticks) d = double(s.sclk_first_ticks - sclk_ticks);
-    else if (sclk_ticks > s.sclk_last_ticks) d = double(sclk_ticks - s.sclk_last_ticks);
-    if (d < best_distance) { best_distance = d; best = &s; }
+    if (sclk_ticks < s.sclk_first_ticks)
+      d = double(s.sclk_first_ticks - sclk_ticks);
+    else if (sclk_ticks > s.sclk_last_ticks)
+      d = double(sclk_ticks - s.sclk_last_ticks);
+    if (d < best_distance) {
+      best_distance = d;
+      best = &s;
+    }
   }
+  // The difference is taken in integers first so that large SCLK values lose no precision.
   const double dt_sclk_s =
-      (static_cast<double>(sclk_ticks) - static_cast<double>(best->sclk0_ticks)) / 65536.0;
+      (sclk_ticks >= best->sclk0_ticks ? double(sclk_ticks - best->sclk0_ticks)
+                                       : -double(best->sclk0_ticks - sclk_ticks)) /
+      65536.0;
   return best->tai0_ns + static_cast<std::int64_t>(std::llround(dt_sclk_s * best->rate * 1e9));
+}
+
+TimeCorrelationFitter::TimeCorrelationFitter(TimeCorrelationSettings settings)
+    : settings_(settings) {
+  fit_.tai_minus_utc_ns = settings_.tai_minus_utc_ns;
+}
+
+namespace {
+double sclk_diff_s(std::uint64_t a, std::uint64_t b) {
+  return (a >= b ? double(a - b) : -double(b - a)) / 65536.0;
+}
+}  // namespace
+
+bool TimeCorrelationFitter::add(const TimeCorrelationPoint& point) {
+  bool new_segment = points_.empty();
+  if (!new_segment) {
+    const auto& seg = fit_.segments.back();
+    const auto& pts = points_.back();
+    const double dt_s = sclk_diff_s(point.sclk_ticks, seg.sclk0_ticks);
+    const double predicted_ns = double(seg.tai0_ns) + dt_s * seg.rate * 1e9;
+    const double residual_ns = std::abs(double(point.tai_ns) - predicted_ns);
+    double allowed_ns =
+        std::max(settings_.jump_threshold_ns, settings_.jump_sigma * seg.rms_residual_ns);
+    // With one point the rate is not yet known: allow the largest drift the ICD permits.
+    if (pts.size() < 2) {
+      allowed_ns += settings_.max_drift_ppm * 1e-6 * std::abs(dt_s) * 1e9;
+    }
+    new_segment = residual_ns > allowed_ns;
+  }
+  if (new_segment) {
+    points_.emplace_back();
+    fit_.segments.emplace_back();
+  }
+  points_.back().push_back(point);
+  refit(points_.size() - 1);
+  return new_segment && points_.size() > 1;
+}
+
+void TimeCorrelationFitter::refit(std::size_t index) {
+  const auto& pts = points_[index];
+  auto& seg = fit_.segments[index];
+  const std::uint64_t sclk0 = pts.front().sclk_ticks;
+  const std::int64_t tai_ref = pts.front().tai_ns;
+  // Centred sums in seconds / nanoseconds relative to the first point keep every term small
+  // (no cancellation): x in SCLK seconds, y in TAI ns.
+  const double n = double(pts.size());
+  double sx = 0, sy = 0;
+  for (const auto& p : pts) {
+    sx += sclk_diff_s(p.sclk_ticks, sclk0);
+    sy += double(p.tai_ns - tai_ref);
+  }
+  const double mx = sx / n, my = sy / n;
+  double sxx = 0, sxy = 0;
+  for (const auto& p : pts) {
+    const double dx = sclk_diff_s(p.sclk_ticks, sclk0) - mx;
+    const double dy = double(p.tai_ns - tai_ref) - my;
+    sxx += dx * dx;
+    sxy += dx * dy;
+  }
+  double rate_ns_per_s = 1e9;  // one point (or all at one SCLK): rate 1 until a second arrives
+  if (pts.size() >= 2 && sxx > 0) rate_ns_per_s = sxy / sxx;
+  const double a_ns = my - rate_ns_per_s * mx;  // fitted TAI at sclk0, relative to tai_ref
+  seg.sclk0_ticks = sclk0;
+  seg.tai0_ns = tai_ref + static_cast<std::int64_t>(std::llround(a_ns));
+  seg.rate = rate_ns_per_s / 1e9;
+  seg.points = static_cast<std::uint32_t>(pts.size());
+  seg.sclk_first_ticks = pts.front().sclk_ticks;
+  seg.sclk_last_ticks = pts.front().sclk_ticks;
+  double ss = 0;
+  for (const auto& p : pts) {
+    seg.sclk_first_ticks = std::min(seg.sclk_first_ticks, p.sclk_ticks);
+    seg.sclk_last_ticks = std::max(seg.sclk_last_ticks, p.sclk_ticks);
+    const double r =
+        double(p.tai_ns - tai_ref) - (a_ns + rate_ns_per_s * sclk_diff_s(p.sclk_ticks, sclk0));
+    ss += r * r;
+  }
+  seg.rms_residual_ns = std::sqrt(ss / n);
 }
 
 }  // namespace aosat::ingest
