@@ -8,3 +8,6 @@ add_library(aosat_dds
 target_include_directories(aosat_dds PUBLIC include)
 target_link_libraries(aosat_dds PUBLIC aosat_dds_types aosat_common CycloneDDS::ddsc)
 aosat_embed_text(aosat_dds qos_toml "${PROJECT_SOURCE_DIR}/configs/qos.toml")
+
+add_executable(aosat-dds-probe tools/dds_probe.cpp)
+target_link_libraries(aosat-dds-probe PRIVATE aosat_dds)

@@ -171,8 +171,9 @@ NodeConfig NodeConfig::from_table(const config::Table& t, const std::filesystem:
   };
   NodeConfig c;
   const std::int64_t domain = t.integer_or("domain_id", 0);
-  // DDSI-RTPS 2.3 9.6.1.1: port = 7400 + 250 x domain + ...; 232 keeps every port below 65536.
-  if (domain < 0 || domain > 232) t.fail("domain_id", "must be 0..232");
+  // Cyclone accepts domain ids 0..230 (DDSI-RTPS 2.3 9.6.1.1: port = 7400 + 250 x domain + ...,
+  // which must stay below 65536).
+  if (domain < 0 || domain > 230) t.fail("domain_id", "must be 0..230");
   c.domain_id = static_cast<std::uint32_t>(domain);
   c.cyclone_config = resolve(t.string_or("cyclone_config", ""));
   if (!c.cyclone_config.empty() && !std::filesystem::exists(c.cyclone_config)) {

@@ -2,3 +2,4 @@
 aosat_add_test(dds_entity_test SOURCES dds_entity_test.cpp LIBS aosat_dds)
 aosat_add_test(dds_qos_config_test SOURCES dds_qos_config_test.cpp LIBS aosat_dds)
 aosat_add_test(dds_durability_test SOURCES dds_durability_test.cpp LIBS aosat_dds)
+aosat_add_test(dds_security_test SOURCES dds_security_test.cpp LIBS aosat_dds)

@@ -104,7 +104,7 @@ TEST_CASE("[dds] table: relative files resolve against the config's folder, miss
   {
     const toml::table root = aosat::config::parse("domain_id = 300\n", "d.toml");
     CHECK_THROWS_WITH(NodeConfig::from_table(aosat::config::Table(root, "d.toml"), dir),
-                      Catch::Contains("d.toml:1: domain_id: must be 0..232"));
+                      Catch::Contains("d.toml:1: domain_id: must be 0..230"));
   }
   {
     const toml::table root =

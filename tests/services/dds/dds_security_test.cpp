@@ -1,0 +1,96 @@
+// DDS Security as deployed by deploy/security/make_test_pki.sh (OMG DDS-Security 1.1 builtin
+// plugins, loaded through the [dds.security] table): between processes on loopback, participants
+// with identities of our CA exchange telemetry; a participant without security, and one whose
+// identity and policy documents come from another CA, receive none of it and none of their
+// writes is accepted by the genuine reader.
+#include <catch2/catch.hpp>
+
+#include <filesystem>
+#include <fstream>
+#include <regex>
+
+#include "dds_test_util.hpp"
+#include "process_util.hpp"
+
+namespace fs = std::filesystem;
+using namespace aosat::dds::test;
+using namespace std::chrono_literals;
+
+namespace {
+
+const std::string kProbe = std::string(AOSAT_BINARY_DIR) + "/services/dds/aosat-dds-probe";
+const std::string kPki = std::string(AOSAT_SOURCE_DIR) + "/deploy/security/make_test_pki.sh";
+
+void write_config(const fs::path& file, std::uint32_t domain, const fs::path& pki,
+                  const std::string& identity) {
+  std::ofstream f(file);
+  f << "[dds]\ndomain_id = " << domain << "\ncyclone_config = \"" << AOSAT_SOURCE_DIR
+    << "/deploy/cyclonedds-loopback.xml\"\n";
+  if (!identity.empty()) {
+    f << "[dds.security]\nenabled = true\n"
+      << "identity_ca = \"" << (pki / "ca_cert.pem").string() << "\"\n"
+      << "identity_certificate = \"" << (pki / (identity + "_cert.pem")).string() << "\"\n"
+      << "private_key = \"" << (pki / (identity + "_key.pem")).string() << "\"\n"
+      << "permissions_ca = \"" << (pki / "ca_cert.pem").string() << "\"\n"
+      << "governance = \"" << (pki / "governance.p7s").string() << "\"\n"
+      << "permissions = \"" << (pki / "permissions.p7s").string() << "\"\n";
+  }
+}
+
+long received(const Child& c) {
+  std::smatch m;
+  const std::string out = c.out();
+  if (!std::regex_search(out, m, std::regex("received (\\d+)"))) return -1;
+  return std::stol(m[1]);
+}
+
+}  // namespace
+
+TEST_CASE("with security on, participants without a valid identity neither read nor inject",
+          "[dds][security][multiprocess]") {
+  const fs::path dir =
+      fs::temp_directory_path() / ("aosat_dds_security_" + std::to_string(getpid()));
+  fs::remove_all(dir);
+  fs::create_directories(dir);
+  const std::uint32_t domain = private_domain_id();
+  REQUIRE(shell("bash " + kPki + " " + (dir / "pki").string() +
+                " ingestd archiverd > /dev/null 2>&1") == 0);
+  // An intruder with a well-formed identity and policies, all signed by a CA we do not trust.
+  REQUIRE(shell("bash " + kPki + " " + (dir / "rogue").string() + " intruder > /dev/null 2>&1") ==
+          0);
+  write_config(dir / "ingestd.toml", domain, dir / "pki", "ingestd");
+  write_config(dir / "archiverd.toml", domain, dir / "pki", "archiverd");
+  write_config(dir / "plain.toml", domain, dir / "pki", "");
+  write_config(dir / "intruder.toml", domain, dir / "rogue", "intruder");
+
+  const std::string topic = "aosat_tm_PEN";
+  const auto sub = [&](const std::string& who) {
+    return Child({kProbe, (dir / (who + ".toml")).string(), "sub", topic, "100000", "6"},
+                 (dir / (who + "_sub.out")).string(), (dir / (who + "_sub.err")).string());
+  };
+  const auto pub = [&](const std::string& who, int count) {
+    return Child(
+        {kProbe, (dir / (who + ".toml")).string(), "pub", topic, std::to_string(count), "2"},
+        (dir / (who + "_pub.out")).string(), (dir / (who + "_pub.err")).string());
+  };
+  Child genuine_sub = sub("archiverd");
+  Child plain_sub = sub("plain");
+  Child intruder_sub = sub("intruder");
+  std::this_thread::sleep_for(500ms);
+  Child genuine_pub = pub("ingestd", 200);
+  Child plain_pub = pub("plain", 30);
+  Child intruder_pub = pub("intruder", 40);
+  for (Child* c : {&genuine_pub, &plain_pub, &intruder_pub}) REQUIRE(c->wait(20s) == 0);
+  for (Child* c : {&genuine_sub, &plain_sub, &intruder_sub}) REQUIRE(c->wait(20s) == 0);
+  INFO("genuine sub stderr: " << genuine_sub.err());
+  INFO("plain sub stderr: " << plain_sub.err());
+  INFO("intruder sub stderr: " << intruder_sub.err());
+
+  // The authenticated reader got exactly the authenticated writer's 200: none of the 70 samples
+  // written by the two unauthenticated writers was accepted.
+  CHECK(received(genuine_sub) == 200);
+  // The unauthenticated readers saw only their own kind's writes, never the telemetry.
+  CHECK(received(plain_sub) == 30);
+  CHECK(received(intruder_sub) == 40);
+  fs::remove_all(dir);
+}
