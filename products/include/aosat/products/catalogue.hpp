@@ -1,0 +1,85 @@
+// The SQLite catalogue of passes: one row per pass, what APIDs/streams it holds, its losses and
+// its receive-chain statistics. Schema: docs/catalogue.md. The schema is created idempotently
+// (CREATE ... IF NOT EXISTS) and versioned with PRAGMA user_version; every write of a pass is
+// one transaction, so a reader sees a pass entirely or not at all.
+#pragma once
+
+#include <cstdint>
+#include <filesystem>
+#include <memory>
+#include <optional>
+#include <stdexcept>
+#include <string>
+#include <vector>
+
+#include "aosat/products/pass_product.hpp"
+
+namespace aosat::products {
+
+class CatalogueError : public std::runtime_error {
+ public:
+  using std::runtime_error::runtime_error;
+};
+
+inline constexpr int kCatalogueSchemaVersion = 1;
+
+struct PassRecord {
+  std::string pass_id;
+  std::int64_t start_tai_ns = 0;
+  std::int64_t stop_tai_ns = 0;
+  std::string start_utc;  // filled by the catalogue from TAI and tai_minus_utc_s
+  std::string stop_utc;
+  std::string station;
+  std::string product_path;
+  std::string raw_path;
+  std::uint64_t bytes = 0;            // CADU bytes received
+  std::uint64_t frames = 0;           // good frames (RS + CRC passed, our spacecraft)
+  std::uint64_t packets = 0;          // decoded packets
+  std::string status = "incomplete";  // "complete" or "incomplete"
+  std::int64_t tai_minus_utc_s = 37;  // ICD section 4 (configuration)
+};
+
+struct ApidRow {
+  std::string pass_id;
+  std::uint16_t apid = 0;
+  std::string stream;
+  std::uint64_t packets = 0;
+  std::uint64_t samples = 0;
+  std::int64_t first_tai_ns = 0;
+  std::int64_t last_tai_ns = 0;
+};
+
+struct LossRow {
+  std::string pass_id;
+  std::string cause;
+  std::uint64_t count = 0;
+};
+
+class Catalogue {
+ public:
+  // Opens or creates; throws CatalogueError naming the file.
+  explicit Catalogue(const std::filesystem::path& path);
+  ~Catalogue();
+  Catalogue(const Catalogue&) = delete;
+  Catalogue& operator=(const Catalogue&) = delete;
+
+  int schema_version() const;
+
+  // Inserts or replaces the pass row only (e.g. status "incomplete" when ingest starts).
+  void upsert_pass(PassRecord record);
+  // One transaction: the pass row, and its apids_seen, losses and statistics rows replaced by
+  // those of the product summary.
+  void record_pass(PassRecord record, const ProductSummary& product);
+
+  std::optional<PassRecord> find_pass(const std::string& pass_id) const;
+  std::vector<PassRecord> passes() const;  // ordered by start time
+  std::vector<ApidRow> apids_seen(const std::string& pass_id) const;
+  std::vector<LossRow> losses(const std::string& pass_id) const;
+  std::optional<std::uint64_t> statistic(const std::string& pass_id, const std::string& name) const;
+
+ private:
+  struct Impl;
+  std::unique_ptr<Impl> impl_;
+};
+
+}  // namespace aosat::products

@@ -1,0 +1,293 @@
+#include "aosat/products/catalogue.hpp"
+
+#include <sqlite3.h>
+
+#include "aosat/products/time_format.hpp"
+
+namespace aosat::products {
+
+namespace {
+
+// Version 1. Times are TAI ns since 2000-01-01T12:00:00 TAI (integers, exact) plus UTC text for
+// people. Counts are INTEGER (SQLite stores up to 2^63 - 1).
+constexpr const char* kSchema = R"sql(
+CREATE TABLE IF NOT EXISTS passes (
+  id            TEXT PRIMARY KEY,
+  start_tai_ns  INTEGER NOT NULL,
+  stop_tai_ns   INTEGER NOT NULL,
+  start_utc     TEXT NOT NULL,
+  stop_utc      TEXT NOT NULL,
+  station       TEXT NOT NULL,
+  product_path  TEXT NOT NULL,
+  raw_path      TEXT NOT NULL,
+  bytes         INTEGER NOT NULL,
+  frames        INTEGER NOT NULL,
+  packets       INTEGER NOT NULL,
+  status        TEXT NOT NULL CHECK (status IN ('complete', 'incomplete'))
+);
+CREATE TABLE IF NOT EXISTS apids_seen (
+  pass_id       TEXT NOT NULL REFERENCES passes(id) ON DELETE CASCADE,
+  apid          INTEGER NOT NULL,
+  stream        TEXT NOT NULL,
+  packets       INTEGER NOT NULL,
+  samples       INTEGER NOT NULL,
+  first_tai_ns  INTEGER NOT NULL,
+  last_tai_ns   INTEGER NOT NULL,
+  PRIMARY KEY (pass_id, stream)
+);
+CREATE TABLE IF NOT EXISTS losses (
+  pass_id  TEXT NOT NULL REFERENCES passes(id) ON DELETE CASCADE,
+  cause    TEXT NOT NULL,
+  count    INTEGER NOT NULL,
+  PRIMARY KEY (pass_id, cause)
+);
+CREATE TABLE IF NOT EXISTS statistics (
+  pass_id  TEXT NOT NULL REFERENCES passes(id) ON DELETE CASCADE,
+  name     TEXT NOT NULL,
+  value    INTEGER NOT NULL,
+  PRIMARY KEY (pass_id, name)
+);
+CREATE INDEX IF NOT EXISTS passes_by_start ON passes(start_tai_ns);
+CREATE INDEX IF NOT EXISTS apids_by_apid ON apids_seen(apid);
+)sql";
+
+class Statement {
+ public:
+  Statement(sqlite3* db, const char* sql, const std::string& where) : db_(db) {
+    if (sqlite3_prepare_v2(db, sql, -1, &stmt_, nullptr) != SQLITE_OK)
+      throw CatalogueError(where + ": cannot prepare statement: " + sqlite3_errmsg(db));
+  }
+  ~Statement() { sqlite3_finalize(stmt_); }
+  Statement(const Statement&) = delete;
+  Statement& operator=(const Statement&) = delete;
+  Statement& bind(int i, const std::string& v) {
+    sqlite3_bind_text(stmt_, i, v.c_str(), static_cast<int>(v.size()), SQLITE_TRANSIENT);
+    return *this;
+  }
+  Statement& bind(int i, std::int64_t v) {
+    sqlite3_bind_int64(stmt_, i, v);
+    return *this;
+  }
+  Statement& bind(int i, std::uint64_t v) { return bind(i, static_cast<std::int64_t>(v)); }
+  // Runs to completion (writes) or returns true while rows remain (reads).
+  bool step(const std::string& where) {
+    const int rc = sqlite3_step(stmt_);
+    if (rc == SQLITE_ROW) return true;
+    if (rc == SQLITE_DONE) return false;
+    throw CatalogueError(where + ": " + sqlite3_errmsg(db_));
+  }
+  void run(const std::string& where) {
+    step(where);
+    sqlite3_reset(stmt_);
+    sqlite3_clear_bindings(stmt_);
+  }
+  std::int64_t i64(int col) const { return sqlite3_column_int64(stmt_, col); }
+  std::string text(int col) const {
+    const auto* p = sqlite3_column_text(stmt_, col);
+    return p != nullptr ? reinterpret_cast<const char*>(p) : "";
+  }
+
+ private:
+  sqlite3* db_;
+  sqlite3_stmt* stmt_ = nullptr;
+};
+
+constexpr const char* kPassColumns =
+    "id, start_tai_ns, stop_tai_ns, start_utc, stop_utc, station, product_path, raw_path, bytes, "
+    "frames, packets, status";
+
+PassRecord pass_from_row(const Statement& s) {
+  PassRecord r;
+  r.pass_id = s.text(0);
+  r.start_tai_ns = s.i64(1);
+  r.stop_tai_ns = s.i64(2);
+  r.start_utc = s.text(3);
+  r.stop_utc = s.text(4);
+  r.station = s.text(5);
+  r.product_path = s.text(6);
+  r.raw_path = s.text(7);
+  r.bytes = static_cast<std::uint64_t>(s.i64(8));
+  r.frames = static_cast<std::uint64_t>(s.i64(9));
+  r.packets = static_cast<std::uint64_t>(s.i64(10));
+  r.status = s.text(11);
+  return r;
+}
+
+}  // namespace
+
+struct Catalogue::Impl {
+  std::string where;
+  sqlite3* db = nullptr;
+
+  void exec(const char* sql) const {
+    char* err = nullptr;
+    if (sqlite3_exec(db, sql, nullptr, nullptr, &err) != SQLITE_OK) {
+      const std::string msg = err != nullptr ? err : "unknown error";
+      sqlite3_free(err);
+      throw CatalogueError(where + ": " + msg);
+    }
+  }
+  void write_pass(PassRecord& r) const {
+    if (r.status != "complete" && r.status != "incomplete")
+      throw CatalogueError(where + ": pass '" + r.pass_id + "': status '" + r.status +
+                           "' is neither complete nor incomplete");
+    r.start_utc = tai_ns_to_utc_iso(r.start_tai_ns, r.tai_minus_utc_s);
+    r.stop_utc = tai_ns_to_utc_iso(r.stop_tai_ns, r.tai_minus_utc_s);
+    // Upsert (SQLite 3.24+) rather than INSERT OR REPLACE, which would delete the pass row and
+    // with it (ON DELETE CASCADE) its child rows.
+    Statement s(db,
+                "INSERT INTO passes (id, start_tai_ns, stop_tai_ns, start_utc, stop_utc, station, "
+                "product_path, raw_path, bytes, frames, packets, status) "
+                "VALUES (?1, ?2, ?3, ?4, ?5, ?6, ?7, ?8, ?9, ?10, ?11, ?12) "
+                "ON CONFLICT(id) DO UPDATE SET start_tai_ns = ?2, stop_tai_ns = ?3, "
+                "start_utc = ?4, stop_utc = ?5, station = ?6, product_path = ?7, raw_path = ?8, "
+                "bytes = ?9, frames = ?10, packets = ?11, status = ?12",
+                where);
+    s.bind(1, r.pass_id).bind(2, r.start_tai_ns).bind(3, r.stop_tai_ns).bind(4, r.start_utc);
+    s.bind(5, r.stop_utc).bind(6, r.station).bind(7, r.product_path).bind(8, r.raw_path);
+    s.bind(9, r.bytes).bind(10, r.frames).bind(11, r.packets).bind(12, r.status);
+    s.run(where + ": pass '" + r.pass_id + "'");
+  }
+};
+
+Catalogue::Catalogue(const std::filesystem::path& path) : impl_(std::make_unique<Impl>()) {
+  impl_->where = "catalogue '" + path.string() + "'";
+  if (sqlite3_open_v2(path.c_str(), &impl_->db, SQLITE_OPEN_READWRITE | SQLITE_OPEN_CREATE,
+                      nullptr) != SQLITE_OK) {
+    const std::string msg = impl_->db ? sqlite3_errmsg(impl_->db) : "out of memory";
+    sqlite3_close(impl_->db);
+    impl_->db = nullptr;
+    throw CatalogueError("cannot open " + impl_->where + ": " + msg);
+  }
+  sqlite3_busy_timeout(impl_->db, 5000);  // another process may be writing a pass
+  impl_->exec("PRAGMA foreign_keys = ON");
+  const int version = schema_version();
+  if (version > kCatalogueSchemaVersion) {
+    sqlite3_close(impl_->db);
+    impl_->db = nullptr;
+    throw CatalogueError(impl_->where + ": schema version " + std::to_string(version) +
+                         " is newer than this software's " +
+                         std::to_string(kCatalogueSchemaVersion));
+  }
+  impl_->exec("BEGIN IMMEDIATE");
+  try {
+    impl_->exec(kSchema);
+    impl_->exec(("PRAGMA user_version = " + std::to_string(kCatalogueSchemaVersion)).c_str());
+    impl_->exec("COMMIT");
+  } catch (...) {
+    sqlite3_exec(impl_->db, "ROLLBACK", nullptr, nullptr, nullptr);
+    sqlite3_close(impl_->db);
+    impl_->db = nullptr;
+    throw;
+  }
+}
+
+Catalogue::~Catalogue() {
+  if (impl_ && impl_->db) sqlite3_close(impl_->db);
+}
+
+int Catalogue::schema_version() const {
+  Statement s(impl_->db, "PRAGMA user_version", impl_->where);
+  return s.step(impl_->where) ? static_cast<int>(s.i64(0)) : 0;
+}
+
+void Catalogue::upsert_pass(PassRecord record) {
+  impl_->exec("BEGIN IMMEDIATE");
+  try {
+    impl_->write_pass(record);
+    impl_->exec("COMMIT");
+  } catch (...) {
+    sqlite3_exec(impl_->db, "ROLLBACK", nullptr, nullptr, nullptr);
+    throw;
+  }
+}
+
+void Catalogue::record_pass(PassRecord record, const ProductSummary& product) {
+  auto& m = *impl_;
+  m.exec("BEGIN IMMEDIATE");
+  try {
+    m.write_pass(record);
+    for (const char* table : {"apids_seen", "losses", "statistics"}) {
+      const std::string sql = std::string("DELETE FROM ") + table + " WHERE pass_id = ?1";
+      Statement d(m.db, sql.c_str(), m.where);
+      d.bind(1, record.pass_id).run(m.where);
+    }
+    Statement a(m.db,
+                "INSERT INTO apids_seen (pass_id, apid, stream, packets, samples, first_tai_ns, "
+                "last_tai_ns) VALUES (?1, ?2, ?3, ?4, ?5, ?6, ?7)",
+                m.where);
+    for (const auto& s : product.streams) {
+      a.bind(1, record.pass_id).bind(2, std::int64_t{s.apid}).bind(3, s.name);
+      a.bind(4, s.packets).bind(5, s.samples).bind(6, s.first_tai_ns).bind(7, s.last_tai_ns);
+      a.run(m.where + ": apids_seen " + s.name);
+    }
+    Statement l(m.db, "INSERT INTO losses (pass_id, cause, count) VALUES (?1, ?2, ?3)", m.where);
+    for (const auto& [cause, count] : product.rejected_by_cause)
+      l.bind(1, record.pass_id).bind(2, cause).bind(3, count).run(m.where + ": losses");
+    Statement st(m.db, "INSERT INTO statistics (pass_id, name, value) VALUES (?1, ?2, ?3)",
+                 m.where);
+    for (const auto& [name, value] : product.link_counters)
+      st.bind(1, record.pass_id).bind(2, name).bind(3, value).run(m.where + ": statistics");
+    st.bind(1, record.pass_id).bind(2, std::string("images")).bind(3, product.images);
+    st.run(m.where + ": statistics");
+    st.bind(1, record.pass_id).bind(2, std::string("rejections_logged"));
+    st.bind(3, product.rejections_logged).run(m.where + ": statistics");
+    m.exec("COMMIT");
+  } catch (...) {
+    sqlite3_exec(m.db, "ROLLBACK", nullptr, nullptr, nullptr);
+    throw;
+  }
+}
+
+std::optional<PassRecord> Catalogue::find_pass(const std::string& pass_id) const {
+  const std::string sql = std::string("SELECT ") + kPassColumns + " FROM passes WHERE id = ?1";
+  Statement s(impl_->db, sql.c_str(), impl_->where);
+  s.bind(1, pass_id);
+  if (!s.step(impl_->where)) return std::nullopt;
+  return pass_from_row(s);
+}
+
+std::vector<PassRecord> Catalogue::passes() const {
+  const std::string sql =
+      std::string("SELECT ") + kPassColumns + " FROM passes ORDER BY start_tai_ns, id";
+  Statement s(impl_->db, sql.c_str(), impl_->where);
+  std::vector<PassRecord> out;
+  while (s.step(impl_->where)) out.push_back(pass_from_row(s));
+  return out;
+}
+
+std::vector<ApidRow> Catalogue::apids_seen(const std::string& pass_id) const {
+  Statement s(impl_->db,
+              "SELECT pass_id, apid, stream, packets, samples, first_tai_ns, last_tai_ns "
+              "FROM apids_seen WHERE pass_id = ?1 ORDER BY apid, stream",
+              impl_->where);
+  s.bind(1, pass_id);
+  std::vector<ApidRow> out;
+  while (s.step(impl_->where))
+    out.push_back({s.text(0), static_cast<std::uint16_t>(s.i64(1)), s.text(2),
+                   static_cast<std::uint64_t>(s.i64(3)), static_cast<std::uint64_t>(s.i64(4)),
+                   s.i64(5), s.i64(6)});
+  return out;
+}
+
+std::vector<LossRow> Catalogue::losses(const std::string& pass_id) const {
+  Statement s(impl_->db,
+              "SELECT pass_id, cause, count FROM losses WHERE pass_id = ?1 ORDER BY cause",
+              impl_->where);
+  s.bind(1, pass_id);
+  std::vector<LossRow> out;
+  while (s.step(impl_->where))
+    out.push_back({s.text(0), s.text(1), static_cast<std::uint64_t>(s.i64(2))});
+  return out;
+}
+
+std::optional<std::uint64_t> Catalogue::statistic(const std::string& pass_id,
+                                                  const std::string& name) const {
+  Statement s(impl_->db, "SELECT value FROM statistics WHERE pass_id = ?1 AND name = ?2",
+              impl_->where);
+  s.bind(1, pass_id).bind(2, name);
+  if (!s.step(impl_->where)) return std::nullopt;
+  return static_cast<std::uint64_t>(s.i64(0));
+}
+
+}  // namespace aosat::products
