@@ -18,10 +18,12 @@ namespace aosat::emulator {
 // Units in the names; ranges are checked by validate() (and by the TOML loader).
 struct PassConfig {
   std::uint64_t seed = 1;
-  int pass_number = 1;           // 2+: re-dumps part of pass 1's playback (duplicates)
-  double redump_fraction = 0.3;  // of pass 1's playback packets, in pass 2+
-  double duration_s = 600.0;     // 10 min LEO pass
-  double bit_rate_bps = 1.0e6;   // 0.25 .. 2 Mbit/s (ICD 1)
+  int pass_number = 1;              // 2+: re-dumps part of pass 1's playback (duplicates)
+  double redump_fraction = 0.3;     // of pass 1's playback packets, in pass 2+
+  double pass_interval_s = 5400.0;  // start of pass 2+ after pass 1's start (about an orbit)
+  double duration_s = 600.0;        // 10 min LEO pass
+  double bit_rate_bps = 1.0e6;      // 0.25 .. 2 Mbit/s (ICD 1)
+  // Time origin of the whole emulated mission (t = 0): the start of pass 1.
   std::int64_t pass_start_tai_ns = 850435200000000000;  // 2026-12-13T12:00:00 TAI (J2000 TAI ns)
   double sclk_at_start_s = 31536000.0;  // SCLK reading at pass start (about a year after epoch)
   double sclk_drift_ppm = 20.0;         // |drift| <= 50 ppm (ICD 3)

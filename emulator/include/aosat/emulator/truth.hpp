@@ -139,6 +139,7 @@ struct PassTruth {
   std::map<std::uint16_t, std::uint64_t> packets_per_apid;  // queued, redumps included
   std::uint64_t packets_redumped = 0;  // packets that are re-dumps of an earlier pass
   std::uint64_t images_redumped = 0;
+  std::uint64_t packets_left_in_store = 0;  // recorded packets the pass had no time to dump
   std::uint64_t cadus = 0;
   std::uint64_t idle_cadus = 0;
 };
