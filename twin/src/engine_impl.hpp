@@ -1,0 +1,134 @@
+// Private state of the DEM engine (engine.hpp). Hot data as arrays per quantity, indexed by grain
+// or by pair; no pointers into it cross the module line.
+#pragma once
+
+#include <Eigen/Core>
+#include <cstdint>
+#include <vector>
+
+#include "aosat/twin/engine.hpp"
+
+namespace aosat::twin {
+
+using Vec3 = Eigen::Vector3d;
+
+// Pair constants of one material pair, precomputed once (mixing and restitution inversion).
+struct PairRuntime {
+  PairParameters p;
+  double damp_n = 0;  // c_n = damp_n sqrt(k_n m_red) (linear law)
+  double damp_t = 0;  // c_t = damp_t sqrt(k_t m_red)
+  double k_t = 0;     // tangential stiffness, N/m
+  double k_ref = 0;   // linear-equivalent k_n for the rolling / twisting springs
+  double damp_ref = 0;
+  double hertz_duration = 0;  // dimensionless contact time T*(alpha) of the Hertz law
+  bool cohesive = false;
+};
+
+// Contact history and force of one grain-wall contact. wall < 0: free slot.
+struct WallSlot {
+  std::int32_t wall = -1;  // plane index, or planes.size() for the plate
+  Vec3 s = Vec3::Zero();
+  Vec3 theta_r = Vec3::Zero();
+  double theta_t = 0.0;
+  Vec3 force_B = Vec3::Zero();  // on the grain
+  Vec3 point_B = Vec3::Zero();  // contact point on the wall
+  double overlap_m = 0.0;
+};
+constexpr int kWallSlots = 4;  // a corner (3 planes) plus the plate
+
+// Half Verlet list (i < j) in CSR form with the contact history per pair.
+struct PairList {
+  std::vector<std::uint32_t> start;  // size n + 1
+  std::vector<std::uint32_t> j;
+  std::vector<Vec3> s, theta_r;
+  std::vector<double> theta_t;
+  std::vector<std::uint8_t> touching;  // 1 while the pair overlaps (history is live)
+  // For each grain g, the pairs (a, g) with a < g, in increasing a: the gather side.
+  std::vector<std::uint32_t> in_start;
+  std::vector<std::uint32_t> in_pair;
+  std::size_t size() const { return j.size(); }
+  void resize_pairs(std::size_t m) {
+    j.resize(m);
+    s.assign(m, Vec3::Zero());
+    theta_r.assign(m, Vec3::Zero());
+    theta_t.assign(m, 0.0);
+    touching.assign(m, 0);
+  }
+};
+
+struct Engine::Impl {
+  EngineDef def;
+  std::size_t n_materials = 0;
+  std::vector<PairRuntime> pairs;  // n_materials^2
+
+  // Grains.
+  std::vector<Vec3> x, v, w, f, tau;
+  std::vector<double> r, m, inv_m, inv_i;
+  std::vector<MaterialId> mat;
+  std::vector<GrainState> state;
+  std::vector<Vec3> x_ref;                     // positions at the last neighbour build
+  std::vector<double> lightest_m, lightest_r;  // lightest grain per material (time step)
+  std::vector<WallSlot> wall_slots;            // kWallSlots per grain
+
+  // Neighbour list and per-pair outputs of the force pass.
+  PairList list;
+  std::vector<Vec3> pf, pti, ptj;
+  std::vector<std::vector<std::uint32_t>> thread_pairs;  // neighbour build scratch, per thread
+  std::vector<std::uint32_t> cell_start, cell_grains;    // neighbour build scratch
+  std::vector<double> vib_u, vib_ud;                     // vibrator state this step
+  bool list_valid = false;
+  double skin_m = 0.0;
+  std::uint64_t rebuilds = 0;
+
+  // Scheduled grains, sorted by time (stable).
+  std::vector<std::pair<double, GrainDef>> scheduled;
+
+  // Time.
+  double t = 0.0;
+  double dt = 0.0;
+  bool dt_fixed = false;
+  double t_c = 0.0;
+  std::uint64_t steps = 0;
+  bool forces_valid = false;
+  int threads = 0;
+
+  // Wall outputs.
+  std::vector<Vec3> plane_force;
+  Vec3 plate_force = Vec3::Zero();
+  std::vector<TaxelForce> taxel_force;
+  std::vector<std::vector<int>> taxels_of_plane;
+  std::vector<std::vector<int>> vibrators_of_plane;
+  std::size_t wall_contacts = 0;
+  std::size_t touching_count = 0;
+
+  // Helpers (engine.cpp, neighbour_list.cpp, walls.cpp).
+  void build_pair_table();
+  void fix_time_step();
+  double pair_contact_time(MaterialId a, double m_a, double r_a, MaterialId b, double m_b,
+                           double r_b, bool wall) const;
+  const PairRuntime& pair(MaterialId a, MaterialId b) const { return pairs[a * n_materials + b]; }
+  GrainIndex push_grain(const GrainDef& g);
+  // Throws DefError if a grain (m, r, material) would need a time step below the fixed one.
+  void check_grain_time_step(double m_kg, double r_m, MaterialId material) const;
+  void apply_active_region();
+
+  void build_neighbour_list(const std::vector<Vec3>& positions, const PairList* history);
+  bool needs_rebuild() const;
+  void compute_forces();
+  void pair_forces();
+  void wall_forces();
+  void gas_jet_forces();
+  void reduce_wall_outputs();
+  std::uint64_t def_fingerprint() const;
+  void kick(double h);
+  void drift(double h);
+
+  // Walls: plate centre and velocity at time t.
+  Vec3 plate_centre(double time) const;
+  Vec3 plate_velocity(double time) const;
+  double plate_extension(double time) const;
+  // Vibrator displacement / velocity along its wall normal at time t.
+  void vibrator_state(const VibratorDef& vib, double time, double& u_m, double& u_dot_m_s) const;
+};
+
+}  // namespace aosat::twin

@@ -1,0 +1,219 @@
+// Walls: chamber planes with vibrating patches, the penetrometer plate (a moving disc), taxel
+// sensing, and the gas-jet forcing (engine_impl.hpp; docs/twin_physics.md "Walls").
+#include <omp.h>
+
+#include <algorithm>
+#include <cmath>
+#include <numbers>
+
+#include "contact_eval.hpp"
+#include "engine_impl.hpp"
+
+namespace aosat::twin {
+namespace {
+
+// Is the in-plane offset d (normal component removed) inside a square of side size centred on
+// the patch? Chamber walls are axis-aligned, so the square's sides are along B axes.
+bool in_square(const Vec3& d, const Vec3& n, double size) {
+  const Vec3 in_plane = d - d.dot(n) * n;
+  return in_plane.cwiseAbs().maxCoeff() <= 0.5 * size;
+}
+
+}  // namespace
+
+double Engine::Impl::plate_extension(double time) const {
+  const auto& p = def.plate;
+  if (p.t_s.empty()) return 0.0;
+  if (time <= p.t_s.front()) return p.extension_m.front();
+  if (time >= p.t_s.back()) return p.extension_m.back();
+  const auto it = std::upper_bound(p.t_s.begin(), p.t_s.end(), time);
+  const std::size_t k = std::size_t(it - p.t_s.begin()) - 1;
+  const double u = (time - p.t_s[k]) / (p.t_s[k + 1] - p.t_s[k]);
+  return (1.0 - u) * p.extension_m[k] + u * p.extension_m[k + 1];
+}
+
+Vec3 Engine::Impl::plate_centre(double time) const {
+  return def.plate.home_centre_B + def.plate.direction_B * plate_extension(time);
+}
+
+Vec3 Engine::Impl::plate_velocity(double time) const {
+  const auto& p = def.plate;
+  if (p.t_s.size() < 2 || time < p.t_s.front() || time >= p.t_s.back()) return Vec3::Zero();
+  const auto it = std::upper_bound(p.t_s.begin(), p.t_s.end(), time);
+  const std::size_t k = std::size_t(it - p.t_s.begin()) - 1;
+  return p.direction_B * ((p.extension_m[k + 1] - p.extension_m[k]) / (p.t_s[k + 1] - p.t_s[k]));
+}
+
+void Engine::Impl::vibrator_state(const VibratorDef& vib, double time, double& u,
+                                  double& u_dot) const {
+  u = 0.0;
+  u_dot = 0.0;
+  const VibratorCommand* last = nullptr;
+  for (const auto& c : vib.commands) {
+    if (c.t_s > time) break;
+    last = &c;
+  }
+  if (!last || !last->on) return;
+  const double om = 2.0 * std::numbers::pi * last->freq_hz;
+  const double ph = om * (time - last->t_s);
+  u = last->amplitude_m * std::sin(ph);
+  u_dot = last->amplitude_m * om * std::cos(ph);
+}
+
+void Engine::Impl::wall_forces() {
+  const std::size_t n = x.size();
+  const std::size_t n_planes = def.planes.size();
+  const detail::ContactFlags fl{def.contact.law == NormalLaw::hertz, def.contact.tangential,
+                                def.contact.rolling, def.contact.twisting, def.contact.cohesion};
+  // Vibrator displacements now, and the largest one, for a cheap reject of far grains.
+  vib_u.resize(def.vibrators.size());
+  vib_ud.resize(def.vibrators.size());
+  double max_u = 0.0;
+  for (std::size_t k = 0; k < def.vibrators.size(); ++k) {
+    vibrator_state(def.vibrators[k], t, vib_u[k], vib_ud[k]);
+    max_u = std::max(max_u, std::abs(vib_u[k]));
+  }
+  const bool plate_on = def.plate.enabled;
+  const Vec3 pc = plate_on ? plate_centre(t) : Vec3::Zero();
+  const Vec3 pv = plate_on ? plate_velocity(t) : Vec3::Zero();
+  const double h = dt;
+  std::size_t contacts = 0;
+  const std::int64_t nn = std::int64_t(n);
+#pragma omp parallel for num_threads(threads) schedule(static) reduction(+ : contacts)
+  for (std::int64_t ii = 0; ii < nn; ++ii) {
+    const std::size_t i = std::size_t(ii);
+    WallSlot* slots = &wall_slots[i * kWallSlots];
+    if (state[i] != GrainState::active) {
+      for (int q = 0; q < kWallSlots; ++q) slots[q].wall = -1;
+      continue;
+    }
+    bool used[kWallSlots] = {false, false, false, false};
+    const Vec3 xi = x[i];
+    const double ri = r[i];
+    auto contact = [&](int wall_id, MaterialId wall_mat, const Vec3& n_gw, double overlap,
+                       const Vec3& point, const Vec3& v_wall) {
+      int q = -1;
+      for (int s = 0; s < kWallSlots; ++s)
+        if (slots[s].wall == wall_id) q = s;
+      if (q < 0) {
+        for (int s = 0; s < kWallSlots; ++s)
+          if (!used[s] && slots[s].wall < 0) {
+            q = s;
+            break;
+          }
+        if (q < 0) return;  // more than kWallSlots walls at once: cannot happen in a box
+        slots[q] = WallSlot{};
+        slots[q].wall = wall_id;
+      }
+      used[q] = true;
+      WallSlot& sl = slots[q];
+      detail::ContactInput in;
+      in.n = n_gw;
+      in.overlap = overlap;
+      in.m_red = m[i];
+      in.r_star = ri;
+      in.lever_i = ri - overlap;
+      in.lever_j = 0.0;
+      in.v_rel = v[i] + in.lever_i * w[i].cross(n_gw) - v_wall;
+      in.w_rel = w[i];
+      const detail::ContactOutput out =
+          detail::evaluate_contact(pair(mat[i], wall_mat), fl, in, h, sl.s, sl.theta_r, sl.theta_t);
+      sl.force_B = out.force_i;
+      sl.point_B = point;
+      sl.overlap_m = overlap;
+      f[i] += out.force_i;
+      tau[i] += out.torque_i;
+      ++contacts;
+    };
+    for (std::size_t p = 0; p < n_planes; ++p) {
+      const PlaneWallDef& pw = def.planes[p];
+      const double dist = pw.normal_B.dot(xi - pw.point_B);
+      if (dist >= ri + max_u) continue;
+      const Vec3 foot = xi - dist * pw.normal_B;
+      double u = 0.0, ud = 0.0;
+      for (int k : vibrators_of_plane[p]) {
+        const VibratorDef& vb = def.vibrators[std::size_t(k)];
+        if (in_square(foot - vb.centre_B, pw.normal_B, vb.size_m)) {
+          u = vib_u[std::size_t(k)];
+          ud = vib_ud[std::size_t(k)];
+          break;
+        }
+      }
+      const double gap = dist - u;
+      const double overlap = ri - gap;
+      if (overlap <= 0.0) continue;
+      contact(int(p), pw.material, -pw.normal_B, overlap, xi - gap * pw.normal_B, ud * pw.normal_B);
+    }
+    if (plate_on) {
+      const Vec3& a = def.plate.direction_B;
+      const Vec3 d = xi - pc;
+      const double along = d.dot(a);
+      if (std::abs(along) < ri) {
+        Vec3 radial = d - along * a;
+        const double rl = radial.norm();
+        if (rl > def.plate.radius_m) radial *= def.plate.radius_m / rl;
+        const Vec3 q = pc + radial;
+        const Vec3 dd = xi - q;
+        const double dist = dd.norm();
+        const double overlap = ri - dist;
+        if (overlap > 0.0 && dist > 0.0)
+          contact(int(n_planes), def.plate.material, -dd / dist, overlap, q, pv);
+      }
+    }
+    for (int q = 0; q < kWallSlots; ++q)
+      if (!used[q]) slots[q].wall = -1;
+  }
+  wall_contacts = contacts;
+}
+
+void Engine::Impl::gas_jet_forces() {
+  if (def.gas_jets.empty()) return;
+  for (const GasJetPulseDef& g : def.gas_jets) {
+    if (t < g.t_open_s || t >= g.t_open_s + g.open_s) continue;
+    const double p_t = g.pressure_pa * std::exp(-(t - g.t_open_s) / g.decay_time_s);
+    const double cos_half = std::cos(g.half_angle_rad);
+    const std::int64_t nn = std::int64_t(x.size());
+#pragma omp parallel for num_threads(threads) schedule(static)
+    for (std::int64_t ii = 0; ii < nn; ++ii) {
+      const std::size_t i = std::size_t(ii);
+      if (state[i] != GrainState::active) continue;
+      const Vec3 d = x[i] - g.nozzle_B;
+      const double dist = d.norm();
+      if (dist <= 0.0 || d.dot(g.direction_B) < cos_half * dist) continue;
+      const double q = dist / g.length_scale_m;
+      const double p = p_t / (1.0 + q * q);
+      f[i] += (p * std::numbers::pi * r[i] * r[i] / dist) * d;
+    }
+  }
+}
+
+void Engine::Impl::reduce_wall_outputs() {
+  std::fill(plane_force.begin(), plane_force.end(), Vec3::Zero());
+  std::fill(taxel_force.begin(), taxel_force.end(), TaxelForce{});
+  plate_force.setZero();
+  const std::size_t n_planes = def.planes.size();
+  const bool any_taxels = !def.taxels.empty();
+  // Serial and in grain order: wall sums are bit-identical for any thread count.
+  for (std::size_t q = 0; q < wall_slots.size(); ++q) {
+    const WallSlot& sl = wall_slots[q];
+    if (sl.wall < 0) continue;
+    const Vec3 on_wall = -sl.force_B;
+    if (std::size_t(sl.wall) == n_planes) {
+      plate_force += on_wall;
+      continue;
+    }
+    plane_force[std::size_t(sl.wall)] += on_wall;
+    if (!any_taxels) continue;
+    for (int k : taxels_of_plane[std::size_t(sl.wall)]) {
+      const TaxelDef& tx = def.taxels[std::size_t(k)];
+      if (!in_square(sl.point_B - tx.centre_B, tx.normal_B, tx.size_m)) continue;
+      TaxelForce& tf = taxel_force[std::size_t(k)];
+      tf.fn_n += -on_wall.dot(tx.normal_B);  // compression: the wall is pushed outwards
+      tf.fs1_n += on_wall.dot(tx.shear1_B);
+      tf.fs2_n += on_wall.dot(tx.shear2_B);
+      break;
+    }
+  }
+}
+
+}  // namespace aosat::twin
