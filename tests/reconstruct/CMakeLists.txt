@@ -1,3 +1,7 @@
 aosat_add_test(reconstruct_spin_smoother_tests SOURCES spin_smoother_test.cpp
                LIBS aosat_reconstruct aosat_geometry)
 target_include_directories(reconstruct_spin_smoother_tests PRIVATE ${CMAKE_CURRENT_SOURCE_DIR})
+aosat_add_test(reconstruct_grains_tests SOURCES grains_test.cpp
+               LIBS aosat_reconstruct aosat_geometry)
+target_include_directories(reconstruct_grains_tests PRIVATE ${CMAKE_CURRENT_SOURCE_DIR})
+aosat_add_test(reconstruct_track_metrics_tests SOURCES track_metrics_test.cpp LIBS aosat_reconstruct)

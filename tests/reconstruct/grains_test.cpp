@@ -1,0 +1,190 @@
+// Grain detection and linking on synthetic images (tests/reconstruct/support/grain_synth.hpp):
+// localisation error near the Cramer-Rao bound, sizes of resolved grains, the same detections
+// from raw, PNG and JPEG bytes, tracks that survive missed detections, and laser-sheet lifting.
+#include "aosat/reconstruct/grains.hpp"
+
+#include <catch2/catch.hpp>
+#include <cmath>
+#include <opencv2/calib3d.hpp>
+#include <opencv2/imgcodecs.hpp>
+#include <opencv2/imgproc.hpp>
+
+#include "aosat/reconstruct/track_metrics.hpp"
+#include "support/grain_synth.hpp"
+
+using namespace aosat;
+using namespace aosat::reconstruct;
+namespace rt = aosat::reconstruct::testing;
+
+namespace {
+// Nearest detection to (x, y), or nullptr beyond max_px.
+const Detection* nearest(const std::vector<Detection>& d, double x, double y, double max_px) {
+  const Detection* best = nullptr;
+  double bd = max_px;
+  for (const auto& e : d) {
+    const double r = std::hypot(e.x_px - x, e.y_px - y);
+    if (r < bd) bd = r, best = &e;
+  }
+  return best;
+}
+
+double rmse_x(double snr, double sigma, int n, std::mt19937& rng) {
+  const double noise = 4.0;
+  std::uniform_real_distribution<double> u(-0.5, 0.5);
+  std::vector<rt::Spot> spots;
+  for (int k = 0; k < n; ++k)  // a grid of spots 20 px apart, random subpixel phases
+    spots.push_back(
+        {20.0 + 20 * (k % 30) + u(rng), 20.0 + 20 * (k / 30) + u(rng), snr * noise, sigma});
+  const cv::Mat img = rt::render(640, 480, spots, 20, noise, rng);
+  DetectorDef def;
+  def.psf_sigma_px = sigma;
+  const auto det = detect_grains(img, def);
+  double s = 0;
+  int m = 0;
+  for (const auto& sp : spots)
+    if (const Detection* d = nearest(det, sp.x, sp.y, 2.0)) {
+      s += (d->x_px - sp.x) * (d->x_px - sp.x);
+      ++m;
+    }
+  REQUIRE(m > 0.95 * n);
+  return std::sqrt(s / m);
+}
+}  // namespace
+
+TEST_CASE("localisation error is within 1.5x of the Cramer-Rao bound at SNR >= 10", "[grains]") {
+  std::mt19937 rng(3);
+  for (double snr : {10.0, 20.0, 40.0}) {
+    const double crb = rt::crb_x(snr * 4.0, 1.2, 4.0);
+    const double rmse = rmse_x(snr, 1.2, 300, rng);
+    INFO("SNR " << snr << ": RMSE " << rmse << " px, CRB " << crb << " px");
+    CHECK(rmse < 1.5 * crb);
+    CHECK(rmse > 0.7 * crb);  // a bound, not beaten: checks the CRB and the metric are sane
+  }
+}
+
+TEST_CASE("every grain of a sparse field is found once, no false detections", "[grains]") {
+  rt::MovieDef md;
+  md.grains = 150;
+  md.frames = 1;
+  const auto movie = rt::make_movie(md);
+  const auto det = detect_grains(movie.frames[0]);
+  int found = 0;
+  for (const auto& t : movie.truth)
+    found += nearest(det, t.points[0].x_px, t.points[0].y_px, 1.5) != nullptr;
+  // Grains placed at random overlap sometimes; all but a few percent are separable.
+  CHECK(found >= 145);
+  CHECK(det.size() <= 150);
+}
+
+TEST_CASE("resolved grains: centroid and equivalent radius of a blurred disk", "[grains]") {
+  cv::Mat img(200, 200, CV_8UC1, cv::Scalar(15));
+  // Disks drawn with 8 bits of subpixel precision, blurred by the PSF.
+  cv::circle(img, cv::Point(80 * 256 + 77, 90 * 256 + 179), 12 * 256, cv::Scalar(200), cv::FILLED,
+             cv::LINE_AA, 8);
+  cv::circle(img, cv::Point(150 * 256, 40 * 256), 6 * 256, cv::Scalar(160), cv::FILLED, cv::LINE_AA,
+             8);
+  cv::GaussianBlur(img, img, cv::Size(0, 0), 1.2);
+  const auto det = detect_grains(img);
+  REQUIRE(det.size() == 2);
+  const Detection* big = nearest(det, 80.3, 90.7, 1.0);
+  REQUIRE(big);
+  CHECK(big->resolved);
+  CHECK(big->x_px == Approx(80 + 77 / 256.0).margin(0.1));
+  CHECK(big->y_px == Approx(90 + 179 / 256.0).margin(0.1));
+  CHECK(big->radius_px == Approx(12.0).epsilon(0.08));
+  const Detection* small = nearest(det, 150, 40, 1.0);
+  REQUIRE(small);
+  CHECK(small->radius_px == Approx(6.0).epsilon(0.12));
+}
+
+TEST_CASE("raw, PNG and JPEG bytes decode to the same detections", "[grains]") {
+  rt::MovieDef md;
+  md.grains = 60;
+  md.frames = 1;
+  md.amplitude = 150;
+  const cv::Mat img = rt::make_movie(md).frames[0];
+  const std::vector<std::uint8_t> raw(img.data, img.data + img.total());
+  std::vector<std::uint8_t> png, jpg;
+  cv::imencode(".png", img, png);
+  cv::imencode(".jpg", img, jpg, {cv::IMWRITE_JPEG_QUALITY, 95});
+  const auto r0 = decode_image(0, 640, 480, raw);
+  const auto r1 = decode_image(1, 640, 480, png);
+  const auto r2 = decode_image(2, 640, 480, jpg);
+  REQUIRE(r0.ok());
+  REQUIRE(r1.ok());
+  REQUIRE(r2.ok());
+  CHECK(cv::norm(r0.image, r1.image, cv::NORM_INF) == 0);  // PNG is lossless
+  const auto d0 = detect_grains(r0.image), d2 = detect_grains(r2.image);
+  int close = 0;
+  for (const auto& d : d0) close += nearest(d2, d.x_px, d.y_px, 0.3) != nullptr;
+  CHECK(close >= static_cast<int>(d0.size()) - 2);  // JPEG q95 moves centroids < 0.3 px
+}
+
+TEST_CASE("bad image bytes give a clear error naming the problem", "[grains]") {
+  CHECK_THAT(decode_image(0, 640, 480, std::vector<std::uint8_t>(100)).error,
+             Catch::Contains("exactly width x height"));
+  CHECK_THAT(decode_image(1, 640, 480, std::vector<std::uint8_t>(100, 7)).error,
+             Catch::Contains("not a valid PNG"));
+  CHECK_THAT(decode_image(2, 640, 480, {}).error, Catch::Contains("no bytes"));
+  CHECK_THAT(decode_image(9, 640, 480, {1}).error, Catch::Contains("unknown encoding"));
+  CHECK_THAT(decode_image(0, 0, 480, {}).error, Catch::Contains("size out of range"));
+  cv::Mat img(100, 80, CV_8UC1, cv::Scalar(3));
+  std::vector<std::uint8_t> png;
+  cv::imencode(".png", img, png);
+  CHECK_THAT(decode_image(1, 640, 480, png).error, Catch::Contains("not the declared size"));
+  CHECK(detect_grains(cv::Mat()).empty());
+  CHECK(detect_grains(cv::Mat(480, 640, CV_8UC1, cv::Scalar(0))).empty());
+}
+
+TEST_CASE("tracks link across frames and survive missed detections", "[grains]") {
+  rt::MovieDef md;
+  md.grains = 120;
+  md.frames = 15;
+  md.miss_fraction = 0.05;
+  const auto movie = rt::make_movie(md);
+  Tracker tr;
+  for (int f = 0; f < md.frames; ++f) tr.push(f, detect_grains(movie.frames[f]));
+  const auto tracks = tr.finish();
+  const auto m = track_metrics(movie.truth, tracks, 5.0);
+  INFO("alpha " << m.alpha << " beta " << m.beta << " JSC " << m.jaccard_points << " JSCtheta "
+                << m.jaccard_tracks);
+  CHECK(m.jaccard_tracks >= 0.9);
+  CHECK(m.alpha >= 0.85);
+  CHECK(m.beta >= 0.8);
+}
+
+TEST_CASE("grains lit by a laser sheet are placed on the sheet in chamber coordinates",
+          "[grains]") {
+  const auto lab = geometry::nominal_laboratory();
+  const auto& cam = lab.camera(2);  // at x = -0.10 looking +X: sees laser 1 (x = 0) face-on
+  const auto& sheet = lab.laser(1);
+  const Eigen::Vector3d r_true(0.0, 0.031, -0.12);
+  Eigen::Vector2d px;
+  REQUIRE(cam.project(r_true, px));
+  const auto r = pixel_on_sheet(cam, sheet, px);
+  REQUIRE(r);
+  CHECK((*r - r_true).norm() < 1e-9);
+  // Camera 0 looks along the sheet of laser 1 (its centre is in the plane): no triangulation.
+  REQUIRE(lab.camera(0).project(Eigen::Vector3d(0, 0.0, -0.12), px));
+  CHECK_FALSE(pixel_on_sheet(lab.camera(0), sheet, px));
+  // With distortion, the detected (distorted) pixel is undistorted before triangulation.
+  geometry::Camera dc = cam;
+  dc.distortion = {-0.12, 0.03, 0.001, -0.0005, 0.0};
+  Eigen::Vector2d ideal;
+  REQUIRE(dc.project(r_true, ideal));
+  std::vector<cv::Point3d> obj{
+      {(dc.to_camera(r_true)).x(), dc.to_camera(r_true).y(), dc.to_camera(r_true).z()}};
+  std::vector<cv::Point2d> img;
+  const cv::Matx33d K(dc.fx_px, 0, dc.cx_px, 0, dc.fy_px, dc.cy_px, 0, 0, 1);
+  cv::projectPoints(obj, cv::Vec3d(0, 0, 0), cv::Vec3d(0, 0, 0), K,
+                    cv::Vec<double, 5>(-0.12, 0.03, 0.001, -0.0005, 0.0), img);
+  const auto rd = pixel_on_sheet(dc, sheet, {img[0].x, img[0].y});
+  REQUIRE(rd);
+  CHECK((*rd - r_true).norm() < 1e-6);
+  std::vector<Track> tracks{
+      {0, {{3, img[0].x, img[0].y, 0, 0, {}}, {4, img[0].x, img[0].y, 0, 0, {}}}}};
+  lift_to_sheet(tracks, dc, sheet, {4});
+  CHECK_FALSE(tracks[0].points[0].r_B_m);
+  REQUIRE(tracks[0].points[1].r_B_m);
+  CHECK((*tracks[0].points[1].r_B_m - r_true).norm() < 1e-6);
+}
