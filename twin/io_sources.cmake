@@ -4,4 +4,6 @@ list(APPEND AOSAT_TWIN_IO_SOURCES
   ${CMAKE_CURRENT_LIST_DIR}/src/grain_generator.cpp
   ${CMAKE_CURRENT_LIST_DIR}/src/lammps_data.cpp
   ${CMAKE_CURRENT_LIST_DIR}/src/h5md_writer.cpp
+  ${CMAKE_CURRENT_LIST_DIR}/src/checkpoint.cpp
+  ${CMAKE_CURRENT_LIST_DIR}/src/scene_config.cpp
 )

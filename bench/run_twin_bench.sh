@@ -1,0 +1,102 @@
+#!/usr/bin/env bash
+# Twin vs LAMMPS on the peer scene (../shared/bench/lammps/README.md), side by side in one run:
+# particle-steps per second (grains x steps / loop time, set-up excluded) for bed20k and
+# dense100k, hooke and hertz, uniform field and rotating frame, 1 and 2 cores, and then the same
+# on a jammed bed settled once by the twin and kept (in BUILD/bench_cache, reused by later runs).
+# Memory per grain = peak RSS / grains of the 1-core runs.
+# Usage: bench/run_twin_bench.sh [BUILD_DIR]   (needs `apt-get install lammps`; not a project
+# dependency). Writes bench/results/twin_vs_lammps.txt. Step counts: STEPS20K, STEPS100K.
+set -euo pipefail
+ROOT=$(cd "$(dirname "$0")/.." && pwd)
+BUILD=${1:-$ROOT/build}
+PEER=${PEER:-$ROOT/../shared/bench/lammps}
+STEPS20K=${STEPS20K:-1000}
+STEPS100K=${STEPS100K:-200}
+REPEAT=${REPEAT:-2}  # best of REPEAT runs (the machine is shared and noisy)
+OUT=$ROOT/bench/results/twin_vs_lammps.txt
+BENCH=$BUILD/bench/twin/twin_bench
+command -v lmp > /dev/null || { echo "lmp not found: apt-get install lammps" >&2; exit 1; }
+[ -x "$BENCH" ] || { echo "$BENCH not built: cmake --build $BUILD --target twin_bench" >&2; exit 1; }
+WORK=$(mktemp -d)
+trap 'rm -rf "$WORK"' EXIT
+cp -r "$PEER"/* "$WORK"/
+chmod -R u+w "$WORK"
+CACHE=$BUILD/bench_cache
+mkdir -p "$CACHE"
+
+# The jammed bed: bed20k compacted by the twin (field x100, then relaxed at the benchmark field).
+JAM=$CACHE/jammed20k.data
+if [ ! -f "$JAM" ]; then
+  echo "preparing the jammed bed (once) ..." >&2
+  "$BENCH" --data "$WORK/data/bed20k.data" --model hooke --force rotframe --steps 1 --threads 2 \
+    --settle-out "$JAM" --settle-steps "${SETTLE_STEPS:-40000}" | tee "$CACHE/jammed20k.txt" >&2
+fi
+cp "$JAM" "$WORK/data/jammed20k.data"
+
+# best loop rate of REPEAT runs; prints "rate rss_kib"
+lmp_run() {  # np data model force steps
+  local np=$1 data=$2 model=$3 force=$4 steps=$5 best=0 rss=0
+  for _ in $(seq "$REPEAT"); do
+    local cmd=(lmp -in in.chamber -var data "data/$data.data" -var model "$model" -var force "$force"
+               -var nsteps "$steps" -log log.lmp -screen none)
+    if [ "$np" -gt 1 ]; then cmd=(mpirun -np "$np" --allow-run-as-root --oversubscribe "${cmd[@]}"); fi
+    (cd "$WORK" && /usr/bin/time -f "%M" -o time.txt "${cmd[@]}" > /dev/null 2>&1) || { echo "0 0"; return; }
+    local line
+    line=$(grep -m1 "^Loop time" "$WORK/log.lmp")
+    # "Loop time of T on P procs for N steps with A atoms"
+    local r
+    r=$(echo "$line" | awk '{print $12 * $9 / $4}')
+    rss=$(cat "$WORK/time.txt")
+    best=$(awk -v a="$best" -v b="$r" 'BEGIN{print (b > a) ? b : a}')
+  done
+  echo "$best $rss"
+}
+
+twin_run() {  # threads data model force steps
+  local th=$1 data=$2 model=$3 force=$4 steps=$5 best=0 rss=0
+  for _ in $(seq "$REPEAT"); do
+    local line
+    line=$(OMP_NUM_THREADS=$th "$BENCH" --data "$WORK/data/$data.data" --model "$model" \
+      --force "$force" --steps "$steps" --threads "$th" | grep '^RESULT') || { echo "0 0"; return; }
+    local r
+    r=$(echo "$line" | sed -E 's/.*psteps_per_s=([^ ]+).*/\1/')
+    rss=$(echo "$line" | sed -E 's/.*rss_kib=([^ ]+).*/\1/')
+    best=$(awk -v a="$best" -v b="$r" 'BEGIN{print (b > a) ? b : a}')
+  done
+  echo "$best $rss"
+}
+
+{
+  echo "# twin vs LAMMPS ($(lmp -h 2> /dev/null | grep -m1 -o 'LAMMPS ([^)]*)' || echo LAMMPS)), peer scene ../shared/bench/lammps"
+  echo "# $(date -u '+%Y-%m-%d %H:%M UTC'), $(nproc) cores, load average at start: $(cut -d' ' -f1-3 /proc/loadavg)"
+  echo "# particle-steps/s (best of $REPEAT); steps: 20k grains $STEPS20K, 100k grains $STEPS100K"
+  echo "# 'uniform' = LAMMPS fix gravity; twin: spin axis 1e4 m away (no uniform-field option in the engine)"
+  echo "# goals: twin/LAMMPS >= 1.5 per core on every row, twin 2-thread speed-up >= 1.8, memory/grain <= LAMMPS"
+  printf "%-10s %-6s %-8s | %9s %9s %6s | %9s %9s %6s | %7s | %8s %8s\n" scene model field \
+    "lmp 1c" "twin 1t" ratio "lmp 2r" "twin 2t" ratio "twin x2" "lmp B/gr" "twin B/gr"
+} > "$OUT.tmp"
+
+for data in bed20k dense100k jammed20k; do
+  steps=$STEPS20K
+  n=20000
+  if [ "$data" = dense100k ]; then steps=$STEPS100K; n=100000; fi
+  for model in hooke hertz; do
+    for force in gravity rotframe; do
+      read -r l1 lrss < <(lmp_run 1 "$data" "$model" "$force" "$steps")
+      read -r l2 _ < <(lmp_run 2 "$data" "$model" "$force" "$steps")
+      read -r t1 trss < <(twin_run 1 "$data" "$model" "$force" "$steps")
+      read -r t2 _ < <(twin_run 2 "$data" "$model" "$force" "$steps")
+      field=$force
+      [ "$force" = gravity ] && field=uniform
+      awk -v s="$data" -v m="$model" -v f="$field" -v l1="$l1" -v l2="$l2" -v t1="$t1" -v t2="$t2" \
+          -v lr="$lrss" -v tr="$trss" -v n="$n" 'BEGIN{
+        r1 = (l1 > 0) ? t1 / l1 : 0; r2 = (l2 > 0) ? t2 / l2 : 0; sp = (t1 > 0) ? t2 / t1 : 0;
+        printf "%-10s %-6s %-8s | %9.3e %9.3e %6.2f | %9.3e %9.3e %6.2f | %7.2f | %8.0f %8.0f\n",
+          s, m, f, l1, t1, r1, l2, t2, r2, sp, lr * 1024 / n, tr * 1024 / n }' | tee -a "$OUT.tmp"
+    done
+  done
+done
+echo "# load average at end: $(cut -d' ' -f1-3 /proc/loadavg)" >> "$OUT.tmp"
+[ -f "$CACHE/jammed20k.txt" ] && sed 's/^/# jammed bed preparation: /' "$CACHE/jammed20k.txt" >> "$OUT.tmp"
+mv "$OUT.tmp" "$OUT"
+cat "$OUT"

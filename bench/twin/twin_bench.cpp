@@ -1,0 +1,206 @@
+// twin_bench: the twin engine on the LAMMPS peer scene of ../shared/bench/lammps (README there):
+// closed box [0, 0.1] x [0, 0.1] x [0, 0.2] m with six walls of the grain contact law, one
+// material (3000 kg/m^3, friction 0.5), initial state from a LAMMPS data file, and either
+//   hooke:  linear spring-dashpot k_n = 40 N/m, k_t = 2/7 k_n, e_n = 0.8, dt = 1.5e-5 s
+//   hertz:  Hertz-Mindlin E = 1.6e5 Pa, nu = 0.25, e_n = 0.8, dt = 3e-5 s
+// in a field of 1e-3 m/s^2 at the floor:
+//   rotframe: spin about an axis parallel to x through (y, z) = (0.05, 0.30) m (LAMMPS
+//             force_rotframe.lmp), centrifugal + Coriolis; the engine's axis passes through the
+//             body origin, so the box is shifted by (0, -0.05, -0.30) m.
+//   gravity:  the engine has no uniform-field option; the same field is made by a spin axis
+//             1e4 m from the floor (field uniform to 2e-5 over the box, Coriolis 2 omega v with
+//             omega = 3.2e-4 rad/s). The cost per step is the same as a uniform field's.
+// Differences from LAMMPS kept on purpose (the twin's own model): damping from e_n per pair
+// (LAMMPS hooke uses a constant gamma_n), rolling and twisting friction off to match the peer.
+// Timing: one untimed step (neighbour build, like LAMMPS's setup), then N timed steps.
+// Prints one line: "RESULT key=value ..."; peak RSS from getrusage.
+#include <sys/resource.h>
+
+#include <algorithm>
+#include <chrono>
+#include <cmath>
+#include <cstdio>
+#include <cstdlib>
+#include <cstring>
+#include <exception>
+#include <string>
+#include <vector>
+
+#include "aosat/twin/checkpoint.hpp"
+#include "aosat/twin/engine.hpp"
+#include "aosat/twin/lammps_data.hpp"
+
+using namespace aosat::twin;
+
+namespace {
+
+int usage() {
+  std::fprintf(stderr,
+               "usage: twin_bench --data FILE --model hooke|hertz --force gravity|rotframe "
+               "--steps N [--threads T] [--settle-out FILE --settle-steps N]\n"
+               "  --settle-out: instead of timing, settle the grains (field x100 for half the "
+               "steps, then x1) and write a LAMMPS data file of the jammed bed\n");
+  return 2;
+}
+
+struct Args {
+  std::string data, model = "hooke", force = "rotframe", settle_out;
+  long steps = 1000, settle_steps = 0;
+  int threads = 1;
+};
+
+EngineDef peer_def(const Args& a, const Eigen::Vector3d& lo, const Eigen::Vector3d& hi,
+                   double field_scale) {
+  EngineDef def;
+  MaterialDef m;
+  m.name = "peer";
+  m.density_kg_m3 = 3000;
+  m.e_n = 0.8;
+  m.e_t = 0.8;
+  m.mu_s = 0.5;
+  m.mu_r = 0;
+  m.mu_t = 0;
+  m.youngs_modulus_pa = 1.6e5;
+  m.poisson_ratio = 0.25;
+  def.materials = {m};
+  def.contact.rolling = false;
+  def.contact.twisting = false;
+  def.contact.cohesion = false;
+  def.contact.k_t_over_k_n = 2.0 / 7.0;
+  if (a.model == "hooke") {
+    def.contact.law = NormalLaw::linear;
+    def.contact.k_n_n_per_m = 40.0;
+    def.contact.dt_s = 1.5e-5;
+  } else {
+    def.contact.law = NormalLaw::hertz;
+    def.contact.dt_s = 3e-5;
+    def.contact.hertz_reference_speed_m_s = 0.01;
+  }
+  auto plane = [&](const char* name, Eigen::Vector3d p, Eigen::Vector3d n) {
+    PlaneWallDef w;
+    w.name = name;
+    w.point_B = p;
+    w.normal_B = n;
+    def.planes.push_back(w);
+  };
+  plane("floor", lo, Eigen::Vector3d::UnitZ());
+  plane("lid", hi, -Eigen::Vector3d::UnitZ());
+  plane("x-", lo, Eigen::Vector3d::UnitX());
+  plane("x+", hi, -Eigen::Vector3d::UnitX());
+  plane("y-", lo, Eigen::Vector3d::UnitY());
+  plane("y+", hi, -Eigen::Vector3d::UnitY());
+  // floor distance from the axis: 0.30 m (rotframe) or 1e4 m (uniform stand-in)
+  const double r_floor = a.force == "rotframe" ? 0.30 : 1.0e4;
+  const double omega = std::sqrt(field_scale * 1.0e-3 / r_floor);
+  def.spin = SpinStateSeries::constant(Eigen::Vector3d(omega, 0, 0));
+  def.threads = a.threads;
+  return def;
+}
+
+long peak_rss_kib() {
+  rusage u{};
+  getrusage(RUSAGE_SELF, &u);
+  return u.ru_maxrss;
+}
+
+}  // namespace
+
+int main(int argc, char** argv) {
+  Args a;
+  for (int i = 1; i < argc; ++i) {
+    auto next = [&]() -> const char* { return i + 1 < argc ? argv[++i] : nullptr; };
+    const std::string k = argv[i];
+    const char* v = nullptr;
+    if (k == "-h" || k == "--help") return usage();
+    if (!(v = next())) return usage();
+    if (k == "--data")
+      a.data = v;
+    else if (k == "--model")
+      a.model = v;
+    else if (k == "--force")
+      a.force = v;
+    else if (k == "--steps")
+      a.steps = std::atol(v);
+    else if (k == "--threads")
+      a.threads = std::atoi(v);
+    else if (k == "--settle-out")
+      a.settle_out = v;
+    else if (k == "--settle-steps")
+      a.settle_steps = std::atol(v);
+    else
+      return usage();
+  }
+  if (a.data.empty() || (a.model != "hooke" && a.model != "hertz") ||
+      (a.force != "gravity" && a.force != "rotframe") || a.steps < 1 || a.threads < 1)
+    return usage();
+  try {
+    auto d = read_lammps_data(a.data);
+    GrainSample g = std::move(d.grains);
+    // Box of in.chamber: [0, 0.1] x [0, 0.1] x [0, 0.2]; the axis frame puts the spin axis at
+    // the origin: shift by (0, -0.05, -z_floor_from_axis).
+    const double r_floor = a.force == "rotframe" ? 0.30 : 1.0e4;
+    const Eigen::Vector3d shift(0, -0.05, -r_floor);
+    const Eigen::Vector3d lo = Eigen::Vector3d(0, 0, 0) + shift;
+    const Eigen::Vector3d hi = Eigen::Vector3d(0.1, 0.1, 0.2) + shift;
+    g.translate(shift);
+    const bool settle = !a.settle_out.empty();
+    EngineDef def = peer_def(a, lo, hi, settle ? 100.0 : 1.0);
+    def.min_radius_m = *std::min_element(g.radius_m.begin(), g.radius_m.end());
+    def.max_radius_m = *std::max_element(g.radius_m.begin(), g.radius_m.end());
+    Engine e(def);
+    std::vector<GrainDef> defs(g.size());
+    for (std::size_t i = 0; i < g.size(); ++i) {
+      defs[i].position_B = g.position_B_m[i];
+      defs[i].velocity_B = g.velocity_B_m_s[i];
+      defs[i].omega_B = g.omega_B_rad_s[i];
+      defs[i].radius_m = g.radius_m[i];
+      defs[i].density_kg_m3 = g.density_kg_m3[i];
+    }
+    e.add_grains(defs);
+
+    if (settle) {
+      // Compact in a field 100x the benchmark's, then relax at the benchmark field, and keep
+      // the jammed bed as a LAMMPS data file for both codes.
+      e.step(static_cast<std::uint64_t>(a.settle_steps / 2));
+      EngineDef relax = peer_def(a, lo, hi, 1.0);
+      relax.min_radius_m = def.min_radius_m;
+      relax.max_radius_m = def.max_radius_m;
+      Engine e2(relax);
+      auto s = grains_of(e);
+      std::vector<GrainDef> d2(s.size());
+      for (std::size_t i = 0; i < s.size(); ++i) {
+        d2[i].position_B = s.position_B_m[i];
+        d2[i].radius_m = s.radius_m[i];
+        d2[i].density_kg_m3 = s.density_kg_m3[i];
+      }
+      e2.add_grains(d2);
+      e2.step(static_cast<std::uint64_t>(a.settle_steps - a.settle_steps / 2));
+      auto out = grains_of(e2, g.id);
+      out.translate(-shift);
+      double v2 = 0;
+      for (const auto& v : out.velocity_B_m_s) v2 += v.squaredNorm();
+      write_lammps_data(a.settle_out, out, Eigen::Vector3d(-0.001, -0.001, -0.001),
+                        Eigen::Vector3d(0.101, 0.101, 0.201));
+      std::printf("SETTLED grains=%zu rms_speed_m_s=%.3e top_m=%.4f contacts=%zu\n", out.size(),
+                  std::sqrt(v2 / double(out.size())), out.upper_B_m().z(),
+                  e2.stats().touching_pairs);
+      return 0;
+    }
+
+    e.step(1);  // untimed: first neighbour build (LAMMPS times it in setup, outside the loop)
+    const auto t0 = std::chrono::steady_clock::now();
+    e.step(static_cast<std::uint64_t>(a.steps));
+    const double loop_s =
+        std::chrono::duration<double>(std::chrono::steady_clock::now() - t0).count();
+    const double ps = double(g.size()) * double(a.steps) / loop_s;
+    std::printf(
+        "RESULT grains=%zu steps=%ld threads=%d loop_s=%.4f psteps_per_s=%.4e rss_kib=%ld "
+        "contacts=%zu rebuilds=%llu\n",
+        g.size(), a.steps, a.threads, loop_s, ps, peak_rss_kib(), e.stats().touching_pairs,
+        static_cast<unsigned long long>(e.stats().neighbour_rebuilds));
+    return 0;
+  } catch (const std::exception& ex) {
+    std::fprintf(stderr, "twin_bench: %s\n", ex.what());
+    return 1;
+  }
+}
