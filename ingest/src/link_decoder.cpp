@@ -30,7 +30,8 @@ struct LinkDecoder::Impl {
   void on_codeblock(std::span<const std::uint8_t, kCodeblockBytes> cb, std::uint64_t offset) {
     std::copy(cb.begin(), cb.end(), block.begin());
     derandomize(block);
-    const CodeblockResult rs = rs_decode_codeblock(block);
+    const CodeblockResult rs =
+        config.rs_fast_clean_check ? rs_decode_codeblock(block) : rs_decode_codeblock_libfec(block);
     if (!rs.ok) {
       ++stats.rejects(RejectCause::kRsUncorrectable);
       return;

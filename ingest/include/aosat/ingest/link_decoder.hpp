@@ -22,17 +22,22 @@ struct LinkClock {
   std::int64_t t_start_tai_ns = 0;
   double bit_rate_bps = 1.0e6;
   std::int64_t ert_ns(std::uint64_t stream_offset_bytes) const {
-    return t_start_tai_ns +
-           static_cast<std::int64_t>(static_cast<double>(stream_offset_bytes) * 8.0e9 / bit_rate_bps);
+    return t_start_tai_ns + static_cast<std::int64_t>(static_cast<double>(stream_offset_bytes) *
+                                                      8.0e9 / bit_rate_bps);
   }
 };
 
 struct LinkDecoderConfig {
   std::uint16_t spacecraft_id = kSpacecraftId;
   LinkClock clock{};
+  // true: a table-driven parity re-computation recognises clean RS codewords and only the others
+  // go to libfec's decode_rs_ccsds. false: libfec decodes every codeword (the benchmark's peer).
+  bool rs_fast_clean_check = true;
 };
 
-// Called once per complete, well-formed packet (idle packets included: the caller decides).
+// Called once per complete, well-formed packet (idle packets included: the caller decides; they
+// are counted in packets_idle). The link layer does not count packets_ok: the application layer
+// does, once a packet is decoded.
 using PacketSink = std::function<void(const SpacePacket&)>;
 
 class LinkDecoder {
