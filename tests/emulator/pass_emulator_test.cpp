@@ -1,0 +1,177 @@
+// PassEmulator: configuration (defaults, TOML loader, validation), the chunked CADU stream and
+// link budget, progress reporting, playback order and the exported truth.
+#include <catch2/catch.hpp>
+#include <filesystem>
+#include <fstream>
+
+#include "aosat/common/toml_config.hpp"
+#include "aosat/emulator/pass_emulator.hpp"
+
+using namespace aosat::emulator;
+
+namespace {
+PassConfig tiny() {
+  PassConfig c;
+  c.duration_s = 12.0;
+  c.recorded_s = 10.0;
+  c.playback_age_s = 5.0;
+  c.spin_cmd_at_s = 1.0;
+  c.image_rate_hz = 0.5;
+  c.grains = 10;
+  return c;
+}
+}  // namespace
+
+TEST_CASE("defaults follow the ICD and the issue", "[emulator]") {
+  const PassConfig c;
+  CHECK(c.duration_s == 600.0);
+  CHECK(c.bit_rate_bps == 1.0e6);
+  CHECK(c.spin_rpm == 0.25);
+  CHECK(c.skin_rate_hz == 10.0);
+  CHECK(c.image_rate_hz == 0.5);
+  CHECK_NOTHROW(c.validate());
+}
+
+TEST_CASE("the TOML loader reads [pass] and rejects unknown keys and bad values", "[emulator]") {
+  const PassConfig c =
+      parse_pass_config("[pass]\nseed = 9\nbit_rate_bps = 2e6\nclock_jump = true\n", "emu.toml");
+  CHECK(c.seed == 9);
+  CHECK(c.bit_rate_bps == 2e6);
+  CHECK(c.clock_jump);
+  CHECK(c.duration_s == 600.0);
+  CHECK_THROWS_WITH(parse_pass_config("[pass]\nseed = 1\nbitrate = 3\n", "emu.toml"),
+                    Catch::Contains("emu.toml:3") && Catch::Contains("bitrate") &&
+                        Catch::Contains("unknown key"));
+  CHECK_THROWS_WITH(parse_pass_config("[pass]\nbit_rate_bps = 5e6\n", "emu.toml"),
+                    Catch::Contains("emu.toml:2") && Catch::Contains("bit_rate_bps"));
+  CHECK_THROWS_WITH(parse_pass_config("[pass]\nsclk_drift_ppm = 80\n", "emu.toml"),
+                    Catch::Contains("sclk_drift_ppm"));
+  CHECK_THROWS_WITH(load_pass_config("/nonexistent/emulator.toml"), Catch::Contains("cannot open"));
+  // The shipped configs/emulator.toml loads.
+  CHECK_NOTHROW(load_pass_config(std::string(AOSAT_CONFIG_DIR) + "/emulator.toml"));
+}
+
+TEST_CASE("invalid configurations name the parameter and the bound", "[emulator]") {
+  PassConfig c = tiny();
+  c.bit_rate_bps = 3e6;
+  CHECK_THROWS_WITH(PassEmulator(c), Catch::Contains("bit_rate_bps") && Catch::Contains("2e6"));
+  c = tiny();
+  c.spin_rpm = 5;
+  CHECK_THROWS_WITH(PassEmulator(c), Catch::Contains("spin_rpm"));
+}
+
+TEST_CASE("the stream is whole CADUs at the link rate, pulled in chunks", "[emulator]") {
+  PassEmulator emu(tiny());
+  std::vector<double> progress;
+  emu.set_progress_callback([&](double f) { progress.push_back(f); });
+  std::vector<std::uint8_t> all, chunk;
+  std::size_t chunks = 0;
+  while (true) {
+    chunk.clear();
+    const bool more = emu.next_chunk(chunk, 1279 * 50);
+    all.insert(all.end(), chunk.begin(), chunk.end());
+    CHECK(chunk.size() % 1279 == 0);
+    ++chunks;
+    if (!more) break;
+  }
+  CHECK(emu.done());
+  CHECK(chunks > 10);
+  const auto& t = emu.truth();
+  CHECK(all.size() == t.cadus * 1279);
+  // Every CADU starts with the ASM (ICD 1).
+  for (std::size_t k = 0; k < all.size(); k += 1279) {
+    REQUIRE(all[k] == 0x1A);
+    REQUIRE(all[k + 3] == 0x1D);
+  }
+  // The pass lasts its duration at 1 Mbit/s (plus the flush of the last queued frames).
+  const double seconds = static_cast<double>(t.cadus) * emu.seconds_per_cadu();
+  CHECK(seconds >= 12.0);
+  CHECK(seconds < 13.0);
+  CHECK(t.idle_cadus > 0);  // the link has room to spare
+  REQUIRE_FALSE(progress.empty());
+  CHECK(progress.back() == 1.0);
+  CHECK(std::is_sorted(progress.begin(), progress.end()));
+  CHECK(progress.size() > 50);
+}
+
+TEST_CASE("every APID is sent at its ICD rate on its VC", "[emulator]") {
+  PassConfig c = tiny();
+  c.duration_s = 30.0;
+  c.recorded_s = 20.0;
+  c.skin_rate_hz = 20.0;
+  PassEmulator emu(c);
+  emu.run_to_bytes();
+  const auto& t = emu.truth();
+  CHECK(t.packets_left_in_store == 0);
+  const auto& n = t.packets_per_apid;
+  CHECK(n.at(0x010) == 30);   // HK 1 Hz over the pass
+  CHECK(n.at(0x070) == 3);    // TIMECORR 0.1 Hz
+  CHECK(n.at(0x020) == 200);  // IMU 100 Hz in packets of 10, over the recording
+  CHECK(n.at(0x021) == 200);
+  CHECK(n.at(0x022) == 200);  // ADCS 10 Hz
+  CHECK(n.at(0x030) == 200);  // PEN
+  CHECK(n.at(0x040) == 400);  // SKIN at 20 Hz
+  std::size_t images = 0;
+  for (const auto& im : t.images) images += im.redump ? 0 : 1;
+  CHECK(images == 10);  // 0.5 images/s
+  for (const auto& p : t.packets) {
+    if (p.apid == 0x010 || p.apid == 0x070) CHECK(p.vc == 0);
+    if (p.apid == 0x060) CHECK(p.vc == 1);
+    if (p.apid >= 0x020 && p.apid <= 0x040) CHECK(p.vc == 2);
+  }
+  // Playback is out of order across APIDs: SCLK goes backwards somewhere on VC 2.
+  bool backwards = false;
+  std::uint64_t last = 0;
+  for (const auto& p : t.packets) {
+    if (p.vc != 2) continue;
+    backwards = backwards || p.sclk_ticks < last;
+    last = p.sclk_ticks;
+  }
+  CHECK(backwards);
+  // Playback is older than the pass: every VC 2 sample precedes the first real-time sample.
+  std::int64_t first_rt = INT64_MAX;
+  for (const auto& s : t.samples)
+    if (s.vc == 0) first_rt = std::min(first_rt, s.t_tai_ns);
+  for (const auto& s : t.samples)
+    if (s.stream == "IMU_A") REQUIRE(s.t_tai_ns < first_rt + 15'000'000'000ll);
+}
+
+TEST_CASE("ground truth: spin states, grains in view, laser line on the bed", "[emulator]") {
+  PassEmulator emu(tiny());
+  emu.run_to_bytes();
+  const auto& t = emu.truth();
+  CHECK(t.spin_states.size() == 1000);  // IMU_A at 100 Hz over 10 s
+  const auto& s0 = t.spin_states.front();
+  CHECK(s0.omega_BN_B.x() == Approx(0.25 * 2 * M_PI / 60));
+  bool led = false, laser = false;
+  for (const auto& im : t.images) {
+    if (im.illumination == 0x01) {
+      led = true;
+      int in_view = 0;
+      for (const auto& g : im.grains) {
+        in_view += g.in_view ? 1 : 0;
+        CHECK(g.diameter_m >= 0.001);
+        CHECK(g.diameter_m <= 0.010);
+      }
+      CHECK(in_view > 0);
+    } else {
+      laser = true;
+      REQUIRE(im.laser_line.size() > 50);
+      for (const auto& p : im.laser_line)
+        CHECK(p.position_B.z() == Approx(t.bed.height_m(p.position_B.x(), p.position_B.y())));
+    }
+  }
+  CHECK(led);
+  CHECK(laser);
+}
+
+TEST_CASE("the same seed gives the same stream; write_to_file writes it", "[emulator]") {
+  PassEmulator a(tiny()), b(tiny());
+  const auto bytes = a.run_to_bytes();
+  const auto path = std::filesystem::temp_directory_path() / "aosat_pass_emulator_test.cadu";
+  b.write_to_file(path);
+  std::ifstream in(path, std::ios::binary);
+  std::vector<std::uint8_t> file((std::istreambuf_iterator<char>(in)), {});
+  CHECK(file == bytes);
+  std::filesystem::remove(path);
+}
