@@ -169,7 +169,7 @@ int cmd_twin(int argc, char** argv) {
     H5mdOptions hopt;
     hopt.write_velocity = out.velocity;
     hopt.write_omega = out.omega;
-    H5mdWriter writer(o.out, grains, scene.lab.chamber.min_B, scene.lab.chamber.max_B, hopt);
+    H5mdWriter writer(o.out, grains, scene.box_min_B_m, scene.box_max_B_m, hopt);
     writer.set_parameter("scene_toml", scene.text);
     writer.set_parameter("scene_file", o.scene);
     writer.set_parameter("dt_s", std::to_string(dt));

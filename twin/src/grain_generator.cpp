@@ -1,5 +1,6 @@
 #include "aosat/twin/grain_generator.hpp"
 
+#include <Eigen/Geometry>
 #include <algorithm>
 #include <cmath>
 #include <numbers>
@@ -246,6 +247,83 @@ GrainSample generate_gas(const GasDef& def, GeneratorReport* report) {
   rep.simulated_mass_kg = g.total_mass_kg();
   if (report) *report = rep;
   return g;
+}
+
+}  // namespace aosat::twin
+
+// ---- settled beds ---------------------------------------------------------------------------
+namespace aosat::twin {
+
+double mean_speed_m_s(const Engine& e) {
+  const auto& v = e.velocities_B();
+  if (v.empty()) return 0;
+  double s = 0;
+  for (const auto& x : v) s += x.norm();
+  return s / double(v.size());
+}
+
+void measure_bed(const Engine& e, const Eigen::Vector3d& lo, const Eigen::Vector3d& hi,
+                 double& height, double& packing) {
+  const auto& r = e.positions_B();
+  const auto& rad = e.radii_m();
+  double dmax = 0, solid = 0;
+  for (double x : rad) {
+    dmax = std::max(dmax, 2 * x);
+    solid += 4.0 / 3.0 * std::numbers::pi * x * x * x;
+  }
+  // Column tops on a grid of cells one largest diameter wide; the bed height is their median
+  // (robust to a few grains resting on top of the surface).
+  const int nx = std::max(1, int((hi.x() - lo.x()) / std::max(dmax, 1e-9)));
+  const int ny = std::max(1, int((hi.y() - lo.y()) / std::max(dmax, 1e-9)));
+  std::vector<double> top(static_cast<std::size_t>(nx * ny), lo.z());
+  for (std::size_t i = 0; i < r.size(); ++i) {
+    const int cx = std::clamp(int((r[i].x() - lo.x()) / (hi.x() - lo.x()) * nx), 0, nx - 1);
+    const int cy = std::clamp(int((r[i].y() - lo.y()) / (hi.y() - lo.y()) * ny), 0, ny - 1);
+    auto& t = top[static_cast<std::size_t>(cy * nx + cx)];
+    t = std::max(t, r[i].z() + rad[i]);
+  }
+  std::nth_element(top.begin(), top.begin() + top.size() / 2, top.end());
+  height = top[top.size() / 2] - lo.z();
+  const double area = (hi.x() - lo.x()) * (hi.y() - lo.y());
+  packing = height > 0 ? solid / (area * height) : 0;
+}
+
+SettleReport settle_bed(Engine& e, const Eigen::Vector3d& lo, const Eigen::Vector3d& hi,
+                        const SettleCriteria& c) {
+  SettleReport rep;
+  double dsum = 0;
+  for (double x : e.radii_m()) dsum += 2 * x;
+  const double d_mean = e.grain_count() ? dsum / double(e.grain_count()) : 0;
+  const Eigen::Vector3d floor_centre(0.5 * (lo.x() + hi.x()), 0.5 * (lo.y() + hi.y()), lo.z());
+  const double dt = e.dt_s();
+  const auto every = std::max<std::uint64_t>(1, std::uint64_t(std::llround(c.check_every_s / dt)));
+  const double t_end = e.time_s() + c.max_time_s;
+  bool holding = false;
+  std::vector<Eigen::Vector3d> hold_start;
+  while (e.time_s() < t_end) {
+    e.step(every);
+    const Eigen::Vector3d w = e.spin_at(e.time_s()).omega_BN_B_rad_s;
+    rep.field_m_s2 = w.cross(w.cross(floor_centre)).norm();
+    rep.threshold_m_s = c.speed_factor * std::sqrt(rep.field_m_s2 * d_mean);
+    rep.mean_speed_m_s = mean_speed_m_s(e);
+    if (rep.mean_speed_m_s < rep.threshold_m_s) {
+      if (!holding) {
+        holding = true;
+        rep.settled_at_s = e.time_s();
+        hold_start = e.positions_B();
+      } else if (e.time_s() - rep.settled_at_s >= c.hold_s) {
+        rep.max_creep_m = 0;
+        for (std::size_t i = 0; i < hold_start.size(); ++i)
+          rep.max_creep_m = std::max(rep.max_creep_m, (e.positions_B()[i] - hold_start[i]).norm());
+        rep.settled = true;
+        break;
+      }
+    } else {
+      holding = false;
+    }
+  }
+  measure_bed(e, lo, hi, rep.bed_height_m, rep.packing_fraction);
+  return rep;
 }
 
 }  // namespace aosat::twin

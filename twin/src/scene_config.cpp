@@ -43,10 +43,6 @@ int material_index(const Table& t, std::string_view key, const std::vector<std::
   t.fail(key, "unknown material '" + name + "' (materials: " + known + ")");
 }
 
-Eigen::Vector3d vec3_in_chamber(const Table& t, std::string_view key, const Eigen::Vector3d& d) {
-  return t.vec3_or(key, d);
-}
-
 }  // namespace
 
 Scene parse_scene(const std::string& text, const std::string& source_name,
@@ -135,14 +131,45 @@ Scene parse_scene(const std::string& text, const std::string& source_name,
   }
 
   // Walls from the geometry, all of one material.
+  // [walls] box_min_m / box_max_m: a smaller closed box inside the chamber (test and benchmark
+  // scenes); it has the six planes only, no taxels, vibrators or penetrometer.
   int wall_material = 0;
+  bool custom_box = false;
+  Eigen::Vector3d box_lo = s.lab.chamber.min_B, box_hi = s.lab.chamber.max_B;
   if (auto t = root.sub_if("walls")) {
-    t->allow_only({"material"});
+    t->allow_only({"material", "box_min_m", "box_max_m"});
     wall_material = material_index(*t, "material", s.material_names, 0);
+    if (t->has("box_min_m") != t->has("box_max_m"))
+      t->fail(t->has("box_min_m") ? "box_max_m" : "box_min_m", "give both box_min_m and box_max_m");
+    if (t->has("box_min_m")) {
+      custom_box = true;
+      box_lo = t->vec3("box_min_m");
+      box_hi = t->vec3("box_max_m");
+      for (int a = 0; a < 3; ++a)
+        if (!(box_hi[a] > box_lo[a])) t->fail("box_max_m", "must be above box_min_m on every axis");
+    }
   }
-  add_chamber_walls(s.engine, s.lab, static_cast<MaterialId>(wall_material));
+  s.box_min_B_m = box_lo;
+  s.box_max_B_m = box_hi;
+  if (custom_box) {
+    const std::pair<const char*, Eigen::Vector3d> faces[] = {
+        {"floor", Eigen::Vector3d::UnitZ()},      {"ceiling", -Eigen::Vector3d::UnitZ()},
+        {"wall_x_min", Eigen::Vector3d::UnitX()}, {"wall_x_max", -Eigen::Vector3d::UnitX()},
+        {"wall_y_min", Eigen::Vector3d::UnitY()}, {"wall_y_max", -Eigen::Vector3d::UnitY()}};
+    for (const auto& [name, n] : faces) {
+      PlaneWallDef w;
+      w.name = name;
+      w.normal_B = n;
+      w.point_B = n.sum() > 0 ? box_lo : box_hi;
+      w.material = static_cast<MaterialId>(wall_material);
+      s.engine.planes.push_back(w);
+    }
+  } else {
+    add_chamber_walls(s.engine, s.lab, static_cast<MaterialId>(wall_material));
+  }
   if (auto t = root.sub_if("penetrometer")) {
     t->allow_only({"t_s", "extension_m"});
+    if (custom_box) t->fail("t_s", "no penetrometer in a [walls] box_min_m/box_max_m scene");
     auto ts = t->numbers("t_s");
     auto ext = t->numbers("extension_m");
     if (ts.size() != ext.size() || ts.empty())
@@ -241,12 +268,12 @@ Scene parse_scene(const std::string& text, const std::string& source_name,
       const auto seed = t.integer_or("seed", 1);
       if (seed < 0) t.fail("seed", "must be >= 0");
       gas.seed = static_cast<std::uint64_t>(seed);
-      gas.region_lo_B_m = vec3_in_chamber(t, "region_min_m", s.lab.chamber.min_B);
-      gas.region_hi_B_m = vec3_in_chamber(t, "region_max_m", s.lab.chamber.max_B);
+      gas.region_lo_B_m = t.vec3_or("region_min_m", box_lo);
+      gas.region_hi_B_m = t.vec3_or("region_max_m", box_hi);
       for (int a = 0; a < 3; ++a) {
-        if (gas.region_lo_B_m[a] < s.lab.chamber.min_B[a] - 1e-12)
+        if (gas.region_lo_B_m[a] < box_lo[a] - 1e-12)
           t.fail("region_min_m", "region leaves the chamber");
-        if (gas.region_hi_B_m[a] > s.lab.chamber.max_B[a] + 1e-12)
+        if (gas.region_hi_B_m[a] > box_hi[a] + 1e-12)
           t.fail("region_max_m", "region leaves the chamber");
         if (!(gas.region_hi_B_m[a] > gas.region_lo_B_m[a]))
           t.fail("region_max_m", "must be above region_min_m on every axis");
@@ -331,8 +358,9 @@ GrainSample build_grains(const Scene& s, GeneratorReport* report) {
     for (auto& v : out.velocity_B_m_s) v.setZero();
     for (auto& w : out.omega_B_rad_s) w.setZero();
   }
+  const geometry::Box box{s.box_min_B_m, s.box_max_B_m};
   for (std::size_t i = 0; i < out.size(); ++i)
-    if (!s.lab.chamber.contains(out.position_B_m[i]))
+    if (!box.contains(out.position_B_m[i]))
       throw config::ConfigError(g.file.string() + ": grain id " + std::to_string(out.id[i]) +
                                 " lies outside the chamber (is offset_m right?)");
   return out;

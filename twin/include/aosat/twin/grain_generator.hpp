@@ -91,3 +91,40 @@ class Rng {
 };
 
 }  // namespace aosat::twin
+
+// ---- settled beds (needs the engine) --------------------------------------------------------
+#include "aosat/twin/engine.hpp"
+
+namespace aosat::twin {
+
+// A bed is settled when the mean grain speed stays below speed_factor * sqrt(g d_mean) for
+// hold_s (no creep), g the field at the floor centre (|omega x (omega x r)|), d_mean the mean
+// diameter. Checked every check_every_s of simulated time.
+struct SettleCriteria {
+  double speed_factor = 1e-3;
+  double hold_s = 2.0;
+  double max_time_s = 600.0;
+  double check_every_s = 0.2;
+};
+
+struct SettleReport {
+  bool settled = false;
+  double settled_at_s = 0;    // start of the hold that passed
+  double mean_speed_m_s = 0;  // at the end
+  double threshold_m_s = 0;
+  double field_m_s2 = 0;        // at the floor centre
+  double max_creep_m = 0;       // largest grain displacement during the hold
+  double bed_height_m = 0;      // median column top above the floor
+  double packing_fraction = 0;  // solid volume / (floor area x bed height)
+};
+
+// Steps the engine until settled or max_time_s; box = the closed box of the grains (the floor is
+// box_lo.z, +Z up: the ICD chamber with the spin about +X puts the floor farthest from the axis).
+SettleReport settle_bed(Engine& engine, const Eigen::Vector3d& box_lo_B_m,
+                        const Eigen::Vector3d& box_hi_B_m, const SettleCriteria& criteria = {});
+// Bed height and packing fraction of the engine's grains at the current state.
+void measure_bed(const Engine& engine, const Eigen::Vector3d& box_lo_B_m,
+                 const Eigen::Vector3d& box_hi_B_m, double& bed_height_m, double& packing_fraction);
+double mean_speed_m_s(const Engine& engine);
+
+}  // namespace aosat::twin

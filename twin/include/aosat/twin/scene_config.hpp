@@ -49,6 +49,9 @@ struct Scene {
   std::filesystem::path file;  // where it was read from ("" for text)
   std::string text;            // the TOML text, stored in outputs and checkpoints
   geometry::Laboratory lab;
+  // The closed box the grains live in: the chamber, or [walls] box_min_m/box_max_m.
+  Eigen::Vector3d box_min_B_m = Eigen::Vector3d::Zero();
+  Eigen::Vector3d box_max_B_m = Eigen::Vector3d::Zero();
   EngineDef engine;
   GrainsConfig grains;
   OutputConfig output;
