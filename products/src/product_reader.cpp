@@ -103,6 +103,8 @@ ProductSummary read_summary(const std::filesystem::path& path) {
     out.station = h5::read_attr_string(file, "station");
     out.software_version = h5::read_attr_string(file, "software_version");
     out.dictionary = h5::read_attr_string(file, "dictionary");
+    if (h5::has_attr(file, "tai_minus_utc_s"))
+      out.tai_minus_utc_s = h5::read_attr_i64(file, "tai_minus_utc_s");
     summarize_streams(file, "/telemetry", out);
     summarize_streams(file, "/events", out);
     bool any = false;

@@ -105,6 +105,7 @@ struct ProductSummary {
   bool complete = false;
   bool opened_swmr = false;  // a crashed writer left the file flagged: read via SWMR
   std::string pass_id, station, software_version, dictionary;
+  std::int64_t tai_minus_utc_s = 37;
   std::int64_t start_tai_ns = 0, stop_tai_ns = 0;  // coverage of sample/image TAI (0 if none)
   std::vector<StreamSummary> streams;              // only streams with samples
   std::uint64_t images = 0;
