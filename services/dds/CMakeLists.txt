@@ -9,5 +9,10 @@ target_include_directories(aosat_dds PUBLIC include)
 target_link_libraries(aosat_dds PUBLIC aosat_dds_types aosat_common CycloneDDS::ddsc)
 aosat_embed_text(aosat_dds qos_toml "${PROJECT_SOURCE_DIR}/configs/qos.toml")
 
+# Decoded telemetry (ingest types) <-> topics: used by the daemons and the checking subscribers.
+add_library(aosat_dds_telemetry src/telemetry_bridge.cpp)
+target_include_directories(aosat_dds_telemetry PUBLIC include)
+target_link_libraries(aosat_dds_telemetry PUBLIC aosat_dds aosat_ingest)
+
 add_executable(aosat-dds-probe tools/dds_probe.cpp)
 target_link_libraries(aosat-dds-probe PRIVATE aosat_dds)
