@@ -56,6 +56,8 @@ void PassConfig::validate() const {
   check(raw_image_every >= 1, "raw_image_every", ">= 1");
   check(grains <= 5000, "grains", "<= 5000");
   check(playback_chunk_packets >= 1, "playback_chunk_packets", ">= 1");
+  check(!faults || !faults->truncate_to_bytes, "faults.truncate_to_bytes",
+        "unset (cut the stream yourself)");
 }
 
 PassConfig parse_pass_config(const std::string& toml_text, const std::string& source_name) {
@@ -169,6 +171,9 @@ struct PassEmulator::Impl {
   bool vc1_turn = true;
   std::function<void(double)> progress_cb;
   int last_percent = -1;
+  std::optional<FaultInjector> injector;
+  FaultReport fault_report;
+  std::size_t damaged_bytes_out = 0;
 
   explicit Impl(PassConfig c) : cfg(std::move(c)) {
     cfg.validate();
@@ -181,6 +186,23 @@ struct PassEmulator::Impl {
     if (cfg.pass_number > 1) select_redumps();
     store_order = {kApidImuA, kApidImuB, kApidAdcs, kApidPen, kApidSkin, kApidEvent};
     chunk_left = cfg.playback_chunk_packets;
+    if (cfg.faults) injector.emplace(*cfg.faults);
+  }
+
+  // Damages a chunk of whole CADUs in place and accumulates the report.
+  void damage(std::vector<std::uint8_t>& out, std::size_t start) {
+    if (!injector || out.size() == start) return;
+    FaultReport r;
+    std::vector<std::uint8_t> bad = injector->apply({out.data() + start, out.size() - start}, r);
+    for (auto fate : r.cadus) {
+      fate.out_offset += damaged_bytes_out;
+      fault_report.cadus.push_back(fate);
+    }
+    fault_report.garbage_bytes += r.garbage_bytes;
+    fault_report.bits_flipped += r.bits_flipped;
+    damaged_bytes_out += bad.size();
+    out.resize(start);
+    out.insert(out.end(), bad.begin(), bad.end());
   }
 
   void build_models() {
@@ -536,6 +558,7 @@ bool PassEmulator::next_chunk(std::vector<std::uint8_t>& out, std::size_t max_by
   while (out.size() - start < max_bytes) {
     if (!impl_->next_frame(out)) break;
   }
+  impl_->damage(out, start);
   return !impl_->finished || out.size() > start;
 }
 
@@ -576,6 +599,10 @@ void PassEmulator::set_progress_callback(std::function<void(double)> callback) {
 
 const PassTruth& PassEmulator::truth() const {
   return impl_->truth;
+}
+
+const FaultReport& PassEmulator::fault_report() const {
+  return impl_->fault_report;
 }
 
 }  // namespace aosat::emulator

@@ -175,3 +175,20 @@ TEST_CASE("the same seed gives the same stream; write_to_file writes it", "[emul
   CHECK(file == bytes);
   std::filesystem::remove(path);
 }
+
+TEST_CASE("fault settings pass through to the FaultInjector", "[emulator][faults]") {
+  PassConfig c = tiny();
+  const auto clean = PassEmulator(c).run_to_bytes();
+  FaultConfig f;
+  f.seed = 3;
+  f.bit_error_rate = 1e-5;
+  c.faults = f;
+  PassEmulator emu(c);
+  const auto damaged = emu.run_to_bytes();
+  CHECK(emu.fault_report().cadus.size() == emu.truth().cadus);
+  CHECK(emu.fault_report().bits_flipped > 0);
+  CHECK(damaged.size() == clean.size());
+  CHECK(damaged != clean);
+  c.faults->truncate_to_bytes = 1000;
+  CHECK_THROWS_WITH(PassEmulator(c), Catch::Contains("truncate_to_bytes"));
+}

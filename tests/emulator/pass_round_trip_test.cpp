@@ -212,3 +212,30 @@ TEST_CASE("a second pass re-dumping the first pass's playback is suppressed as d
   CHECK(fresh.sink.images.size() == t2.images_redumped);
   CHECK(fresh.stats.rejects(RejectCause::kDuplicate) == 0);
 }
+
+TEST_CASE("a clock jump in the pass splits the time correlation; each side maps to true TAI",
+          "[round_trip][time]") {
+  emulator::PassConfig c = short_pass();
+  c.clock_jump = true;
+  c.clock_jump_at_s = 15.0;  // between the TIMECORR points at 10 s and 20 s
+  c.clock_jump_s = 0.5;
+  emulator::PassEmulator emu(c);
+  const auto bytes = emu.run_to_bytes();
+  Decoded d;
+  decode(bytes, d);
+  REQUIRE(d.fit.segments.size() == 2);
+  CHECK(d.fit.segments[0].points == 2);
+  CHECK(d.fit.segments[1].points == 2);
+  // Samples on either side of the gap between the two segments' points map within the SCLK
+  // quantisation; inside the gap (10 s .. 20 s) the jump time is unknown to the ground.
+  const auto& clk = emu.truth().clock;
+  std::size_t checked = 0;
+  for (const auto& s : emu.truth().samples) {
+    if (s.stream != "IMU_A") continue;
+    const double t_s = double(s.t_tai_ns - clk.pass_start_tai_ns) * 1e-9;
+    if (t_s > 10.0 && t_s < 20.0) continue;
+    CHECK(std::abs(d.fit.to_tai_ns(s.sclk_ticks) - s.t_tai_ns) < 60000);
+    ++checked;
+  }
+  CHECK(checked > 1000);
+}

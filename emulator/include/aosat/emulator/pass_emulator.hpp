@@ -8,9 +8,11 @@
 #include <filesystem>
 #include <functional>
 #include <memory>
+#include <optional>
 #include <string>
 #include <vector>
 
+#include "aosat/emulator/fault_injection.hpp"
 #include "aosat/emulator/truth.hpp"
 
 namespace aosat::emulator {
@@ -44,6 +46,9 @@ struct PassConfig {
   std::uint32_t grains = 60;          // grains rendered in LED images
   bool realtime_events = true;        // events of the pass time also on VC 0
   std::uint32_t playback_chunk_packets = 20;  // store dump granularity per APID
+  // Channel faults applied to the CADU stream as it is produced (FaultInjector, seeded);
+  // truncate_to_bytes is not supported here (cut the stream yourself).
+  std::optional<FaultConfig> faults;
 
   void validate() const;  // throws std::invalid_argument naming the parameter and the bound
 };
@@ -77,6 +82,9 @@ class PassEmulator {
 
   // Grows as the pass runs; complete once done().
   const PassTruth& truth() const;
+  // With PassConfig::faults: what the injector did to every CADU so far (offsets in the
+  // damaged stream as delivered).
+  const FaultReport& fault_report() const;
 
  private:
   struct Impl;
