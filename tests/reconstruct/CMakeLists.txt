@@ -5,3 +5,6 @@ aosat_add_test(reconstruct_grains_tests SOURCES grains_test.cpp
                LIBS aosat_reconstruct aosat_geometry)
 target_include_directories(reconstruct_grains_tests PRIVATE ${CMAKE_CURRENT_SOURCE_DIR})
 aosat_add_test(reconstruct_track_metrics_tests SOURCES track_metrics_test.cpp LIBS aosat_reconstruct)
+aosat_add_test(reconstruct_laser_profile_tests SOURCES laser_profile_test.cpp
+               LIBS aosat_reconstruct aosat_geometry)
+target_include_directories(reconstruct_laser_profile_tests PRIVATE ${CMAKE_CURRENT_SOURCE_DIR})
