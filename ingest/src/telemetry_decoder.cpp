@@ -335,6 +335,7 @@ struct TelemetryDecoder::Impl {
     per_apid[def.apid] += r.segments;
     ++stats.images_out;
     r.image->t_tai_ns = tai(r.image->sclk_ticks);
+    r.image->from.packet_hash = r.content_hash;  // the duplicate key's hash, for archives
     sink.on_image(*r.image);
   }
 

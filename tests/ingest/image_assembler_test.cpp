@@ -157,3 +157,16 @@ TEST_CASE("an image dumped again is a duplicate, counted once", "[image][duplica
   CHECK(fx.sink.images.size() == 1);
   CHECK(fx.dec.stats().rejects(RejectCause::kDuplicate) == 1);
 }
+
+TEST_CASE("an image's provenance hash is its duplicate key, so archives can seed it",
+          "[image][duplicate]") {
+  Fixture first;
+  first.feed(raw_image_segments(0));
+  REQUIRE(first.sink.images.size() == 1);
+  const auto& im = first.sink.images[0];
+  Fixture later;
+  later.dec.duplicate_filter().seed({0x060, im.sclk_ticks, im.from.packet_hash});
+  later.feed(raw_image_segments(0));
+  CHECK(later.sink.images.empty());
+  CHECK(later.dec.stats().rejects(RejectCause::kDuplicate) == 1);
+}

@@ -51,7 +51,8 @@ struct Provenance {
   std::uint8_t vc = 0;
   bool playback = false;  // true for VC 1 and 2 (on-board store), false for real-time VC 0
   std::uint16_t sequence_count = 0;
-  // Stable 64-bit hash of the packet data field (FNV-1a, see DuplicateFilter); with the APID and
+  // Stable 64-bit hash of the packet data field (FNV-1a, see DuplicateFilter; for an image, over
+  // all its segments' data fields in order); with the APID and
   // SCLK it is the duplicate key, so an archive can seed the filter of a later pass from it.
   std::uint64_t packet_hash = 0;
 };
