@@ -1,5 +1,7 @@
 #include "image_assembler.hpp"
 
+#include <algorithm>
+
 #include "aosat/ingest/telemetry_decoder.hpp"
 
 namespace aosat::ingest {
@@ -104,7 +106,8 @@ ImageAssembler::Result ImageAssembler::push(const PacketDef& def, const SpacePac
               flags == kSeqUnsegmented);
       return r;
     }
-    im.bytes.reserve(st.total_bytes);
+    // Reserve no more than a raw 640 x 480 frame up front: total_bytes comes from the link.
+    im.bytes.reserve(std::min<std::size_t>(st.total_bytes, 640 * 480));
     im.bytes.assign(body + pos, body + body_size);
     st.mode = Mode::kAssembling;
     st.hash = segment_hash;
