@@ -237,7 +237,11 @@ struct PassEmulator::Impl {
     }
   }
 
-  double sample_time(double t_packet, std::size_t i) const { return t_packet + i * kGroupPeriodS; }
+  // Sample i of a group is taken at the packet's SCLK + i * period (SCLK time, ICD 4): in TAI
+  // the spacing is the period divided by the SCLK rate.
+  double sample_time(double t_packet, std::size_t i) const {
+    return t_packet + static_cast<double>(i) * kGroupPeriodS / (1.0 + cfg.sclk_drift_ppm * 1e-6);
+  }
 
   void fill_truth_times(EncodedPacket& p, double t_packet, double period_s) {
     for (std::size_t i = 0; i < p.samples.size(); ++i)
@@ -290,8 +294,7 @@ struct PassEmulator::Impl {
       for (int imu = 0; imu < 2; ++imu) {
         std::vector<ImuSample> s;
         for (int i = 0; i < kGroupSamples; ++i) {
-          // Sample i is taken at the packet's SCLK + i * period (SCLK time; ICD 4).
-          const double ti = t + i * kGroupPeriodS / (1.0 + cfg.sclk_drift_ppm * 1e-6);
+          const double ti = sample_time(t, static_cast<std::size_t>(i));
           s.push_back(ins.imu(imu, ti));
           if (imu == 0) {
             SpinState st;
@@ -305,7 +308,7 @@ struct PassEmulator::Impl {
         }
         EncodedPacket p =
             encode_imu(rec_seq, imu == 0 ? kApidImuA : kApidImuB, sclk, kGroupPeriodUs, s);
-        fill_truth_times(p, t, kGroupPeriodS);
+        fill_truth_times(p, t, kGroupPeriodS / (1.0 + cfg.sclk_drift_ppm * 1e-6));
         store[p.apid].push_back({ready, std::move(p), false});
       }
       {
@@ -317,7 +320,7 @@ struct PassEmulator::Impl {
         std::vector<PenSample> s;
         for (int i = 0; i < kGroupSamples; ++i) s.push_back(ins.pen(sample_time(t, i)));
         EncodedPacket p = encode_pen(rec_seq, sclk, kGroupPeriodUs, s);
-        fill_truth_times(p, t, kGroupPeriodS);
+        fill_truth_times(p, t, kGroupPeriodS / (1.0 + cfg.sclk_drift_ppm * 1e-6));
         store[kApidPen].push_back({ready, std::move(p), false});
       }
     }

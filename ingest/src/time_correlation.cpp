@@ -3,11 +3,29 @@
 // whose residual from the segment in force is far above the fit noise is a clock jump and starts
 // a new segment (the approach of CCSDS 301.0-B time correlation: a linear fit between resets).
 #include <cmath>
+#include <cstdint>
 #include <limits>
 
 #include "aosat/ingest/telemetry.hpp"
 
 namespace aosat::ingest {
+
+namespace {
+// TAI values come from the link: differences and sums wrap (two's complement) instead of
+// overflowing (UB) when a corrupted point holds an absurd value; for real values they are exact.
+std::int64_t wrap_sub(std::int64_t a, std::int64_t b) {
+  return static_cast<std::int64_t>(static_cast<std::uint64_t>(a) - static_cast<std::uint64_t>(b));
+}
+std::int64_t wrap_add(std::int64_t a, std::int64_t b) {
+  return static_cast<std::int64_t>(static_cast<std::uint64_t>(a) + static_cast<std::uint64_t>(b));
+}
+// llround of a finite double, clamped into the int64 range.
+std::int64_t round_ns(double x) {
+  if (!(x > -9.2e18)) return INT64_MIN / 2;
+  if (!(x < 9.2e18)) return INT64_MAX / 2;
+  return static_cast<std::int64_t>(std::llround(x));
+}
+}  // namespace
 
 std::int64_t TimeCorrelation::to_tai_ns(std::uint64_t sclk_ticks) const {
   if (segments.empty()) return 0;
@@ -30,7 +48,7 @@ std::int64_t TimeCorrelation::to_tai_ns(std::uint64_t sclk_ticks) const {
       (sclk_ticks >= best->sclk0_ticks ? double(sclk_ticks - best->sclk0_ticks)
                                        : -double(best->sclk0_ticks - sclk_ticks)) /
       65536.0;
-  return best->tai0_ns + static_cast<std::int64_t>(std::llround(dt_sclk_s * best->rate * 1e9));
+  return wrap_add(best->tai0_ns, round_ns(dt_sclk_s * best->rate * 1e9));
 }
 
 TimeCorrelationFitter::TimeCorrelationFitter(TimeCorrelationSettings settings)
@@ -50,8 +68,9 @@ bool TimeCorrelationFitter::add(const TimeCorrelationPoint& point) {
     const auto& seg = fit_.segments.back();
     const auto& pts = points_.back();
     const double dt_s = sclk_diff_s(point.sclk_ticks, seg.sclk0_ticks);
-    const double predicted_ns = double(seg.tai0_ns) + dt_s * seg.rate * 1e9;
-    const double residual_ns = std::abs(double(point.tai_ns) - predicted_ns);
+    // Relative to tai0 so the large absolute TAI does not cost precision.
+    const double residual_ns =
+        std::abs(double(wrap_sub(point.tai_ns, seg.tai0_ns)) - dt_s * seg.rate * 1e9);
     double allowed_ns =
         std::max(settings_.jump_threshold_ns, settings_.jump_sigma * seg.rms_residual_ns);
     // With one point the rate is not yet known: allow the largest drift the ICD permits.
@@ -80,13 +99,13 @@ void TimeCorrelationFitter::refit(std::size_t index) {
   double sx = 0, sy = 0;
   for (const auto& p : pts) {
     sx += sclk_diff_s(p.sclk_ticks, sclk0);
-    sy += double(p.tai_ns - tai_ref);
+    sy += double(wrap_sub(p.tai_ns, tai_ref));
   }
   const double mx = sx / n, my = sy / n;
   double sxx = 0, sxy = 0;
   for (const auto& p : pts) {
     const double dx = sclk_diff_s(p.sclk_ticks, sclk0) - mx;
-    const double dy = double(p.tai_ns - tai_ref) - my;
+    const double dy = double(wrap_sub(p.tai_ns, tai_ref)) - my;
     sxx += dx * dx;
     sxy += dx * dy;
   }
@@ -94,7 +113,7 @@ void TimeCorrelationFitter::refit(std::size_t index) {
   if (pts.size() >= 2 && sxx > 0) rate_ns_per_s = sxy / sxx;
   const double a_ns = my - rate_ns_per_s * mx;  // fitted TAI at sclk0, relative to tai_ref
   seg.sclk0_ticks = sclk0;
-  seg.tai0_ns = tai_ref + static_cast<std::int64_t>(std::llround(a_ns));
+  seg.tai0_ns = wrap_add(tai_ref, round_ns(a_ns));
   seg.rate = rate_ns_per_s / 1e9;
   seg.points = static_cast<std::uint32_t>(pts.size());
   seg.sclk_first_ticks = pts.front().sclk_ticks;
@@ -103,8 +122,8 @@ void TimeCorrelationFitter::refit(std::size_t index) {
   for (const auto& p : pts) {
     seg.sclk_first_ticks = std::min(seg.sclk_first_ticks, p.sclk_ticks);
     seg.sclk_last_ticks = std::max(seg.sclk_last_ticks, p.sclk_ticks);
-    const double r =
-        double(p.tai_ns - tai_ref) - (a_ns + rate_ns_per_s * sclk_diff_s(p.sclk_ticks, sclk0));
+    const double r = double(wrap_sub(p.tai_ns, tai_ref)) -
+                     (a_ns + rate_ns_per_s * sclk_diff_s(p.sclk_ticks, sclk0));
     ss += r * r;
   }
   seg.rms_residual_ns = std::sqrt(ss / n);
