@@ -28,28 +28,47 @@ struct ContactFlags {
   bool hertz, tangential, rolling, twisting, cohesion;
 };
 
+// The normal dashpot force jumps at the start and end of a contact (c v_n at zero overlap), which
+// a point-evaluated leapfrog resolves only to O(dt) and with a jitter that depends on where in
+// the step the contact ends. The dashpot term is therefore averaged over the step interval
+// [t - dt/2, t + dt/2] with the overlap taken linear in time (d(t) = d + v_n (t - t_k)): weight
+// = fraction of the interval in contact. The elastic term stays point-evaluated (it is
+// continuous, and keeps the scheme symplectic for e_n = 1). in.overlap may be <= 0 here: a
+// contact that begins or ended within half a step still gets its share of the dashpot.
 inline ContactOutput evaluate_contact(const PairRuntime& pr, const ContactFlags& fl,
                                       const ContactInput& in, double dt, Vec3& s, Vec3& theta_r,
                                       double& theta_t) {
   using namespace kernels;
   const double v_n = in.v_rel.dot(in.n);  // closing speed
+  const double half = 0.5 * dt * std::abs(v_n);
+  const bool touching = in.overlap > 0.0;
+  double weight = 1.0;  // fraction of the step interval in contact
+  double d_quarter = touching ? std::sqrt(std::sqrt(in.overlap)) : 0.0;  // Hertz overlap^(1/4)
+  if (in.overlap < half) {
+    const double d_max = in.overlap + half;  // largest overlap over the interval
+    weight = d_max / (2.0 * half);
+    d_quarter = std::sqrt(std::sqrt(d_max)) / 1.25;  // mean of d^(1/4) over the part in contact
+  }
   double f_n, c_n, k_n;
   if (fl.hertz) {
     const double k_h = hertz_stiffness(pr.p.e_star_pa, in.r_star);
-    f_n = normal_hertz_n(in.overlap, v_n, k_h, in.m_red, pr.p.hertz_alpha);
+    const double el = touching ? k_h * in.overlap * std::sqrt(in.overlap) : 0.0;
+    f_n = el + weight * pr.p.hertz_alpha * std::sqrt(in.m_red * k_h) * d_quarter * v_n;
     k_n = pr.k_ref;
     c_n = pr.damp_ref * std::sqrt(k_n * in.m_red);
   } else {
     k_n = pr.p.k_n_n_per_m;
     c_n = pr.damp_n * std::sqrt(k_n * in.m_red);
-    f_n = normal_linear_n(in.overlap, v_n, k_n, c_n);
+    f_n = (touching ? k_n * in.overlap : 0.0) + weight * c_n * v_n;
   }
   double f_total = f_n;
-  if (fl.cohesion && pr.cohesive) f_total -= cohesion_force_n(pr.p.surface_energy_j_m2, in.r_star);
+  if (touching && fl.cohesion && pr.cohesive)
+    f_total -= cohesion_force_n(pr.p.surface_energy_j_m2, in.r_star);
   ContactOutput out;
   out.force_i = -f_total * in.n;
   out.torque_i.setZero();
   out.torque_j.setZero();
+  if (!touching) return out;  // dashpot share only: no friction, no history
   const double load = f_n > 0.0 ? f_n : 0.0;
   if (fl.tangential) {
     const Vec3 v_t = in.v_rel - v_n * in.n;

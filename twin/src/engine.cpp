@@ -78,7 +78,6 @@ void Engine::Impl::build_pair_table() {
       PairRuntime pr;
       if (c.law == NormalLaw::hertz) {
         p.hertz_alpha = kernels::hertz_alpha_for_restitution(p.e_n);
-        pr.hertz_duration = kernels::hertz_dimensionless_collision(p.hertz_alpha).duration;
       }
       pr.p = p;
       pr.damp_n = damp(p.e_n);
@@ -97,17 +96,18 @@ double Engine::Impl::pair_contact_time(MaterialId a, double m_a, double r_a, Mat
   const PairRuntime& pr = pair(a, b);
   const double m_red = wall ? m_a : m_a * m_b / (m_a + m_b);
   const double r_star = wall ? r_a : r_a * r_b / (r_a + r_b);
+  // The undamped (elastic) contact time: damping lengthens a contact but does not make the
+  // spring any stiffer, and sizing dt on the undamped time keeps strongly damped contacts
+  // (e_n -> 0.05) as well resolved as elastic ones.
   double t;
   if (def.contact.law == NormalLaw::hertz) {
     const double k_h = kernels::hertz_stiffness(pr.p.e_star_pa, r_star);
-    t = pr.hertz_duration *
+    t = kernels::hertz_elastic_duration *
         kernels::hertz_time_scale_s(k_h, m_red, def.contact.hertz_reference_speed_m_s);
-    // The linear rolling / tangential springs of the Hertz law oscillate too.
-    const double k = pr.k_ref;
-    t = std::min(t, kernels::linear_contact_time_s(k, m_red, pr.damp_n * std::sqrt(k * m_red)));
+    // The linear rolling / twisting springs of the Hertz law oscillate too.
+    t = std::min(t, std::numbers::pi * std::sqrt(m_red / pr.k_ref));
   } else {
-    const double k = pr.p.k_n_n_per_m;
-    t = kernels::linear_contact_time_s(k, m_red, pr.damp_n * std::sqrt(k * m_red));
+    t = std::numbers::pi * std::sqrt(m_red / pr.p.k_n_n_per_m);
   }
   // A tangential spring stiffer than 2/7 k_n oscillates faster than the normal one (the
   // contact point of a sphere has effective mass 2/7 m).
@@ -220,6 +220,8 @@ GrainIndex Engine::Impl::push_grain(const GrainDef& g) {
   x.push_back(g.position_B);
   v.push_back(g.velocity_B);
   w.push_back(g.omega_B);
+  vp.push_back(g.velocity_B);
+  wp.push_back(g.omega_B);
   f.push_back(Vec3::Zero());
   tau.push_back(Vec3::Zero());
   r.push_back(g.radius_m);
@@ -250,6 +252,8 @@ void Engine::Impl::apply_active_region() {
       state[i] = GrainState::frozen;
       v[i].setZero();
       w[i].setZero();
+      vp[i].setZero();
+      wp[i].setZero();
     } else {
       state[i] = GrainState::removed;
     }
@@ -270,12 +274,12 @@ void Engine::Impl::pair_forces() {
   // own slots; the gather below has a fixed order).
   omp_set_schedule(def.deterministic ? omp_sched_static : omp_sched_dynamic,
                    def.deterministic ? 0 : 256);
-#pragma omp parallel for num_threads(threads) schedule(runtime) reduction(+ : touching_total)
+#pragma omp parallel for num_threads(threads) schedule(runtime) if (nn >= kParallelMin) reduction(+ : touching_total)
   for (std::int64_t ii = 0; ii < nn; ++ii) {
     const std::size_t i = std::size_t(ii);
     const std::uint32_t k0 = list.start[i], k1 = list.start[i + 1];
     if (k0 == k1) continue;
-    const Vec3 xi = x[i], vi = v[i], wi = w[i];
+    const Vec3 xi = x[i], vi = vp[i], wi = wp[i];
     const double ri = r[i], mi = m[i];
     const bool frozen_i = state[i] == GrainState::frozen;
     const MaterialId mat_i = mat[i];
@@ -284,17 +288,35 @@ void Engine::Impl::pair_forces() {
       const Vec3 d = x[j] - xi;
       const double rs = ri + r[j];
       const double dist2 = d.squaredNorm();
+      bool near_only = false;
       if (dist2 >= rs * rs) {
-        list.touching[k] = 0;
-        continue;
+        // Not overlapping: still in contact within the half step before or after? (dashpot
+        // averaging, contact_eval.hpp)
+        const double reach = rs + 0.5 * h * (vi - vp[j]).norm();
+        if (dist2 >= reach * reach) {
+          list.touching[k] = 0;
+          continue;
+        }
+        const double dist = std::sqrt(dist2);
+        const double closing = (vi - vp[j]).dot(d) / dist;
+        if (rs - dist + 0.5 * h * std::abs(closing) <= 0.0) {
+          list.touching[k] = 0;
+          continue;
+        }
+        near_only = true;
       }
-      if (!list.touching[k]) {
+      if (near_only) {
+        list.touching[k] = 2;  // dashpot share, no live history
+        list.s[k].setZero();
+        list.theta_r[k].setZero();
+        list.theta_t[k] = 0.0;
+      } else if (list.touching[k] != 1) {
         list.s[k].setZero();
         list.theta_r[k].setZero();
         list.theta_t[k] = 0.0;
         list.touching[k] = 1;
       }
-      ++touching_total;
+      touching_total += near_only ? 0 : 1;
       const double dist = std::sqrt(dist2);
       detail::ContactInput in;
       in.n = d / dist;
@@ -304,8 +326,8 @@ void Engine::Impl::pair_forces() {
       in.r_star = ri * r[j] / rs;
       in.lever_i = ri - 0.5 * in.overlap;
       in.lever_j = r[j] - 0.5 * in.overlap;
-      in.v_rel = vi - v[j] + in.lever_i * wi.cross(in.n) + in.lever_j * w[j].cross(in.n);
-      in.w_rel = wi - w[j];
+      in.v_rel = vi - vp[j] + in.lever_i * wi.cross(in.n) + in.lever_j * wp[j].cross(in.n);
+      in.w_rel = wi - wp[j];
       const detail::ContactOutput out = detail::evaluate_contact(
           pair(mat_i, mat[j]), fl, in, h, list.s[k], list.theta_r[k], list.theta_t[k]);
       pf[k] = out.force_i;
@@ -315,7 +337,7 @@ void Engine::Impl::pair_forces() {
   }
   touching_count = touching_total;
   // Gather in a fixed order per grain: pairs (a, g) by increasing a, then (g, b) by increasing b.
-#pragma omp parallel for num_threads(threads) schedule(static)
+#pragma omp parallel for num_threads(threads) schedule(static) if (nn >= kParallelMin)
   for (std::int64_t gg = 0; gg < nn; ++gg) {
     const std::size_t g = std::size_t(gg);
     Vec3 fg = Vec3::Zero(), tg = Vec3::Zero();
@@ -345,7 +367,7 @@ void Engine::Impl::compute_forces() {
 
 // ---------------------------------------------------------------- integration
 
-void Engine::Impl::kick(double h) {
+void Engine::Impl::kick(double h, bool first) {
   const SpinSample spin = def.spin.at(t);
   const Vec3 om = spin.omega_BN_B_rad_s, omd = spin.omega_dot_BN_B_rad_s2;
   const Eigen::Matrix3d rot_v =
@@ -354,10 +376,11 @@ void Engine::Impl::kick(double h) {
   const bool spinning = om.squaredNorm() > 0.0 || omd.squaredNorm() > 0.0;
   const std::int64_t nn = std::int64_t(x.size());
   const double hh = 0.5 * h;
-#pragma omp parallel for num_threads(threads) schedule(static)
+#pragma omp parallel for num_threads(threads) schedule(static) if (nn >= kParallelMin)
   for (std::int64_t ii = 0; ii < nn; ++ii) {
     const std::size_t i = std::size_t(ii);
     if (state[i] != GrainState::active) continue;
+    const Vec3 v0 = v[i], w0 = w[i];
     Vec3 a = f[i] * inv_m[i];
     Vec3 alpha = tau[i] * inv_i[i];
     if (spinning) {
@@ -370,12 +393,16 @@ void Engine::Impl::kick(double h) {
       v[i] += h * a;
       w[i] += h * alpha;
     }
+    if (first) {
+      vp[i] = 2.0 * v[i] - v0;
+      wp[i] = 2.0 * w[i] - w0;
+    }
   }
 }
 
 void Engine::Impl::drift(double h) {
   const std::int64_t nn = std::int64_t(x.size());
-#pragma omp parallel for num_threads(threads) schedule(static)
+#pragma omp parallel for num_threads(threads) schedule(static) if (nn >= kParallelMin)
   for (std::int64_t ii = 0; ii < nn; ++ii) {
     const std::size_t i = std::size_t(ii);
     if (state[i] == GrainState::active) x[i] += h * v[i];
@@ -437,9 +464,11 @@ void Engine::step(std::uint64_t n) {
         s.apply_active_region();
         s.build_neighbour_list(s.x, &s.list);
       }
+      s.vp = s.v;
+      s.wp = s.w;
       s.compute_forces();
     }
-    s.kick(s.dt * 0.5);
+    s.kick(s.dt * 0.5, true);
     s.drift(s.dt);
     s.t += s.dt;
     ++s.steps;
@@ -452,7 +481,7 @@ void Engine::step(std::uint64_t n) {
       s.build_neighbour_list(s.x, &s.list);
     }
     s.compute_forces();
-    s.kick(s.dt * 0.5);
+    s.kick(s.dt * 0.5, false);
   }
 }
 
@@ -570,7 +599,7 @@ EnergyTerms Engine::energy() const {
   };
   for (std::size_t i = 0; i + 1 < s.list.start.size(); ++i) {
     for (std::uint32_t k = s.list.start[i]; k < s.list.start[i + 1]; ++k) {
-      if (!s.list.touching[k]) continue;
+      if (s.list.touching[k] != 1) continue;
       const std::uint32_t j = s.list.j[k];
       const double rs = s.r[i] + s.r[j];
       const double overlap = rs - (s.x[j] - s.x[i]).norm();
@@ -582,7 +611,7 @@ EnergyTerms Engine::energy() const {
   for (std::size_t i = 0; i < s.x.size(); ++i) {
     for (int q = 0; q < kWallSlots; ++q) {
       const WallSlot& sl = s.wall_slots[i * kWallSlots + q];
-      if (sl.wall < 0) continue;
+      if (sl.wall < 0 || sl.overlap_m <= 0.0) continue;
       const MaterialId wm = std::size_t(sl.wall) < s.def.planes.size()
                                 ? s.def.planes[sl.wall].material
                                 : s.def.plate.material;

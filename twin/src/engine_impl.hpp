@@ -3,6 +3,7 @@
 #pragma once
 
 #include <Eigen/Core>
+#include <Eigen/Geometry>
 #include <cstdint>
 #include <vector>
 
@@ -20,7 +21,6 @@ struct PairRuntime {
   double k_t = 0;     // tangential stiffness, N/m
   double k_ref = 0;   // linear-equivalent k_n for the rolling / twisting springs
   double damp_ref = 0;
-  double hertz_duration = 0;  // dimensionless contact time T*(alpha) of the Hertz law
   bool cohesive = false;
 };
 
@@ -35,6 +35,9 @@ struct WallSlot {
   double overlap_m = 0.0;
 };
 constexpr int kWallSlots = 4;  // a corner (3 planes) plus the plate
+// Below this many grains (or pairs) a loop runs on one thread: the fork/join of a parallel region
+// costs more than the work. Results do not depend on it (fixed-order accumulation).
+constexpr std::int64_t kParallelMin = 2048;
 
 // Half Verlet list (i < j) in CSR form with the contact history per pair.
 struct PairList {
@@ -63,6 +66,10 @@ struct Engine::Impl {
 
   // Grains.
   std::vector<Vec3> x, v, w, f, tau;
+  // Velocities predicted at the force time t_{n+1}: v_{n+1/2} + (v_{n+1/2} - v_n), second-order
+  // accurate, used by the velocity-dependent contact terms (dashpots, springs' increments) so
+  // that the damping is not evaluated half a step late (first-order error in e_n otherwise).
+  std::vector<Vec3> vp, wp;
   std::vector<double> r, m, inv_m, inv_i;
   std::vector<MaterialId> mat;
   std::vector<GrainState> state;
@@ -120,7 +127,7 @@ struct Engine::Impl {
   void gas_jet_forces();
   void reduce_wall_outputs();
   std::uint64_t def_fingerprint() const;
-  void kick(double h);
+  void kick(double h, bool first);
   void drift(double h);
 
   // Walls: plate centre and velocity at time t.

@@ -18,7 +18,9 @@ bool Engine::Impl::needs_rebuild() const {
   const double lim2 = 0.25 * skin_m * skin_m;
   const std::int64_t nn = std::int64_t(x.size());
   int rebuild = 0;
-#pragma omp parallel for num_threads(threads) schedule(static) reduction(| : rebuild)
+#pragma omp parallel for num_threads(threads) schedule(static) if (nn >= kParallelMin) \
+    reduction(|                                                                        \
+              : rebuild)
   for (std::int64_t ii = 0; ii < nn; ++ii) {
     const std::size_t i = std::size_t(ii);
     if (state[i] == GrainState::active && (x[i] - x_ref[i]).squaredNorm() > lim2) rebuild = 1;
@@ -114,15 +116,15 @@ void Engine::Impl::build_neighbour_list(const std::vector<Vec3>& pos, const Pair
   // thread buffers in thread order gives the list sorted by i whatever the thread count).
   const int n_threads = std::max(1, threads);
   thread_pairs.resize(std::size_t(n_threads));
+  for (auto& b : thread_pairs) b.clear();
   std::vector<std::uint32_t>& counts = list.start;  // counts[i + 1], prefix-summed below
-#pragma omp parallel num_threads(n_threads)
+#pragma omp parallel num_threads(n_threads) if (n >= std::size_t(kParallelMin))
   {
     const int tid = omp_get_thread_num();
     const int nt = omp_get_num_threads();
     const std::size_t b0 = n * std::size_t(tid) / std::size_t(nt);
     const std::size_t b1 = n * std::size_t(tid + 1) / std::size_t(nt);
     std::vector<std::uint32_t>& buf = thread_pairs[std::size_t(tid)];
-    buf.clear();
     for (std::size_t i = b0; i < b1; ++i) {
       if (state[i] == GrainState::removed) continue;
       const bool frozen_i = state[i] == GrainState::frozen;
@@ -167,7 +169,7 @@ void Engine::Impl::build_neighbour_list(const std::vector<Vec3>& pos, const Pair
     const PairList& o = *old_in;
     const std::size_t n_old = o.start.size() - 1;
     const std::int64_t nn = std::int64_t(std::min(n, n_old));
-#pragma omp parallel for num_threads(n_threads) schedule(static)
+#pragma omp parallel for num_threads(n_threads) schedule(static) if (nn >= kParallelMin)
     for (std::int64_t ii = 0; ii < nn; ++ii) {
       const std::size_t i = std::size_t(ii);
       std::uint32_t a = o.start[i];

@@ -136,11 +136,11 @@ std::vector<std::uint8_t> Engine::serialize() const {
   }
   // Live grain-grain histories, in list order (sorted by i, then j).
   std::uint64_t live = 0;
-  for (std::size_t k = 0; k < s.list.size(); ++k) live += s.list.touching[k];
+  for (std::size_t k = 0; k < s.list.size(); ++k) live += s.list.touching[k] == 1 ? 1 : 0;
   w.put(live);
   for (std::size_t i = 0; i + 1 < s.list.start.size(); ++i) {
     for (std::uint32_t k = s.list.start[i]; k < s.list.start[i + 1]; ++k) {
-      if (!s.list.touching[k]) continue;
+      if (s.list.touching[k] != 1) continue;
       w.put(std::uint32_t(i));
       w.put(s.list.j[k]);
       w.vec(s.list.s[k]);
@@ -221,6 +221,8 @@ void Engine::deserialize(std::span<const std::uint8_t> bytes) {
     d.x.push_back(rd.vec("grain"));
     d.v.push_back(rd.vec("grain"));
     d.w.push_back(rd.vec("grain"));
+    d.vp.push_back(d.v.back());
+    d.wp.push_back(d.w.back());
     d.f.push_back(rd.vec("grain"));
     d.tau.push_back(rd.vec("grain"));
     d.x_ref.push_back(rd.vec("grain"));

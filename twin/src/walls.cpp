@@ -68,18 +68,20 @@ void Engine::Impl::wall_forces() {
   // Vibrator displacements now, and the largest one, for a cheap reject of far grains.
   vib_u.resize(def.vibrators.size());
   vib_ud.resize(def.vibrators.size());
-  double max_u = 0.0;
+  double max_u = 0.0, max_wall_speed = 0.0;
   for (std::size_t k = 0; k < def.vibrators.size(); ++k) {
     vibrator_state(def.vibrators[k], t, vib_u[k], vib_ud[k]);
     max_u = std::max(max_u, std::abs(vib_u[k]));
+    max_wall_speed = std::max(max_wall_speed, std::abs(vib_ud[k]));
   }
   const bool plate_on = def.plate.enabled;
   const Vec3 pc = plate_on ? plate_centre(t) : Vec3::Zero();
   const Vec3 pv = plate_on ? plate_velocity(t) : Vec3::Zero();
+  max_wall_speed = std::max(max_wall_speed, pv.norm());
   const double h = dt;
   std::size_t contacts = 0;
   const std::int64_t nn = std::int64_t(n);
-#pragma omp parallel for num_threads(threads) schedule(static) reduction(+ : contacts)
+#pragma omp parallel for num_threads(threads) schedule(static) if (nn >= kParallelMin) reduction(+ : contacts)
   for (std::int64_t ii = 0; ii < nn; ++ii) {
     const std::size_t i = std::size_t(ii);
     WallSlot* slots = &wall_slots[i * kWallSlots];
@@ -90,6 +92,13 @@ void Engine::Impl::wall_forces() {
     bool used[kWallSlots] = {false, false, false, false};
     const Vec3 xi = x[i];
     const double ri = r[i];
+    // Contacts within half a step of their start or end still count (dashpot averaging).
+    const double slack = 0.5 * h * (vp[i].norm() + max_wall_speed);
+    auto within = [&](double overlap, const Vec3& n_gw, const Vec3& v_wall) {
+      if (overlap > 0.0) return true;
+      const double closing = (vp[i] - v_wall).dot(n_gw);
+      return overlap + 0.5 * h * std::abs(closing) > 0.0;
+    };
     auto contact = [&](int wall_id, MaterialId wall_mat, const Vec3& n_gw, double overlap,
                        const Vec3& point, const Vec3& v_wall) {
       int q = -1;
@@ -107,6 +116,11 @@ void Engine::Impl::wall_forces() {
       }
       used[q] = true;
       WallSlot& sl = slots[q];
+      if (overlap <= 0.0) {  // dashpot share only (contact_eval.hpp): no live history
+        sl.s.setZero();
+        sl.theta_r.setZero();
+        sl.theta_t = 0.0;
+      }
       detail::ContactInput in;
       in.n = n_gw;
       in.overlap = overlap;
@@ -114,8 +128,8 @@ void Engine::Impl::wall_forces() {
       in.r_star = ri;
       in.lever_i = ri - overlap;
       in.lever_j = 0.0;
-      in.v_rel = v[i] + in.lever_i * w[i].cross(n_gw) - v_wall;
-      in.w_rel = w[i];
+      in.v_rel = vp[i] + in.lever_i * wp[i].cross(n_gw) - v_wall;
+      in.w_rel = wp[i];
       const detail::ContactOutput out =
           detail::evaluate_contact(pair(mat[i], wall_mat), fl, in, h, sl.s, sl.theta_r, sl.theta_t);
       sl.force_B = out.force_i;
@@ -128,7 +142,7 @@ void Engine::Impl::wall_forces() {
     for (std::size_t p = 0; p < n_planes; ++p) {
       const PlaneWallDef& pw = def.planes[p];
       const double dist = pw.normal_B.dot(xi - pw.point_B);
-      if (dist >= ri + max_u) continue;
+      if (dist >= ri + max_u + slack) continue;
       const Vec3 foot = xi - dist * pw.normal_B;
       double u = 0.0, ud = 0.0;
       for (int k : vibrators_of_plane[p]) {
@@ -141,14 +155,14 @@ void Engine::Impl::wall_forces() {
       }
       const double gap = dist - u;
       const double overlap = ri - gap;
-      if (overlap <= 0.0) continue;
+      if (!within(overlap, -pw.normal_B, ud * pw.normal_B)) continue;
       contact(int(p), pw.material, -pw.normal_B, overlap, xi - gap * pw.normal_B, ud * pw.normal_B);
     }
     if (plate_on) {
       const Vec3& a = def.plate.direction_B;
       const Vec3 d = xi - pc;
       const double along = d.dot(a);
-      if (std::abs(along) < ri) {
+      if (std::abs(along) < ri + slack) {
         Vec3 radial = d - along * a;
         const double rl = radial.norm();
         if (rl > def.plate.radius_m) radial *= def.plate.radius_m / rl;
@@ -173,7 +187,7 @@ void Engine::Impl::gas_jet_forces() {
     const double p_t = g.pressure_pa * std::exp(-(t - g.t_open_s) / g.decay_time_s);
     const double cos_half = std::cos(g.half_angle_rad);
     const std::int64_t nn = std::int64_t(x.size());
-#pragma omp parallel for num_threads(threads) schedule(static)
+#pragma omp parallel for num_threads(threads) schedule(static) if (nn >= kParallelMin)
     for (std::int64_t ii = 0; ii < nn; ++ii) {
       const std::size_t i = std::size_t(ii);
       if (state[i] != GrainState::active) continue;

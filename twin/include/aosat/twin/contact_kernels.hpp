@@ -70,6 +70,9 @@ struct HertzCollision {
 HertzCollision hertz_dimensionless_collision(double alpha);
 // alpha giving restitution e in (0, 1] (bisection on hertz_dimensionless_collision; e = 1 -> 0).
 double hertz_alpha_for_restitution(double e);
+// Dimensionless duration of the elastic Hertz impact, 2 int_0^ymax dy / sqrt(1 - 4/5 y^2.5) with
+// ymax = (5/4)^(2/5); equals 2.868 / (3/4)^(2/5) (Johnson 1985, eq. 11.24, in our time scale).
+inline constexpr double hertz_elastic_duration = 3.2180;
 // Time scale of the dimensionless problem: tau = (m / K)^(2/5) v^(-1/5); t_c = T* tau.
 inline double hertz_time_scale_s(double k_hertz, double m_red_kg, double impact_speed_m_s) {
   return std::pow(m_red_kg / k_hertz, 0.4) * std::pow(impact_speed_m_s, -0.2);
