@@ -2,7 +2,7 @@
 // TM synchronization green book, CCSDS 130.1-G): finds the ASM 0x1ACFFC1D in an unaligned byte
 // stream whose chunk boundaries are arbitrary, and hands each 1275-byte codeblock on.
 //
-// Choices (documented for operators in docs/link_layer.md):
+// Choices (summarised for users in aosat/ingest/link_decoder.hpp):
 // - Search: an ASM is acquired only on an exact 32-bit match (false acquisition in random data
 //   about 3e-7 per CADU).
 // - Lock (flywheel): once a CADU was synced, the next ASM is expected 1279 bytes later and

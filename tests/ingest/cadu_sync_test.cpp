@@ -116,7 +116,7 @@ TEST_CASE("bytes inserted or deleted inside a CADU: next CADU found", "[cadu_syn
 
 TEST_CASE("a trailing partial CADU counts as skipped at finish", "[cadu_sync]") {
   auto s = cadus(3, 7);
-  s.resize(s.size() - 100);
+  s.erase(s.end() - 100, s.end());
   const auto r = sync(s, 4096);
   CHECK(r.offsets == every_cadu(2));
   CHECK(r.stats.bytes_skipped == kCaduBytes - 100);

@@ -3,6 +3,21 @@
 // (131.0-B 10) -> RS(255,223) I=5 decode via libfec (131.0-B 4) -> TM frame decode with CRC and
 // spacecraft-id filter (132.0-B 4.1) -> per-VC packet extraction by first header pointer
 // (132.0-B 4.1.2.7, 133.0-B).
+//
+// Behaviour and counters (DecodeStats), stage by stage:
+// - Sync: an exact ASM acquires; while locked, the ASM 1279 bytes on is accepted with up to 4 bit
+//   errors (flywheel). A missing ASM loses lock (kLostSync, once per episode; garbage before the
+//   first CADU counts one too) and the search restarts one byte after the last ASM, so byte slips,
+//   garbage and truncated CADUs cost at most the damaged CADU. bytes_skipped = bytes in no synced
+//   CADU; a partial CADU at finish() is skipped.
+// - RS: a clean codeblock (codeblocks_clean) is recognised by re-computing the check symbols;
+//   others go to libfec decode_rs_ccsds (codeblocks_corrected, rs_symbols_corrected). An
+//   uncorrectable codeblock is kRsUncorrectable and its frame dropped.
+// - Frame: CRC failure kCrc; version not 00 kBadField; other SCID kForeignSpacecraft (ignored).
+//   frames_ok and frames_per_vc count good frames of our spacecraft, idle ones (VC 7 or FHP
+//   0x7FE) included; frames_idle counts those, which go no further.
+// - Packets: see ingest/src/packet_extractor.hpp (kFrameGap + frames_lost_in_gaps, kBadLength,
+//   kBadField, packets_idle).
 #pragma once
 
 #include <cstdint>
