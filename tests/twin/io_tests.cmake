@@ -4,3 +4,10 @@ aosat_add_test(twin_grain_generator_test SOURCES ${CMAKE_CURRENT_LIST_DIR}/grain
 aosat_add_test(twin_h5md_writer_test SOURCES ${CMAKE_CURRENT_LIST_DIR}/h5md_writer_test.cpp LIBS aosat_twin hdf5::hdf5)
 aosat_add_test(twin_scene_config_test SOURCES ${CMAKE_CURRENT_LIST_DIR}/scene_config_test.cpp LIBS aosat_twin)
 aosat_add_test(twin_checkpoint_test SOURCES ${CMAKE_CURRENT_LIST_DIR}/checkpoint_test.cpp LIBS aosat_twin)
+aosat_add_test(twin_settled_bed_test SOURCES ${CMAKE_CURRENT_LIST_DIR}/settled_bed_test.cpp LIBS aosat_twin)
+# Three heaps of 400 grains, ~10 s optimised: too slow under ASan, so labelled no_sanitizer
+# (aosat_add_test has no label argument; same steps, plus LABELS).
+add_executable(twin_angle_of_repose_test ${CMAKE_CURRENT_LIST_DIR}/angle_of_repose_test.cpp)
+target_link_libraries(twin_angle_of_repose_test PRIVATE Catch2::Catch2WithMain aosat_twin)
+catch_discover_tests(twin_angle_of_repose_test TEST_PREFIX "twin_angle_of_repose_test:"
+                     PROPERTIES TIMEOUT 600 LABELS no_sanitizer)

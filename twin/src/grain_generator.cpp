@@ -306,7 +306,11 @@ SettleReport settle_bed(Engine& e, const Eigen::Vector3d& lo, const Eigen::Vecto
     rep.field_m_s2 = w.cross(w.cross(floor_centre)).norm();
     rep.threshold_m_s = c.speed_factor * std::sqrt(rep.field_m_s2 * d_mean);
     rep.mean_speed_m_s = mean_speed_m_s(e);
-    if (rep.mean_speed_m_s < rep.threshold_m_s) {
+    rep.max_speed_m_s = 0;
+    for (const auto& v : e.velocities_B())
+      rep.max_speed_m_s = std::max(rep.max_speed_m_s, v.norm());
+    const double v0 = std::sqrt(rep.field_m_s2 * d_mean);
+    if (rep.mean_speed_m_s < rep.threshold_m_s && rep.max_speed_m_s < c.max_speed_factor * v0) {
       if (!holding) {
         holding = true;
         rep.settled_at_s = e.time_s();

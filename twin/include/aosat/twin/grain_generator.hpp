@@ -100,8 +100,11 @@ namespace aosat::twin {
 // A bed is settled when the mean grain speed stays below speed_factor * sqrt(g d_mean) for
 // hold_s (no creep), g the field at the floor centre (|omega x (omega x r)|), d_mean the mean
 // diameter. Checked every check_every_s of simulated time.
+// Rattlers and the last grains to find a seat keep the mean low while they still move, so the
+// fastest grain must also be below max_speed_factor * sqrt(g d_mean).
 struct SettleCriteria {
   double speed_factor = 1e-3;
+  double max_speed_factor = 1e-2;
   double hold_s = 2.0;
   double max_time_s = 600.0;
   double check_every_s = 0.2;
@@ -111,6 +114,7 @@ struct SettleReport {
   bool settled = false;
   double settled_at_s = 0;    // start of the hold that passed
   double mean_speed_m_s = 0;  // at the end
+  double max_speed_m_s = 0;   // at the end
   double threshold_m_s = 0;
   double field_m_s2 = 0;        // at the floor centre
   double max_creep_m = 0;       // largest grain displacement during the hold
