@@ -37,10 +37,11 @@ struct Collector : ingest::TelemetrySink {
 emulator::PassConfig short_pass() {
   emulator::PassConfig c;
   c.seed = 7;
-  c.duration_s = 40.0;
-  c.recorded_s = 40.0;
-  c.playback_age_s = 15.0;
-  c.spin_cmd_at_s = 5.0;  // inside both the recording and the real-time window
+  // Short enough to stay fast under ASan, long enough for 4 TIMECORR points (0, 10, 20, 30 s).
+  c.duration_s = 31.0;
+  c.recorded_s = 20.0;
+  c.playback_age_s = 10.0;
+  c.spin_cmd_at_s = 4.0;  // inside both the recording and the real-time window
   c.image_rate_hz = 0.5;
   c.raw_image_every = 4;
   c.grains = 40;
@@ -219,6 +220,8 @@ TEST_CASE("a clock jump in the pass splits the time correlation; each side maps 
   c.clock_jump = true;
   c.clock_jump_at_s = 15.0;  // between the TIMECORR points at 10 s and 20 s
   c.clock_jump_s = 0.5;
+  c.recorded_s = 30.0;  // recorded over [0, 30] s: samples on both sides of the jump
+  c.playback_age_s = 0.0;
   emulator::PassEmulator emu(c);
   const auto bytes = emu.run_to_bytes();
   Decoded d;
