@@ -290,3 +290,26 @@ TEST_CASE("random bytes never crash the decoder and yield no frame", "[link_deco
   CHECK(d.stats.frames_ok == 0);
   CHECK(d.stats.bytes_skipped + d.stats.cadus_synced * ingest::kCaduBytes >= junk.size() - 3);
 }
+
+TEST_CASE("fast clean check and libfec-only decoding give the same result", "[link_decoder]") {
+  const auto pass = test::make_pass(91, 30, 2500);
+  emulator::FaultConfig fc;
+  fc.seed = 91;
+  fc.bit_error_rate = 5e-3;
+  emulator::FaultReport rep;
+  const auto stream = emulator::FaultInjector(fc).apply(pass.cadus, rep);
+  ingest::LinkDecoderConfig peer_cfg;
+  peer_cfg.rs_fast_clean_check = false;
+  const auto a = test::decode(stream, 1);
+  const auto b = test::decode(stream, 1, peer_cfg);
+  CHECK(a.stats.frames_ok == b.stats.frames_ok);
+  CHECK(a.stats.rs_symbols_corrected == b.stats.rs_symbols_corrected);
+  CHECK(a.stats.rejected == b.stats.rejected);
+  CHECK(a.stats.codeblocks_clean + a.stats.codeblocks_corrected ==
+        b.stats.codeblocks_clean + b.stats.codeblocks_corrected);
+  for (const auto& [vc, got] : a.packets) {
+    REQUIRE(b.packets.count(vc) == 1);
+    REQUIRE(got.size() == b.packets.at(vc).size());
+    for (std::size_t i = 0; i < got.size(); ++i) CHECK(got[i].bytes == b.packets.at(vc)[i].bytes);
+  }
+}
