@@ -7,7 +7,8 @@
 #include <opencv2/calib3d.hpp>
 #include <opencv2/imgcodecs.hpp>
 #include <opencv2/imgproc.hpp>
-#include <unordered_map>
+
+#include "image_stats.hpp"
 
 namespace aosat::reconstruct {
 
@@ -62,48 +63,19 @@ ImageDecodeResult decode_image(std::uint8_t encoding, int width, int height,
   return r;
 }
 
-namespace {
-
-// Background (median) and noise (1.4826 MAD) from the 8-bit histogram: O(pixels), robust to
-// grains covering less than half the image.
-void background_noise(const cv::Mat& img, double& bg, double& sigma) {
-  std::array<std::size_t, 256> h{};
-  for (int y = 0; y < img.rows; ++y) {
-    const std::uint8_t* p = img.ptr<std::uint8_t>(y);
-    for (int x = 0; x < img.cols; ++x) ++h[p[x]];
-  }
-  const std::size_t half = img.total() / 2;
-  std::size_t acc = 0;
-  int med = 0;
-  for (; med < 255; ++med) {
-    acc += h[med];
-    if (acc > half) break;
-  }
-  std::array<std::size_t, 256> d{};
-  for (int v = 0; v < 256; ++v) d[std::abs(v - med)] += h[v];
-  acc = 0;
-  int mad = 0;
-  for (; mad < 255; ++mad) {
-    acc += d[mad];
-    if (acc > half) break;
-  }
-  bg = med;
-  // An integer MAD of 0 or 1 underestimates a small noise; the floor 0.5 DN keeps thresholds sane.
-  sigma = std::max(1.4826 * mad, 0.5);
-}
-
-}  // namespace
-
 std::vector<Detection> detect_grains(const cv::Mat& image, const DetectorDef& def,
                                      DetectionStats* stats) {
   std::vector<Detection> out;
   if (image.empty() || image.type() != CV_8UC1 || image.cols < 3 || image.rows < 3) return out;
   double bg = 0, noise = 1;
-  background_noise(image, bg, noise);
+  detail::background_noise(image, bg, noise);
   cv::Mat f, s;
   image.convertTo(f, CV_32F, 1.0, -bg);
   const double sp = std::max(def.psf_sigma_px, 0.3);
-  cv::GaussianBlur(f, s, cv::Size(0, 0), sp, sp, cv::BORDER_REPLICATE);
+  // Kernel cut at 3 sigma (OpenCV's default for float images is 4): the tails change the
+  // matched filter by < 1 % and cost a quarter of the time.
+  const int ks = 2 * static_cast<int>(std::ceil(3.0 * sp)) + 1;
+  cv::GaussianBlur(f, s, cv::Size(ks, ks), sp, sp, cv::BORDER_REPLICATE);
   // White noise of sigma through a unit-sum Gaussian of sp: sigma / (2 sqrt(pi) sp).
   const double s_noise = noise / (2.0 * std::sqrt(M_PI) * sp);
   const float thr = static_cast<float>(def.threshold_sigma * std::max(s_noise, 0.05));
@@ -147,23 +119,30 @@ std::vector<Detection> detect_grains(const cv::Mat& image, const DetectorDef& de
       if (stats) ++stats->merged;
       continue;
     }
-    bool close = false;  // a brighter detection right next to it (noise bump on its flank)
-    for (std::size_t k = out.size(); k-- > 0;) {
-      const double dx = out[k].x_px - pk.x, dy = out[k].y_px - pk.y;
-      if (dx * dx + dy * dy < def.min_separation_px * def.min_separation_px) {
-        close = true;
-        break;
+    // A brighter detection right next to it (a noise bump on its flank): look up the owners of
+    // the pixels around the peak instead of scanning every detection (O(1) per peak).
+    bool close = false;
+    const int sep = static_cast<int>(std::ceil(def.min_separation_px));
+    for (int j = std::max(0, pk.y - sep); j <= std::min(H - 1, pk.y + sep) && !close; ++j)
+      for (int i = std::max(0, pk.x - sep); i <= std::min(W - 1, pk.x + sep); ++i) {
+        const int o = owner[static_cast<std::size_t>(j) * W + i];
+        if (o < 0) continue;
+        const double dx = out[o].x_px - pk.x, dy = out[o].y_px - pk.y;
+        if (dx * dx + dy * dy < def.min_separation_px * def.min_separation_px) {
+          close = true;
+          break;
+        }
       }
-    }
     if (close) {
       if (stats) ++stats->merged;
       continue;
     }
     const int id = static_cast<int>(out.size());
-    // Half-maximum region by descent from the peak on the smoothed image (with one noise
-    // sigma of slack so noise does not cut the region short).
+    // Half-maximum region by descent from the peak on the smoothed image. The slack (3 noise
+    // sigmas or 10 % of the peak) lets it cross the noise ripple of a resolved grain's plateau,
+    // which would otherwise split into several detections.
     const float half = 0.5f * pk.v;
-    const float slack = static_cast<float>(s_noise);
+    const float slack = std::max(static_cast<float>(3.0 * s_noise), 0.1f * pk.v);
     region.clear();
     stack.clear();
     stack.push_back(static_cast<int>(pidx));
@@ -208,7 +187,16 @@ std::vector<Detection> detect_grains(const cv::Mat& image, const DetectorDef& de
       d.y_px = sy / sum;
     } else {
       // Iterated Gaussian mask (Thompson et al. 2002, eq. 4) on the background-subtracted image.
+      // Start from the parabolic peak of the matched-filter image: the mask then converges in
+      // two or three iterations instead of five or six.
       double x0 = pk.x, y0 = pk.y;
+      if (pk.x > 0 && pk.y > 0 && pk.x < W - 1 && pk.y < H - 1) {
+        const float l = s.at<float>(pk.y, pk.x - 1), r = s.at<float>(pk.y, pk.x + 1);
+        const float u = s.at<float>(pk.y - 1, pk.x), d = s.at<float>(pk.y + 1, pk.x);
+        const double dxx = l - 2.0 * pk.v + r, dyy = u - 2.0 * pk.v + d;
+        if (dxx < 0) x0 += std::clamp(0.5 * (l - r) / dxx, -0.5, 0.5);
+        if (dyy < 0) y0 += std::clamp(0.5 * (u - d) / dyy, -0.5, 0.5);
+      }
       for (int it = 0; it < def.max_iterations; ++it) {
         const int cx = static_cast<int>(std::lround(x0)), cy = static_cast<int>(std::lround(y0));
         for (int k = -win; k <= win; ++k) {
@@ -271,17 +259,33 @@ void Tracker::push(int frame, const std::vector<Detection>& dets) {
   }
   active_ = std::move(keep);
 
-  // Spatial hash of the detections, cell = gate size.
+  // Grid of the detections (cell = gate size) by counting sort over their bounding box: no
+  // per-cell allocation, so 1000 detections index in a few microseconds.
   const double cell = std::max(def_.max_link_px, 1.0);
-  auto key = [&](double x, double y) {
-    const auto cx = static_cast<std::int64_t>(std::floor(x / cell));
-    const auto cy = static_cast<std::int64_t>(std::floor(y / cell));
-    return (cx << 32) ^ (cy & 0xffffffff);
-  };
-  std::unordered_map<std::int64_t, std::vector<int>> grid;
-  grid.reserve(dets.size() * 2);
-  for (int i = 0; i < static_cast<int>(dets.size()); ++i)
-    grid[key(dets[i].x_px, dets[i].y_px)].push_back(i);
+  double minx = 0, miny = 0, maxx = 0, maxy = 0;
+  for (std::size_t i = 0; i < dets.size(); ++i) {
+    if (i == 0 || dets[i].x_px < minx) minx = dets[i].x_px;
+    if (i == 0 || dets[i].y_px < miny) miny = dets[i].y_px;
+    if (i == 0 || dets[i].x_px > maxx) maxx = dets[i].x_px;
+    if (i == 0 || dets[i].y_px > maxy) maxy = dets[i].y_px;
+  }
+  const int gw = static_cast<int>((maxx - minx) / cell) + 1;
+  const int gh = static_cast<int>((maxy - miny) / cell) + 1;
+  const bool grid_ok = !dets.empty() && static_cast<double>(gw) * gh < 4e6;
+  std::vector<int> cell_start(grid_ok ? static_cast<std::size_t>(gw) * gh + 1 : 1, 0);
+  std::vector<int> order(dets.size());
+  std::vector<int> det_cell(dets.size());
+  if (grid_ok) {
+    for (std::size_t i = 0; i < dets.size(); ++i) {
+      const int cx = static_cast<int>((dets[i].x_px - minx) / cell);
+      const int cy = static_cast<int>((dets[i].y_px - miny) / cell);
+      det_cell[i] = cy * gw + cx;
+      ++cell_start[det_cell[i] + 1];
+    }
+    for (std::size_t c = 1; c < cell_start.size(); ++c) cell_start[c] += cell_start[c - 1];
+    std::vector<int> fill(cell_start.begin(), cell_start.end() - 1);
+    for (std::size_t i = 0; i < dets.size(); ++i) order[fill[det_cell[i]]++] = static_cast<int>(i);
+  }
 
   struct Cand {
     double d2;
@@ -300,13 +304,14 @@ void Tracker::push(int frame, const std::vector<Detection>& dets) {
       px += (last.x_px - prev.x_px) / df * ahead;
       py += (last.y_px - prev.y_px) / df * ahead;
     }
-    const auto cx = static_cast<std::int64_t>(std::floor(px / cell));
-    const auto cy = static_cast<std::int64_t>(std::floor(py / cell));
-    for (std::int64_t gx = cx - 1; gx <= cx + 1; ++gx)
-      for (std::int64_t gy = cy - 1; gy <= cy + 1; ++gy) {
-        const auto it = grid.find((gx << 32) ^ (gy & 0xffffffff));
-        if (it == grid.end()) continue;
-        for (int i : it->second) {
+    if (!grid_ok) continue;
+    const int cx = static_cast<int>(std::floor((px - minx) / cell));
+    const int cy = static_cast<int>(std::floor((py - miny) / cell));
+    for (int gy = std::max(cy - 1, 0); gy <= std::min(cy + 1, gh - 1); ++gy)
+      for (int gx = std::max(cx - 1, 0); gx <= std::min(cx + 1, gw - 1); ++gx) {
+        const int c = gy * gw + gx;
+        for (int k = cell_start[c]; k < cell_start[c + 1]; ++k) {
+          const int i = order[k];
           const double dx = dets[i].x_px - px, dy = dets[i].y_px - py;
           const double d2 = dx * dx + dy * dy;
           if (d2 <= gate2) cands.push_back({d2, t, i});

@@ -8,29 +8,11 @@
 
 #include "aosat/reconstruct/grains.hpp"
 
+#include "image_stats.hpp"
+
 namespace aosat::reconstruct {
 
 namespace {
-void background_noise(const cv::Mat& img, double& bg, double& sigma) {
-  std::array<std::size_t, 256> h{};
-  for (int y = 0; y < img.rows; ++y) {
-    const std::uint8_t* p = img.ptr<std::uint8_t>(y);
-    for (int x = 0; x < img.cols; ++x) ++h[p[x]];
-  }
-  const std::size_t half = img.total() / 2;
-  std::size_t acc = 0;
-  int med = 0;
-  for (; med < 255; ++med)
-    if ((acc += h[med]) > half) break;
-  std::array<std::size_t, 256> d{};
-  for (int v = 0; v < 256; ++v) d[std::abs(v - med)] += h[v];
-  acc = 0;
-  int mad = 0;
-  for (; mad < 255; ++mad)
-    if ((acc += d[mad]) > half) break;
-  bg = med;
-  sigma = std::max(1.4826 * mad, 0.5);
-}
 
 double median_of(std::vector<double> v) {
   const auto mid = v.begin() + static_cast<std::ptrdiff_t>(v.size() / 2);
@@ -43,7 +25,7 @@ std::vector<LinePoint> extract_laser_line(const cv::Mat& img, const LaserLineDef
   std::vector<LinePoint> out;
   if (img.empty() || img.type() != CV_8UC1 || img.rows < 3) return out;
   double bg = 0, noise = 1;
-  background_noise(img, bg, noise);
+  detail::background_noise(img, bg, noise);
   const double thr = def.threshold_sigma * noise;
   for (int u = 0; u < img.cols; ++u) {
     int best = -1;

@@ -15,6 +15,18 @@ using aosat::reconstruct::testing::SpinSynthDef;
 
 namespace {
 
+// The synthetic pass's noise (support/spin_synth.hpp defaults), 5x the flight spec.
+SpinSmootherDef synth_def() {
+  SpinSmootherDef d;
+  d.gyro_sigma_radps = 1e-4;
+  d.accel_sigma_mps2 = 1e-3;
+  d.adcs_rate_sigma_radps = 5e-4;
+  d.adcs_attitude_sigma_rad = 1e-4;
+  d.gyro_bias_prior_radps = 2e-3;
+  d.accel_bias_prior_mps2 = 5e-3;
+  return d;
+}
+
 struct Errors {
   double max_rel_omega = 0, max_rel_floor = 0, cover_omega = 0, cover_floor = 0, max_att_rad = 0;
   double max_bias_err = 0;
@@ -58,7 +70,7 @@ TEST_CASE("steady 0.25 RPM spin: |omega| within 0.1 % and floor acceleration wit
   SpinSynthDef def;
   def.duration_s = 60;
   const auto s = make_spin_pass(lab, def);
-  const auto sol = smooth_spin(lab, s.imu[0], s.imu[1], s.adcs, s.commands);
+  const auto sol = smooth_spin(lab, s.imu[0], s.imu[1], s.adcs, s.commands, synth_def());
   const Errors e = score(s, sol, 1.0);
   CHECK(e.max_rel_omega < 1e-3);
   CHECK(e.max_rel_floor < 5e-3);
@@ -80,7 +92,7 @@ TEST_CASE("spin change, gap and gyro spikes: accuracy holds after the SPIN_CMD",
   def.gap_t1_s = 88;
   def.spike_fraction = 0.01;
   const auto s = make_spin_pass(lab, def);
-  const auto sol = smooth_spin(lab, s.imu[0], s.imu[1], s.adcs, s.commands);
+  const auto sol = smooth_spin(lab, s.imu[0], s.imu[1], s.adcs, s.commands, synth_def());
   const Errors e = score(s, sol, 1.0);
   CHECK(e.max_rel_omega < 1e-3);
   CHECK(e.max_rel_floor < 5e-3);
@@ -89,7 +101,7 @@ TEST_CASE("spin change, gap and gyro spikes: accuracy holds after the SPIN_CMD",
   CHECK(sol.stats.imu_samples_rejected[0] > 0);  // the spikes were caught
   CHECK(sol.stats.empty_steps >= 25);            // the 3 s gap was bridged, not skipped
   // The smoother must beat the forward filter it is built on.
-  const auto fil = filter_spin(lab, s.imu[0], s.imu[1], s.adcs, s.commands);
+  const auto fil = filter_spin(lab, s.imu[0], s.imu[1], s.adcs, s.commands, synth_def());
   const Errors ef = score(s, fil, 1.0);
   CHECK(e.max_rel_omega <= ef.max_rel_omega);
 }
@@ -99,7 +111,7 @@ TEST_CASE("gyro biases are estimated from the star-tracker attitude", "[spin_smo
   SpinSynthDef def;
   def.duration_s = 60;
   const auto s = make_spin_pass(lab, def);
-  const auto sol = smooth_spin(lab, s.imu[0], s.imu[1], s.adcs, s.commands);
+  const auto sol = smooth_spin(lab, s.imu[0], s.imu[1], s.adcs, s.commands, synth_def());
   const Errors e = score(s, sol, 1.0);
   CHECK(e.max_bias_err < 5e-5);  // biases are 1e-4 .. 3e-4 rad/s
 }
@@ -117,7 +129,7 @@ TEST_CASE("bad input gives a clear error, not a crash", "[spin_smoother]") {
     a[i].gyro_radps = b[i].gyro_radps = {0.026, 0, 0};
   }
   a[7].gyro_radps.x() = NAN;
-  const auto sol = smooth_spin(lab, a, b, {}, {});
+  const auto sol = smooth_spin(lab, a, b, {}, {}, synth_def());
   CHECK(sol.stats.imu_samples_rejected[0] == 1);
   CHECK(sol.states.back().omega_B_radps.allFinite());
   CHECK_THROWS_AS(sol.at(100.0), std::out_of_range);

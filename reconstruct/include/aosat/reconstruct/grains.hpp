@@ -44,10 +44,10 @@ ImageDecodeResult decode_image(std::uint8_t encoding, int width, int height,
                                const std::vector<std::uint8_t>& bytes);
 
 struct DetectorDef {
-  double psf_sigma_px = 1.2;     // Gaussian PSF (blur) of the optics, 1 sigma
-  double threshold_sigma = 5.0;  // peak threshold, in noise sigmas of the matched-filter image
-  int max_iterations = 10;       // Gaussian-mask iterations
-  double converge_px = 1e-3;
+  double psf_sigma_px = 1.2;       // Gaussian PSF (blur) of the optics, 1 sigma
+  double threshold_sigma = 5.0;    // peak threshold, in noise sigmas of the matched-filter image
+  int max_iterations = 10;         // Gaussian-mask iterations
+  double converge_px = 2e-3;       // well below the CRB (0.017 px at SNR 50)
   int max_region_radius_px = 40;   // half-maximum region growth bound (10 mm grain at 0.15 m)
   double min_separation_px = 2.0;  // peaks closer than this to a brighter detection are dropped
 };

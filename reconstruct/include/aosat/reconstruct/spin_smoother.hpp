@@ -37,16 +37,18 @@ struct SpinCommand {
   double target_rpm = 0.0;
 };
 
-// Noise model and tuning. Defaults are typical of a CubeSat MEMS IMU and star-tracker ADCS
-// (gyro ARW ~0.1 deg/sqrt(h) class); all overridable. sigma values are per raw sample.
+// Noise model and tuning; sigma values are per raw sample. The defaults are the AOSAT+ sensor
+// specification as the emulator models it (emulator/src/instruments.cpp: gyro white noise
+// 2e-5 rad/s per 100 Hz sample, biases ~5e-5 rad/s, accelerometer 2e-6 m/s^2, star tracker
+// 2e-5 rad, ADCS rate 2e-5 rad/s); replace them with the flight data-sheet values.
 struct SpinSmootherDef {
   double step_s = 0.1;                    // filter step; IMU samples are binned per step
-  double gyro_sigma_radps = 1e-4;         // white noise per gyro sample
-  double accel_sigma_mps2 = 1e-3;         // white noise per accelerometer sample
-  double adcs_rate_sigma_radps = 5e-4;    // ADCS rate (its own estimate, taken as unbiased)
-  double adcs_attitude_sigma_rad = 1e-4;  // star-tracker attitude, per axis
-  double gyro_bias_prior_radps = 2e-3;    // initial bias uncertainty
-  double accel_bias_prior_mps2 = 5e-3;
+  double gyro_sigma_radps = 2e-5;         // white noise per gyro sample
+  double accel_sigma_mps2 = 2e-6;         // white noise per accelerometer sample
+  double adcs_rate_sigma_radps = 2e-5;    // ADCS rate (its own estimate, taken as unbiased)
+  double adcs_attitude_sigma_rad = 2e-5;  // star-tracker attitude, per axis
+  double gyro_bias_prior_radps = 5e-4;    // initial bias uncertainty (10x the spec)
+  double accel_bias_prior_mps2 = 1e-4;
   double gyro_bias_walk = 1e-7;   // rad/s/sqrt(s): bias instability as random walk
   double accel_bias_walk = 1e-7;  // m/s^2/sqrt(s)
   // omega_dot is a random walk (no inertia needed): q in rad/s^2 per sqrt(s). Quiet spin vs a
