@@ -243,3 +243,40 @@ TEST_CASE("idle packets are skipped and counted", "[decoder]") {
   CHECK(fx.sink.rejects.empty());
   CHECK(fx.sink.samples.empty());
 }
+
+TEST_CASE("corrupted packets never crash: each is decoded, skipped or rejected exactly once",
+          "[decoder][robustness]") {
+  Fixture fx;
+  std::uint64_t state = 0x9E3779B97F4A7C15ull;
+  auto next = [&]() {  // xorshift64: a fixed, seeded corruption sequence
+    state ^= state << 13;
+    state ^= state >> 7;
+    state ^= state << 17;
+    return state;
+  };
+  const std::vector<SpacePacket> base = {
+      packet(kHk, 0),         packet(kImu),         packet(kAdcs), packet(kVibrator, 0),
+      packet(kExperiment, 0), packet(kTimecorr, 0), packet(kPen)};
+  auto outcomes = [&]() {
+    const auto& s = fx.dec.stats();
+    std::uint64_t n = s.packets_ok + s.packets_idle;
+    for (auto r : s.rejected) n += r;
+    return n;
+  };
+  for (int k = 0; k < 20000; ++k) {
+    SpacePacket p = base[next() % base.size()];
+    const int flips = 1 + static_cast<int>(next() % 3);
+    for (int j = 0; j < flips; ++j)
+      p.bytes[next() % p.bytes.size()] ^= static_cast<std::uint8_t>(1 + next() % 255);
+    if (next() % 4 == 0) p.bytes.resize(next() % (p.bytes.size() + 1));  // truncation
+    const auto before = outcomes();
+    fx.dec.on_packet(p);
+    // Images only count once complete, so an image segment may leave the counters unchanged.
+    const bool image = p.bytes.size() >= 2 && p.apid() == 0x060;
+    if (!image) REQUIRE(outcomes() == before + 1);
+  }
+  fx.dec.finish();
+  CHECK(fx.dec.stats().rejects(RejectCause::kBadLength) > 0);
+  CHECK(fx.dec.stats().rejects(RejectCause::kBadField) > 0);
+  CHECK(fx.dec.stats().rejects(RejectCause::kUnknownApid) > 0);
+}
