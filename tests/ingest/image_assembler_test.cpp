@@ -170,3 +170,39 @@ TEST_CASE("an image's provenance hash is its duplicate key, so archives can seed
   CHECK(later.sink.images.empty());
   CHECK(later.dec.stats().rejects(RejectCause::kDuplicate) == 1);
 }
+
+TEST_CASE("corrupted, reordered and dropped segments never crash the assembler",
+          "[image][robustness]") {
+  Fixture fx;
+  std::uint64_t state = 12345;
+  auto next = [&]() {
+    state ^= state << 13;
+    state ^= state >> 7;
+    state ^= state << 17;
+    return state;
+  };
+  std::size_t good = 0;
+  for (int k = 0; k < 3000; ++k) {
+    auto segs = raw_image_segments(static_cast<std::uint16_t>(k * 3 % 16384));
+    for (auto& s : segs) {
+      // Fresh content per image so clean ones are not duplicates.
+      s.bytes[11] = static_cast<std::uint8_t>(k);
+      s.bytes[10] = static_cast<std::uint8_t>(k >> 8);
+    }
+    const int mode = static_cast<int>(next() % 4);
+    if (mode == 0) {
+      ++good;  // left intact
+    } else if (mode == 1) {
+      auto& s = segs[next() % segs.size()];
+      s.bytes[next() % s.bytes.size()] ^= static_cast<std::uint8_t>(1 + next() % 255);
+    } else if (mode == 2) {
+      segs.erase(segs.begin() + static_cast<long>(next() % segs.size()));
+    } else {
+      std::swap(segs[next() % segs.size()], segs[next() % segs.size()]);
+    }
+    fx.feed(segs);
+  }
+  fx.dec.finish();
+  CHECK(fx.sink.images.size() >= good);
+  for (const auto& im : fx.sink.images) CHECK(im.bytes.size() <= 9000);
+}
