@@ -401,8 +401,18 @@ struct PassEmulator::Impl {
       r.spin_cmd_rpm = static_cast<float>(t >= cfg.spin_cmd_at_s ? cfg.spin_cmd_rpm : cfg.spin_rpm);
       r.store_used_mb =
           static_cast<float>(std::max(0.0, 40.0 * (1.0 - (t - t_begin) / cfg.duration_s)));
-      generated += 1;
-      r.packets_generated = generated;
+      // Packets generated on board so far: real-time ones plus the recorded ones closed by now
+      // (all recording windows lie before this pass in pass 2+).
+      generated += 1;  // HK packets so far, this one included
+      std::uint64_t recorded = static_cast<std::uint64_t>(std::floor((t - t_begin) / 10.0)) + 1;
+      for (const auto& e : events) recorded += e.first <= t ? 1 : 0;  // TIMECORR above, events
+      for (const auto& [apid, q] : store) {
+        if (apid == kApidEvent) continue;  // counted once above
+        for (const auto& p : q) recorded += p.ready_s - kPlaybackMarginS <= t ? 1 : 0;
+      }
+      for (const auto& im : images)
+        recorded += im.ready_s - kPlaybackMarginS <= t ? im.segments.size() : 0;
+      r.packets_generated = static_cast<std::uint32_t>(generated + recorded);
       r.sw_errors = 0;
       EncodedPacket p = encode_hk(rt_seq, clk.sclk_ticks(t), r);
       fill_truth_times(p, t, 0);
