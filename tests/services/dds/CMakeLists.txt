@@ -5,3 +5,14 @@ aosat_add_test(dds_durability_test SOURCES dds_durability_test.cpp LIBS aosat_dd
 aosat_add_test(dds_security_test SOURCES dds_security_test.cpp LIBS aosat_dds)
 add_dependencies(dds_security_test aosat-dds-probe)
 aosat_add_test(dds_telemetry_bridge_test SOURCES dds_telemetry_bridge_test.cpp LIBS aosat_dds_telemetry aosat_emulator)
+# The station front end of the multi-process tests (a helper program, not a test).
+add_executable(dds_test_station dds_test_station.cpp)
+target_link_libraries(dds_test_station PRIVATE aosat_emulator nlohmann_json::nlohmann_json)
+aosat_add_test(dds_pipeline_test SOURCES dds_pipeline_test.cpp
+               LIBS aosat_dds_telemetry aosat_products nlohmann_json::nlohmann_json)
+add_dependencies(dds_pipeline_test dds_test_station aosat-ingestd aosat-archiverd)
+# Two network namespaces joined by a veth pair; skipped (77) where namespaces cannot be made.
+add_test(NAME dds_netns_test
+         COMMAND bash ${CMAKE_CURRENT_SOURCE_DIR}/dds_netns_test.sh ${PROJECT_BINARY_DIR}
+                 ${PROJECT_SOURCE_DIR})
+set_tests_properties(dds_netns_test PROPERTIES SKIP_RETURN_CODE 77 TIMEOUT 120)

@@ -1,0 +1,296 @@
+// The daemons end to end, as separate processes over loopback (deploy/cyclonedds-loopback.xml):
+// station (dds_test_station, an emulated pass at 10x the link rate) -> aosat-ingestd ->
+// aosat-archiverd, plus checking subscribers in this process. Checks: every sample the emulator
+// sent arrives exactly once per APID, in the product too; a subscriber joining mid-pass gets the
+// whole pass (transient-local durability, configs/qos.toml); after SIGKILL of the ingest daemon
+// and a restart, the product holds every sample once and its missing report names exactly the
+// packets that never reached the archive; SIGTERM stops the daemons cleanly.
+#include <catch2/catch.hpp>
+
+#include <filesystem>
+#include <fstream>
+#include <map>
+#include <nlohmann/json.hpp>
+#include <set>
+
+#include "aosat/dds/telemetry_bridge.hpp"
+#include "aosat/products/pass_product.hpp"
+#include "dds_test_util.hpp"
+#include "process_util.hpp"
+
+namespace fs = std::filesystem;
+using namespace aosat;
+using namespace aosat::dds::test;
+using namespace std::chrono_literals;
+using Clock = std::chrono::steady_clock;
+
+namespace {
+
+const std::string kBin = AOSAT_BINARY_DIR;
+const std::string kStation = kBin + "/tests/services/dds/dds_test_station";
+const std::string kIngestd = kBin + "/services/ingestd/aosat-ingestd";
+const std::string kArchiverd = kBin + "/services/archiverd/aosat-archiverd";
+constexpr double kRateX = 10.0;
+constexpr double kPassS = 40.0;  // streamed in 4 s at 10x
+
+using Key = std::tuple<std::string, std::uint16_t, std::uint8_t, std::uint16_t, std::uint64_t>;
+
+struct Truth {
+  std::multiset<Key> samples;  // stream, apid, vc, seq, sclk
+  std::set<std::tuple<int, std::uint32_t, std::uint64_t>> images;
+  std::set<std::tuple<std::uint16_t, std::uint8_t, std::uint16_t>> packets;
+  std::map<std::string, std::size_t> per_stream;
+};
+
+Truth read_truth(const fs::path& f) {
+  std::ifstream in(f);
+  const auto j = nlohmann::json::parse(in);
+  Truth t;
+  for (const auto& s : j["samples"]) {
+    t.samples.insert({s[0].get<std::string>(), s[1].get<std::uint16_t>(), s[2].get<std::uint8_t>(),
+                      s[3].get<std::uint16_t>(), s[4].get<std::uint64_t>()});
+    ++t.per_stream[s[0].get<std::string>()];
+  }
+  for (const auto& i : j["images"]) {
+    t.images.insert({i[0].get<int>(), i[1].get<std::uint32_t>(), i[2].get<std::uint64_t>()});
+  }
+  for (const auto& p : j["packets"]) {
+    t.packets.insert(
+        {p[0].get<std::uint16_t>(), p[1].get<std::uint8_t>(), p[2].get<std::uint16_t>()});
+  }
+  return t;
+}
+
+// What a subscriber saw: every delivery, so duplicates show.
+struct Seen {
+  std::multiset<Key> samples;
+  std::multiset<std::tuple<int, std::uint32_t, std::uint64_t>> images;
+  std::map<std::string, std::size_t> per_stream;
+  bool pass_complete = false;
+  std::uint32_t restarts = 0;
+  dds::TelemetrySubscriber::Handlers handlers() {
+    dds::TelemetrySubscriber::Handlers h;
+    h.sample = [this](const ingest::StreamDef& d, const ingest::Sample& s, std::uint32_t) {
+      samples.insert({d.name, d.apid, s.from.vc, s.from.sequence_count, s.sclk_ticks});
+      ++per_stream[d.name];
+    };
+    h.image = [this](const ingest::DecodedImage& i, std::uint32_t) {
+      images.insert({i.camera, i.image_no, i.sclk_ticks});
+    };
+    h.stats = [this](const ingest::DecodeStats&, const aosat_topics_DecodeStats& raw) {
+      pass_complete = pass_complete || raw.pass_complete;
+      restarts = raw.restarts;
+    };
+    return h;
+  }
+  std::set<Key> unique() const { return {samples.begin(), samples.end()}; }
+};
+
+struct Setup {
+  fs::path dir;
+  std::uint32_t domain;
+  explicit Setup(const std::string& name)
+      : dir(fs::temp_directory_path() / ("aosat_" + name + "_" + std::to_string(getpid()))),
+        domain(private_domain_id()) {
+    fs::remove_all(dir);
+    fs::create_directories(dir);
+  }
+  ~Setup() { fs::remove_all(dir); }
+  std::string dds_table() const {
+    return "[dds]\ndomain_id = " + std::to_string(domain) + "\ncyclone_config = \"" +
+           std::string(AOSAT_SOURCE_DIR) + "/deploy/cyclonedds-loopback.xml\"\n";
+  }
+  void write_configs(int port) const {
+    std::ofstream(dir / "ingestd.toml")
+        << "[ingestd]\nsource = \"tcp://127.0.0.1:" << port << "\"\nconnect_timeout_s = 10\n"
+        << "pass_id = 7\npass_name = \"TEST-PASS\"\nraw_archive = \"raw/pass.cadu\"\n"
+        << "stats_period_ms = 200\n[health]\nperiod_ms = 200\n"
+        << dds_table();
+    std::ofstream(dir / "archiverd.toml")
+        << "[archiverd]\nproduct = \"out/pass.h5\"\ncatalogue = \"out/catalogue.sqlite\"\n"
+        << "pass_name = \"TEST-PASS\"\nflush_interval_s = 0.5\nfinish_idle_s = 2.0\n"
+        << "[health]\nperiod_ms = 200\n"
+        << dds_table();
+  }
+  int wait_port(Child& station) const {
+    const auto end = Clock::now() + 60s;  // the emulator renders the pass's images first
+    while (Clock::now() < end) {
+      std::ifstream pf(dir / "port");
+      int port = 0;
+      if (pf >> port && port > 0) return port;
+      if (station.wait(0ms)) return -1;
+      std::this_thread::sleep_for(20ms);
+    }
+    return -1;
+  }
+};
+
+}  // namespace
+
+TEST_CASE("10x pass: every sample arrives once, a mid-pass subscriber gets the whole pass",
+          "[dds][multiprocess]") {
+  Setup s("dds_pipeline");
+  Child station({kStation, (s.dir / "port").string(), (s.dir / "truth.json").string(),
+                 std::to_string(kRateX), std::to_string(kPassS)},
+                (s.dir / "station.out").string(), (s.dir / "station.err").string());
+  const int port = s.wait_port(station);
+  REQUIRE(port > 0);
+  s.write_configs(port);
+
+  dds::Node node(loopback_config(s.domain));
+  const auto dict = ingest::TelemetryDictionary::embedded_default();
+  dds::TelemetrySubscriber checker(node, dict);
+  Seen seen;
+  auto h = seen.handlers();
+  Child archiverd({kArchiverd, (s.dir / "archiverd.toml").string()},
+                  (s.dir / "archiverd.out").string(), (s.dir / "archiverd.err").string());
+  Child ingestd({kIngestd, (s.dir / "ingestd.toml").string()}, (s.dir / "ingestd.out").string(),
+                (s.dir / "ingestd.err").string());
+  INFO("ingestd: " << ingestd.err() << "archiverd: " << archiverd.err());
+
+  // Join with a second subscriber once about half of the pass went by.
+  const auto t_start = Clock::now();
+  while (Clock::now() - t_start < 2s) checker.poll(h, 50ms);
+  const std::size_t before_late = seen.samples.size();
+  dds::TelemetrySubscriber late(node, dict);
+  Seen late_seen;
+  auto lh = late_seen.handlers();
+
+  REQUIRE(station.wait(60s) == 0);
+  const Truth truth = read_truth(s.dir / "truth.json");
+  REQUIRE(truth.samples.size() > 10000);
+  const auto end = Clock::now() + 30s;
+  while ((seen.samples.size() < truth.samples.size() || seen.images.size() < truth.images.size() ||
+          late_seen.samples.size() < truth.samples.size() ||
+          late_seen.images.size() < truth.images.size() || !seen.pass_complete) &&
+         Clock::now() < end) {
+    checker.poll(h, 20ms);
+    late.poll(lh, 20ms);
+  }
+  std::this_thread::sleep_for(300ms);  // anything extra (a duplicate) would show now
+  checker.poll(h, 10ms);
+  late.poll(lh, 10ms);
+
+  CHECK(before_late > 0);
+  CHECK(before_late < truth.samples.size());  // the late subscriber really joined mid-pass
+  // Exactly once, per APID and identity.
+  CHECK(seen.per_stream == truth.per_stream);
+  CHECK((seen.samples == truth.samples));
+  CHECK(seen.images.size() == truth.images.size());
+  CHECK((std::set(seen.images.begin(), seen.images.end()) == truth.images));
+  // Transient-local: the late joiner got the pass from its first sample, not only the rest.
+  CHECK(late_seen.per_stream == truth.per_stream);
+  CHECK((late_seen.samples == truth.samples));
+  CHECK(late_seen.images.size() == truth.images.size());
+  CHECK(checker.samples_lost() == 0);
+
+  // The archiver finishes by itself once the pass is complete and quiet.
+  REQUIRE(archiverd.wait(30s) == 0);
+  const auto summary = products::read_summary(s.dir / "out/pass.h5");
+  CHECK(summary.complete);
+  std::map<std::string, std::size_t> archived;
+  for (const auto& st : summary.streams) archived[st.name] = st.samples;
+  CHECK(archived == truth.per_stream);
+  CHECK(summary.images == truth.images.size());
+  std::ifstream rep(s.dir / "out/pass.h5.missing.json");
+  const auto report = nlohmann::json::parse(rep);
+  CHECK(report["missing_packet_count"] == 0);
+  CHECK(report["missing_image_count"] == 0);
+  CHECK(report["duplicates_dropped"] == 0);
+  CHECK(report["complete"] == true);
+
+  // SIGTERM: the ingest daemon stops cleanly.
+  ingestd.signal(SIGTERM);
+  CHECK(ingestd.wait(10s) == 0);
+  CHECK(ingestd.err().find("SIGTERM: stopping") != std::string::npos);
+}
+
+TEST_CASE("SIGKILL of the ingest daemon mid-pass: restart resumes, nothing twice, gaps named",
+          "[dds][multiprocess]") {
+  Setup s("dds_sigkill");
+  Child station({kStation, (s.dir / "port").string(), (s.dir / "truth.json").string(),
+                 std::to_string(kRateX), std::to_string(kPassS)},
+                (s.dir / "station.out").string(), (s.dir / "station.err").string());
+  const int port = s.wait_port(station);
+  REQUIRE(port > 0);
+  s.write_configs(port);
+
+  dds::Node node(loopback_config(s.domain));
+  const auto dict = ingest::TelemetryDictionary::embedded_default();
+  dds::TelemetrySubscriber checker(node, dict);
+  Seen seen;
+  auto h = seen.handlers();
+  Child archiverd({kArchiverd, (s.dir / "archiverd.toml").string()},
+                  (s.dir / "archiverd.out").string(), (s.dir / "archiverd.err").string());
+  Child ingestd({kIngestd, (s.dir / "ingestd.toml").string()}, (s.dir / "ingestd.out").string(),
+                (s.dir / "ingestd.err").string());
+  const auto t_start = Clock::now();
+  while (Clock::now() - t_start < 1500ms) checker.poll(h, 50ms);
+  ingestd.signal(SIGKILL);
+  REQUIRE(ingestd.wait(5s) == 128 + SIGKILL);
+  const std::size_t at_kill = seen.samples.size();
+  for (int i = 0; i < 5; ++i) checker.poll(h, 50ms);
+  Child restarted({kIngestd, (s.dir / "ingestd.toml").string()}, (s.dir / "ingestd2.out").string(),
+                  (s.dir / "ingestd2.err").string());
+  INFO("ingestd (restarted): " << restarted.err() << "archiverd: " << archiverd.err());
+
+  REQUIRE(station.wait(60s) == 0);
+  const Truth truth = read_truth(s.dir / "truth.json");
+  const auto end = Clock::now() + 30s;
+  while (!seen.pass_complete && Clock::now() < end) checker.poll(h, 20ms);
+  REQUIRE(seen.pass_complete);
+  REQUIRE(archiverd.wait(30s) == 0);
+  CHECK(seen.restarts == 1);
+  CHECK(at_kill > 0);
+
+  // The restart republished what the raw archive held: the checker saw duplicates...
+  const std::set<Key> unique = seen.unique();
+  CHECK(seen.samples.size() > unique.size());
+  // ... the archive holds each sample once: its counts equal the distinct samples delivered.
+  const auto summary = products::read_summary(s.dir / "out/pass.h5");
+  std::map<std::string, std::size_t> archived, distinct;
+  for (const auto& st : summary.streams) archived[st.name] = st.samples;
+  for (const auto& k : unique) ++distinct[std::get<0>(k)];
+  CHECK(archived == distinct);
+  // Nothing that was not sent.
+  for (const auto& k : unique) REQUIRE(truth.samples.count(k) == 1);
+
+  // Exactly the packets that never arrived are reported: per (APID, VC), truth packets between
+  // the first and last archived sequence count = archived packets + reported missing, disjoint.
+  std::ifstream rep(s.dir / "out/pass.h5.missing.json");
+  const auto report = nlohmann::json::parse(rep);
+  std::set<std::tuple<std::uint16_t, std::uint8_t, std::uint16_t>> archived_packets, missing;
+  for (const auto& k : unique) {
+    archived_packets.insert({std::get<1>(k), std::get<2>(k), std::get<3>(k)});
+  }
+  for (const auto& m : report["missing_packets"]) {
+    for (std::uint64_t q = m["first_seq"]; q <= m["last_seq"]; ++q) {
+      missing.insert({m["apid"].get<std::uint16_t>(), m["vc"].get<std::uint8_t>(),
+                      static_cast<std::uint16_t>(q)});
+    }
+  }
+  std::map<std::pair<std::uint16_t, std::uint8_t>, std::pair<std::uint16_t, std::uint16_t>> span;
+  for (const auto& [a, v, q] : archived_packets) {
+    auto [it, fresh] = span.try_emplace({a, v}, q, q);
+    it->second.first = std::min(it->second.first, q);
+    it->second.second = std::max(it->second.second, q);
+  }
+  std::size_t sent_in_span = 0;
+  for (const auto& [a, v, q] : truth.packets) {
+    if (a == 0x060) continue;  // image segments: accounted for by image numbers
+    const auto it = span.find({a, v});
+    if (it == span.end() || q < it->second.first || q > it->second.second) continue;
+    ++sent_in_span;
+    const bool in_archive = archived_packets.count({a, v, q}) > 0;
+    const bool reported = missing.count({a, v, q}) > 0;
+    INFO("APID " << a << " VC " << int(v) << " seq " << q);
+    REQUIRE(in_archive != reported);
+  }
+  for (const auto& m : missing) REQUIRE(truth.packets.count(m) == 1);  // no invented losses
+  CHECK(sent_in_span == archived_packets.size() + missing.size());
+  INFO("missing packets: " << missing.size());
+  CHECK(report["missing_packet_count"].get<std::size_t>() == missing.size());
+
+  restarted.signal(SIGTERM);
+  CHECK(restarted.wait(10s) == 0);
+}
