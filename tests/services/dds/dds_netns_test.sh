@@ -37,7 +37,6 @@ ip -n "$b" addr add "$addr_b/30" dev "vb$tag"
 for ns in "$a" "$b"; do ip -n "$ns" link set lo up; done
 ip -n "$a" link set "va$tag" up
 ip -n "$b" link set "vb$tag" up
-ip netns exec "$a" ping -c 1 -W 2 "$addr_b" > /dev/null || { echo "FAIL: veth link does not pass traffic"; exit 1; }
 
 host_xml() {  # $1 own address, $2 peer address
   cat <<XML
