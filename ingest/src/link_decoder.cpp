@@ -61,7 +61,8 @@ struct LinkDecoder::Impl {
     ++stats.frames_per_vc[h.vc];
     if (h.is_idle()) {
       ++stats.frames_idle;
-      return;
+      // An idle-data frame on a data VC still counts in that VC's frame count (gap detection).
+      if (h.vc == kVcIdle) return;
     }
     extractor.on_frame(h,
                        std::span<const std::uint8_t, kFrameDataBytes>(

@@ -69,6 +69,8 @@ void PacketExtractor::on_frame(const FrameHeader& h,
 
   const std::uint8_t* d = data.data();
   const std::uint16_t fhp = h.first_header_pointer;
+  // Only idle data (132.0-B 4.1.2.7.5): it takes part in the VC count, carries no packet bytes.
+  if (fhp == kFhpIdleFrame) return;
   if (fhp == kFhpNoPacketStart) {
     if (!s.assembling) return;  // middle of a packet whose start was lost: nothing to count
     const std::size_t used = take(s, d, kFrameDataBytes);
@@ -84,7 +86,7 @@ void PacketExtractor::on_frame(const FrameHeader& h,
     return;
   }
   if (fhp >= kFrameDataBytes) {
-    // 0x7FE on a data VC, or past the data field: the packet zone cannot be followed.
+    // Past the data field: the packet zone cannot be followed.
     reject(s, RejectCause::kBadLength);
     return;
   }

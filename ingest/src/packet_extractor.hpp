@@ -33,7 +33,8 @@ class PacketExtractor {
  public:
   PacketExtractor(DecodeStats& stats, LinkClock clock, PacketSink sink);
 
-  // One frame of our spacecraft, not idle; data = its 1107-byte data field.
+  // One frame of our spacecraft on VC 0..6; data = its 1107-byte data field. An idle-data frame
+  // (FHP 0x7FE) only advances the VC frame count.
   void on_frame(const FrameHeader& header, std::span<const std::uint8_t, kFrameDataBytes> data,
                 std::uint64_t cadu_offset);
   // End of stream: packets under reassembly are discarded (kBadLength).

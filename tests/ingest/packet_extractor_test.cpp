@@ -186,3 +186,16 @@ TEST_CASE("a frame before any FHP, and end of stream mid-packet", "[packet_extra
   CHECK(t.stats.rejects(RejectCause::kBadLength) == 1);
   CHECK(t.got.empty());
 }
+
+TEST_CASE("an idle-data frame (FHP 0x7FE) on a data VC keeps the count, not the bytes",
+          "[packet_extractor]") {
+  Harness t;
+  const auto big = packet(0x020, 1500, 3);
+  t.frame(2, 5, 0, slice(big, 0, 1107));
+  t.frame(2, 6, kFhpIdleFrame, std::vector<std::uint8_t>(1107, 0x55));
+  t.frame(2, 7, 393, cat({slice(big, 1107, 1500), packet(kIdleApid, 1107 - 393, 0)}));
+  CHECK(t.stats.rejects(RejectCause::kFrameGap) == 0);
+  CHECK(t.stats.rejects(RejectCause::kBadLength) == 0);
+  REQUIRE(t.got.size() == 2);
+  CHECK(t.got[0].bytes == big);
+}
