@@ -32,6 +32,13 @@ Qos bench_qos(const Node& node) {
   return q;
 }
 
+// Ping/pong as ddsperf's: reliable keep-last 1 (ddsperf -h: "ping/pong is always keep-last-1").
+Qos ping_qos(const Node& node) {
+  Qos q = bench_qos(node);
+  q.keep_last(1);
+  return q;
+}
+
 NodeConfig config_from_env() {
   NodeConfig c;
   if (const char* d = std::getenv("AOSAT_BENCH_DOMAIN")) c.domain_id = std::stoul(d);
@@ -107,7 +114,7 @@ int pong(double seconds) {
   Node node(config_from_env());
   auto ping_t = node.topic<aosat_topics_Image>("aosat_bench_PING");
   auto pong_t = node.topic<aosat_topics_Image>("aosat_bench_PONG");
-  const Qos q = bench_qos(node);
+  const Qos q = ping_qos(node);
   Reader<aosat_topics_Image> r(node.participant(), ping_t, &q);
   Writer<aosat_topics_Image> w(node.participant(), pong_t, &q);
   WaitSet ws(node.participant());
@@ -124,7 +131,7 @@ int ping(std::size_t size, long count) {
   Node node(config_from_env());
   auto ping_t = node.topic<aosat_topics_Image>("aosat_bench_PING");
   auto pong_t = node.topic<aosat_topics_Image>("aosat_bench_PONG");
-  const Qos q = bench_qos(node);
+  const Qos q = ping_qos(node);
   Writer<aosat_topics_Image> w(node.participant(), ping_t, &q);
   Reader<aosat_topics_Image> r(node.participant(), pong_t, &q);
   WaitSet ws(node.participant());
