@@ -8,3 +8,8 @@ aosat_add_test(reconstruct_track_metrics_tests SOURCES track_metrics_test.cpp LI
 aosat_add_test(reconstruct_laser_profile_tests SOURCES laser_profile_test.cpp
                LIBS aosat_reconstruct aosat_geometry)
 target_include_directories(reconstruct_laser_profile_tests PRIVATE ${CMAKE_CURRENT_SOURCE_DIR})
+if(TARGET aosat_emulator)
+  aosat_add_test(reconstruct_emulator_truth_tests SOURCES emulator_truth_test.cpp
+                 LIBS aosat_reconstruct aosat_emulator aosat_geometry)
+  target_include_directories(reconstruct_emulator_truth_tests PRIVATE ${CMAKE_CURRENT_SOURCE_DIR})
+endif()

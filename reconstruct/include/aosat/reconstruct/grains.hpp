@@ -84,8 +84,8 @@ struct Track {
 };
 
 struct TrackerDef {
-  double max_link_px = 6.0;  // gate on the distance to the predicted position
-  int max_gap_frames = 2;    // missed detections a track survives
+  double max_link_px = 8.0;  // gate on the distance to the predicted position
+  int max_gap_frames = 3;    // missed detections a track survives (overlaps hide grains)
   int min_points = 2;        // shorter tracks are dropped from the output
 };
 

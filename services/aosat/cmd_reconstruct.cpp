@@ -1,0 +1,384 @@
+// `aosat reconstruct PRODUCT.h5`: reads a finished pass product (docs/products.md), runs the
+// reconstruct library on it (spin-state smoother, grain detection and tracking per camera, laser
+// bed profiles) and writes the results into the same file under /reconstruct (docs/reconstruct.md).
+// The library takes plain arrays; everything that knows the product's HDF5 layout is here.
+#include <hdf5.h>
+#include <hdf5_hl.h>
+
+#include <cmath>
+#include <cstdio>
+#include <map>
+#include <stdexcept>
+#include <string>
+#include <vector>
+
+#include "aosat/geometry/geometry.hpp"
+#include "aosat/reconstruct/grains.hpp"
+#include "aosat/reconstruct/laser_profile.hpp"
+#include "aosat/reconstruct/spin_smoother.hpp"
+#include "cli_util.hpp"
+#include "commands.hpp"
+
+namespace aosat::cli {
+namespace {
+
+constexpr const char* kCmd = "reconstruct";
+
+struct H5Error : std::runtime_error {
+  using std::runtime_error::runtime_error;
+};
+
+bool exists(hid_t loc, const std::string& path) {
+  // Walk the path so a missing parent is "no" rather than an HDF5 error.
+  std::size_t pos = 0;
+  while ((pos = path.find('/', pos + 1)) != std::string::npos)
+    if (H5Lexists(loc, path.substr(0, pos).c_str(), H5P_DEFAULT) <= 0) return false;
+  return H5Lexists(loc, path.c_str(), H5P_DEFAULT) > 0;
+}
+
+// Reads a whole numeric dataset as double (HDF5 converts), with its shape.
+std::vector<double> read_doubles(hid_t f, const std::string& path,
+                                 std::vector<hsize_t>* dims = nullptr) {
+  const hid_t d = H5Dopen2(f, path.c_str(), H5P_DEFAULT);
+  if (d < 0) throw H5Error("cannot open dataset " + path);
+  const hid_t sp = H5Dget_space(d);
+  const int rank = H5Sget_simple_extent_ndims(sp);
+  std::vector<hsize_t> dd(static_cast<std::size_t>(std::max(rank, 0)));
+  if (rank > 0) H5Sget_simple_extent_dims(sp, dd.data(), nullptr);
+  hsize_t n = 1;
+  for (hsize_t x : dd) n *= x;
+  std::vector<double> v(n);
+  const herr_t st = n ? H5Dread(d, H5T_NATIVE_DOUBLE, H5S_ALL, H5S_ALL, H5P_DEFAULT, v.data()) : 0;
+  double scale = 1.0;
+  if (H5Aexists(d, "scale_factor") > 0) {
+    const hid_t a = H5Aopen(d, "scale_factor", H5P_DEFAULT);
+    H5Aread(a, H5T_NATIVE_DOUBLE, &scale);
+    H5Aclose(a);
+  }
+  H5Sclose(sp);
+  H5Dclose(d);
+  if (st < 0) throw H5Error("cannot read dataset " + path);
+  if (scale != 1.0)
+    for (double& x : v) x *= scale;
+  if (dims) *dims = dd;
+  return v;
+}
+
+std::vector<std::int64_t> read_i64(hid_t f, const std::string& path) {
+  const hid_t d = H5Dopen2(f, path.c_str(), H5P_DEFAULT);
+  if (d < 0) throw H5Error("cannot open dataset " + path);
+  const hid_t sp = H5Dget_space(d);
+  const hssize_t n = H5Sget_simple_extent_npoints(sp);
+  std::vector<std::int64_t> v(static_cast<std::size_t>(std::max<hssize_t>(n, 0)));
+  const herr_t st =
+      n > 0 ? H5Dread(d, H5T_NATIVE_INT64, H5S_ALL, H5S_ALL, H5P_DEFAULT, v.data()) : 0;
+  H5Sclose(sp);
+  H5Dclose(d);
+  if (st < 0) throw H5Error("cannot read dataset " + path);
+  return v;
+}
+
+std::vector<std::uint8_t> read_bytes(hid_t f, const std::string& path) {
+  const hid_t d = H5Dopen2(f, path.c_str(), H5P_DEFAULT);
+  if (d < 0) throw H5Error("cannot open dataset " + path);
+  const hid_t sp = H5Dget_space(d);
+  const hssize_t n = H5Sget_simple_extent_npoints(sp);
+  std::vector<std::uint8_t> v(static_cast<std::size_t>(std::max<hssize_t>(n, 0)));
+  const herr_t st =
+      n > 0 ? H5Dread(d, H5T_NATIVE_UINT8, H5S_ALL, H5S_ALL, H5P_DEFAULT, v.data()) : 0;
+  H5Sclose(sp);
+  H5Dclose(d);
+  if (st < 0) throw H5Error("cannot read dataset " + path);
+  return v;
+}
+
+void write(hid_t g, const char* name, const std::vector<double>& v, std::size_t cols,
+           const char* units, const char* description) {
+  const hsize_t dims[2] = {cols ? v.size() / cols : 0, cols};
+  if (H5LTmake_dataset_double(g, name, cols > 1 ? 2 : 1, dims, v.data()) < 0)
+    throw H5Error(std::string("cannot write dataset ") + name);
+  H5LTset_attribute_string(g, name, "units", units);
+  H5LTset_attribute_string(g, name, "long_name", description);
+}
+
+void write_i64(hid_t g, const char* name, const std::vector<std::int64_t>& v, const char* desc) {
+  const hsize_t dims[1] = {v.size()};
+  const hid_t sp = H5Screate_simple(1, dims, nullptr);
+  const hid_t d = H5Dcreate2(g, name, H5T_STD_I64LE, sp, H5P_DEFAULT, H5P_DEFAULT, H5P_DEFAULT);
+  if (d < 0) throw H5Error(std::string("cannot write dataset ") + name);
+  if (!v.empty()) H5Dwrite(d, H5T_NATIVE_INT64, H5S_ALL, H5S_ALL, H5P_DEFAULT, v.data());
+  H5Sclose(sp);
+  H5Dclose(d);
+  H5LTset_attribute_string(g, name, "long_name", desc);
+}
+
+hid_t make_group(hid_t loc, const std::string& path) {
+  const hid_t lcpl = H5Pcreate(H5P_LINK_CREATE);
+  H5Pset_create_intermediate_group(lcpl, 1);
+  const hid_t g = H5Gcreate2(loc, path.c_str(), lcpl, H5P_DEFAULT, H5P_DEFAULT);
+  H5Pclose(lcpl);
+  if (g < 0) throw H5Error("cannot create group " + path);
+  return g;
+}
+
+struct Inputs {
+  std::int64_t t0_tai_ns = 0;  // time origin of the solver (first IMU/ADCS sample)
+  std::vector<reconstruct::ImuSample> imu[2];
+  std::vector<reconstruct::AdcsSample> adcs;
+  std::vector<reconstruct::SpinCommand> commands;
+};
+
+Inputs read_spin_inputs(hid_t f) {
+  Inputs in;
+  std::int64_t t0 = INT64_MAX;
+  for (const char* s : {"/telemetry/IMU_A/time_tai_ns", "/telemetry/IMU_B/time_tai_ns",
+                        "/telemetry/ADCS/time_tai_ns"})
+    if (exists(f, s)) {
+      const auto t = read_i64(f, s);
+      if (!t.empty()) t0 = std::min(t0, t.front());
+    }
+  if (t0 == INT64_MAX) throw H5Error("no IMU or ADCS samples in /telemetry");
+  in.t0_tai_ns = t0;
+  auto ts = [&](std::int64_t t) { return static_cast<double>(t - t0) * 1e-9; };
+  for (int i = 0; i < 2; ++i) {
+    const std::string g = i == 0 ? "/telemetry/IMU_A" : "/telemetry/IMU_B";
+    if (!exists(f, g + "/time_tai_ns")) continue;
+    const auto t = read_i64(f, g + "/time_tai_ns");
+    const auto gy = read_doubles(f, g + "/gyro"), ac = read_doubles(f, g + "/accel");
+    if (gy.size() != 3 * t.size() || ac.size() != 3 * t.size())
+      throw H5Error(g + ": gyro/accel rows do not match time_tai_ns");
+    for (std::size_t k = 0; k < t.size(); ++k)
+      in.imu[i].push_back({ts(t[k]),
+                           {gy[3 * k], gy[3 * k + 1], gy[3 * k + 2]},
+                           {ac[3 * k], ac[3 * k + 1], ac[3 * k + 2]}});
+  }
+  if (exists(f, "/telemetry/ADCS/time_tai_ns")) {
+    const auto t = read_i64(f, "/telemetry/ADCS/time_tai_ns");
+    const auto q = read_doubles(f, "/telemetry/ADCS/q"),
+               r = read_doubles(f, "/telemetry/ADCS/rate");
+    const auto st = read_doubles(f, "/telemetry/ADCS/status");
+    if (q.size() != 4 * t.size() || r.size() != 3 * t.size() || st.size() != t.size())
+      throw H5Error("/telemetry/ADCS: q/rate/status rows do not match time_tai_ns");
+    for (std::size_t k = 0; k < t.size(); ++k) {
+      reconstruct::AdcsSample a;
+      a.t_s = ts(t[k]);
+      a.q_NB = Eigen::Quaterniond(q[4 * k + 3], q[4 * k], q[4 * k + 1], q[4 * k + 2]);  // x y z w
+      a.rate_B_radps = {r[3 * k], r[3 * k + 1], r[3 * k + 2]};
+      a.star_tracker_valid = (static_cast<int>(st[k]) & 1) != 0;
+      in.adcs.push_back(a);
+    }
+  }
+  if (exists(f, "/events/EVENT_SPIN_CMD/time_tai_ns")) {
+    const auto t = read_i64(f, "/events/EVENT_SPIN_CMD/time_tai_ns");
+    const auto rpm = read_doubles(f, "/events/EVENT_SPIN_CMD/target_rpm");
+    for (std::size_t k = 0; k < t.size() && k < rpm.size(); ++k)
+      in.commands.push_back({ts(t[k]), rpm[k]});
+  }
+  return in;
+}
+
+void write_spin(hid_t root, const Inputs& in, const reconstruct::SpinSolution& sol) {
+  const hid_t g = make_group(root, "spin");
+  std::vector<std::int64_t> t;
+  std::vector<double> w, ws, a, as, q, qs, bg[2], bgs[2], fl, fls;
+  const Eigen::Vector3d floor_B(0, 0, -0.16);  // ICD 5: chamber floor centre
+  for (const auto& s : sol.states) {
+    t.push_back(in.t0_tai_ns + static_cast<std::int64_t>(std::llround(s.t_s * 1e9)));
+    for (int k = 0; k < 3; ++k) {
+      w.push_back(s.omega_B_radps[k]);
+      ws.push_back(s.sigma(1)[k]);
+      a.push_back(s.omega_dot_B_radps2[k]);
+      as.push_back(s.sigma(2)[k]);
+      qs.push_back(s.sigma(0)[k]);
+      for (int i = 0; i < 2; ++i) {
+        bg[i].push_back(s.gyro_bias_radps[i][k]);
+        bgs[i].push_back(s.sigma(3 + i)[k]);
+      }
+    }
+    for (int k = 0; k < 4; ++k) q.push_back(s.q_NB.coeffs()[k]);  // Eigen coeffs: x y z w
+    const auto e = reconstruct::effective_acceleration(s, floor_B);
+    for (int k = 0; k < 3; ++k) fl.push_back(e.a_B_mps2[k]);
+    fls.push_back(e.norm_sigma());
+  }
+  write_i64(g, "time_tai_ns", t, "smoother step time, TAI ns since 2000-01-01T12:00:00 TAI");
+  write(g, "omega_BN_B", w, 3, "rad/s", "spin rate of B relative to N, body components");
+  write(g, "omega_BN_B_sigma", ws, 3, "rad/s", "1-sigma of omega_BN_B");
+  write(g, "omega_dot_BN_B", a, 3, "rad/s^2", "time derivative of omega_BN_B");
+  write(g, "omega_dot_BN_B_sigma", as, 3, "rad/s^2", "1-sigma of omega_dot_BN_B");
+  write(g, "q_BN", q, 4, "1", "attitude, body to J2000, x y z w");
+  write(g, "attitude_sigma", qs, 3, "rad", "1-sigma attitude error, body axes");
+  write(g, "gyro_bias_IMU_A", bg[0], 3, "rad/s", "IMU_A gyro bias, sensor axes");
+  write(g, "gyro_bias_IMU_A_sigma", bgs[0], 3, "rad/s", "1-sigma");
+  write(g, "gyro_bias_IMU_B", bg[1], 3, "rad/s", "IMU_B gyro bias, sensor axes");
+  write(g, "gyro_bias_IMU_B_sigma", bgs[1], 3, "rad/s", "1-sigma");
+  write(g, "floor_acceleration_B", fl, 3, "m/s^2", "apparent acceleration at (0, 0, -0.16) m");
+  write(g, "floor_acceleration_sigma", fls, 1, "m/s^2", "1-sigma of its magnitude");
+  H5LTset_attribute_string(
+      g, ".", "model",
+      "multiplicative EKF + RTS smoother (Lefferts, Markley & Shuster 1982; Rauch, Tung & "
+      "Striebel 1965); docs/reconstruct.md");
+  const unsigned long counts[6] = {sol.stats.imu_samples_used[0],
+                                   sol.stats.imu_samples_used[1],
+                                   sol.stats.imu_samples_rejected[0],
+                                   sol.stats.imu_samples_rejected[1],
+                                   sol.stats.adcs_used,
+                                   sol.stats.adcs_rejected};
+  H5LTset_attribute_ulong(
+      g, ".", "imu_a_used_imu_b_used_imu_a_rejected_imu_b_rejected_adcs_used_adcs_rejected", counts,
+      6);
+  H5Gclose(g);
+}
+
+struct ImageRow {
+  std::int64_t t_tai_ns;
+  int image_no, illumination, encoding, width, height;
+};
+
+void reconstruct_images(hid_t f, hid_t root, const geometry::Laboratory& lab, std::size_t& n_tracks,
+                        std::size_t& n_profiles, std::size_t& n_bad) {
+  for (int cam = 0; cam < 4; ++cam) {
+    const std::string g = "/images/cam" + std::to_string(cam);
+    if (!exists(f, g + "/image_no")) continue;
+    const auto t = read_i64(f, g + "/time_tai_ns");
+    const auto no = read_doubles(f, g + "/image_no"), il = read_doubles(f, g + "/illumination"),
+               en = read_doubles(f, g + "/encoding"), wi = read_doubles(f, g + "/width"),
+               he = read_doubles(f, g + "/height");
+    reconstruct::Tracker tracker;
+    std::map<int, std::int64_t> frame_time;
+    std::vector<int> lit[3];
+    std::vector<std::int64_t> bed_t;
+    std::vector<double> bed_h, bed_laser, bed_no;
+    const hid_t cg = make_group(root, "cam" + std::to_string(cam));
+    int frame = 0;
+    for (std::size_t k = 0; k < t.size() && k < no.size(); ++k) {
+      const int image_no = static_cast<int>(no[k]);
+      const std::string ds = g + "/image_" + std::to_string(image_no);
+      if (!exists(f, ds)) {
+        ++n_bad;
+        continue;
+      }
+      const auto dec =
+          reconstruct::decode_image(static_cast<std::uint8_t>(en[k]), static_cast<int>(wi[k]),
+                                    static_cast<int>(he[k]), read_bytes(f, ds));
+      if (!dec.ok()) {
+        std::fprintf(stderr, "aosat reconstruct: %s: %s\n", ds.c_str(), dec.error.c_str());
+        ++n_bad;
+        continue;
+      }
+      const int illum = static_cast<int>(il[k]);
+      if (illum & 1) {  // LED: grains
+        frame_time[frame] = t[k];
+        for (int l = 1; l <= 2; ++l)
+          if (illum & (1 << l)) lit[l].push_back(frame);
+        tracker.push(frame++, reconstruct::detect_grains(dec.image));
+      } else {
+        for (int l = 1; l <= 2; ++l) {
+          if (!(illum & (1 << l))) continue;
+          try {
+            const auto prof =
+                reconstruct::triangulate_profile(reconstruct::extract_laser_line(dec.image),
+                                                 lab.camera(cam), lab.laser(l), lab.chamber);
+            if (prof.empty()) continue;
+            const auto h = reconstruct::bed_height(prof, -0.1, 0.1);
+            std::vector<double> pts;
+            for (std::size_t i = 0; i < prof.s_m.size(); ++i)
+              for (int c = 0; c < 3; ++c) pts.push_back(prof.points_B[i][c]);
+            const std::string name =
+                "profile_" + std::to_string(image_no) + "_laser" + std::to_string(l);
+            write(cg, name.c_str(), pts, 3, "m",
+                  "bed surface points on the laser sheet, chamber frame B");
+            const long long t_ns = t[k];
+            H5LTset_attribute_long_long(cg, name.c_str(), "time_tai_ns", &t_ns, 1);
+            bed_t.push_back(t[k]);
+            bed_h.push_back(h.value_or(NAN));
+            bed_laser.push_back(l);
+            bed_no.push_back(image_no);
+            ++n_profiles;
+          } catch (const std::invalid_argument&) {
+            // This camera lies in that sheet's plane (ICD 5 geometry): no triangulation possible.
+          }
+        }
+      }
+    }
+    auto tracks = tracker.finish();
+    for (int l = 1; l <= 2; ++l)
+      reconstruct::lift_to_sheet(tracks, lab.camera(cam), lab.laser(l), lit[l]);
+    std::vector<std::int64_t> pt_t;
+    std::vector<double> id, xy, rad, rb;
+    for (const auto& tr : tracks)
+      for (const auto& p : tr.points) {
+        pt_t.push_back(frame_time[p.frame]);
+        id.push_back(tr.id);
+        xy.push_back(p.x_px);
+        xy.push_back(p.y_px);
+        rad.push_back(p.radius_px);
+        for (int c = 0; c < 3; ++c) rb.push_back(p.r_B_m ? (*p.r_B_m)[c] : NAN);
+      }
+    n_tracks += tracks.size();
+    write_i64(cg, "track_time_tai_ns", pt_t, "image time of each track point");
+    write(cg, "track_id", id, 1, "1", "track of each point");
+    write(cg, "track_pixel", xy, 2, "px",
+          "subpixel centroid (x right, y down; pixel centres at integers)");
+    write(cg, "track_radius", rad, 1, "px", "equivalent radius of the half-maximum region");
+    write(cg, "track_r_B", rb, 3, "m", "chamber coordinates for laser-lit points, NaN otherwise");
+    write_i64(cg, "bed_time_tai_ns", bed_t, "laser image time");
+    write(cg, "bed_height_z_B", bed_h, 1, "m", "median bed surface z along the sheet");
+    write(cg, "bed_laser", bed_laser, 1, "1", "laser sheet id");
+    write(cg, "bed_image_no", bed_no, 1, "1", "image number");
+    H5Gclose(cg);
+  }
+}
+
+}  // namespace
+
+int cmd_reconstruct(int argc, char** argv) {
+  std::string path;
+  for (int i = 1; i < argc; ++i) {
+    const std::string a = argv[i];
+    if (a == "-h" || a == "--help") {
+      std::printf(
+          "usage: aosat reconstruct PRODUCT.h5\n"
+          "Reconstructs the spin state (MEKF + RTS smoother over both IMUs, ADCS and SPIN_CMD),\n"
+          "grain tracks per camera and laser bed profiles from a finished pass product, and\n"
+          "writes them under /reconstruct in the same file (replacing an earlier run).\n"
+          "Layout: docs/reconstruct.md.\n");
+      return kExitOk;
+    }
+    if (!a.empty() && a[0] == '-') return usage_error(kCmd, "unknown option " + a);
+    if (!path.empty()) return usage_error(kCmd, "one product at a time");
+    path = a;
+  }
+  if (path.empty()) return usage_error(kCmd, "missing PRODUCT.h5");
+  H5Eset_auto2(H5E_DEFAULT, nullptr, nullptr);  // errors are reported by us, with the path
+  const hid_t f = H5Fopen(path.c_str(), H5F_ACC_RDWR, H5P_DEFAULT);
+  if (f < 0)
+    return failure(kCmd,
+                   "cannot open '" + path +
+                       "' for writing (missing, not HDF5, or left flagged by a killed ingest: "
+                       "h5clear -s)");
+  int rc = kExitOk;
+  try {
+    const auto lab = geometry::nominal_laboratory();
+    if (exists(f, "/reconstruct") && H5Ldelete(f, "/reconstruct", H5P_DEFAULT) < 0)
+      throw H5Error("cannot replace /reconstruct");
+    const hid_t root = make_group(f, "/reconstruct");
+    H5LTset_attribute_string(root, ".", "software", "aosat reconstruct (aosat_reconstruct)");
+    const Inputs in = read_spin_inputs(f);
+    const auto sol = reconstruct::smooth_spin(lab, in.imu[0], in.imu[1], in.adcs, in.commands);
+    write_spin(root, in, sol);
+    std::size_t tracks = 0, profiles = 0, bad = 0;
+    reconstruct_images(f, root, lab, tracks, profiles, bad);
+    H5Gclose(root);
+    std::printf(
+        "aosat reconstruct: %s: spin states=%zu (IMU samples %zu+%zu, ADCS %zu, SPIN_CMD %zu), "
+        "grain tracks=%zu, laser profiles=%zu, images skipped=%zu\n",
+        path.c_str(), sol.states.size(), in.imu[0].size(), in.imu[1].size(), in.adcs.size(),
+        in.commands.size(), tracks, profiles, bad);
+  } catch (const std::exception& e) {
+    rc = failure(kCmd, path + ": " + e.what());
+  }
+  H5Fclose(f);
+  return rc;
+}
+
+}  // namespace aosat::cli
