@@ -38,7 +38,8 @@ std::uint16_t crc16_bitwise(const std::uint8_t* p, std::size_t n) {
 }
 
 // CCSDS 131.0-B 10.4 pseudo-randomizer, h(x) = x^8 + x^7 + x^5 + x^3 + 1, all ones at the first
-// bit after the ASM. Fibonacci form: the output is stage 0, feedback taps at stages 0, 3, 5, 7.
+// bit after the ASM (libfec has none). Fibonacci form: the output is stage 0, feedback taps at
+// stages 0, 3, 5, 7.
 std::array<std::uint8_t, kCodeblockLen> make_randomizer() {
   std::array<std::uint8_t, kCodeblockLen> seq{};
   std::array<std::uint8_t, 8> stage;

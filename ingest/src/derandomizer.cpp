@@ -5,6 +5,7 @@
 namespace aosat::ingest {
 namespace {
 
+// libfec has no CCSDS randomizer, so the sequence is generated here, once.
 std::array<std::uint8_t, kCodeblockBytes> make_sequence() {
   // 8-bit shift register, most significant stage out first; the new bit is the sum of the
   // stages for x^8 (out), x^7, x^5 and x^3 terms of h(x), i.e. register bits 7, 4, 2, 0.

@@ -24,7 +24,8 @@ class LinkEncoder {
   std::size_t pending_bytes(std::uint8_t vc) const;
 
   // Builds the next frame of a VC from its queue (idle-packet fill when the queue runs short
-  // within a frame that has data) and appends its 1279-byte CADU to out. vc = 7 emits an idle frame.
+  // within a frame that has data) and appends its 1279-byte CADU to out. vc = 7 emits an idle
+  // frame.
   void emit_frame(std::uint8_t vc, std::vector<std::uint8_t>& out);
   // Frame without coding, for tests of the frame layer alone (1115 bytes).
   std::vector<std::uint8_t> build_frame(std::uint8_t vc);

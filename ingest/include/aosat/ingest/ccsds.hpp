@@ -9,16 +9,16 @@ namespace aosat::ingest {
 
 inline constexpr std::uint32_t kAttachedSyncMarker = 0x1ACFFC1D;  // CCSDS 131.0-B 9.3
 inline constexpr std::size_t kAsmBytes = 4;
-inline constexpr std::size_t kRsInterleave = 5;            // I = 5
-inline constexpr std::size_t kRsDataSymbols = 223;         // RS(255,223)
+inline constexpr std::size_t kRsInterleave = 5;     // I = 5
+inline constexpr std::size_t kRsDataSymbols = 223;  // RS(255,223)
 inline constexpr std::size_t kRsParitySymbols = 32;
-inline constexpr std::size_t kRsMaxCorrectable = 16;       // symbol errors per codeword
+inline constexpr std::size_t kRsMaxCorrectable = 16;                 // symbol errors per codeword
 inline constexpr std::size_t kCodeblockBytes = 255 * kRsInterleave;  // 1275
-inline constexpr std::size_t kCaduBytes = kAsmBytes + kCodeblockBytes;  // 1279
+inline constexpr std::size_t kCaduBytes = kAsmBytes + kCodeblockBytes;      // 1279
 inline constexpr std::size_t kFrameBytes = kRsDataSymbols * kRsInterleave;  // 1115
 inline constexpr std::size_t kFramePrimaryHeaderBytes = 6;
 inline constexpr std::size_t kFrameDataBytes = 1107;  // bytes 6..1112
-inline constexpr std::size_t kFrameCrcOffset = 1113;   // FECF, bytes 1113..1114
+inline constexpr std::size_t kFrameCrcOffset = 1113;  // FECF, bytes 1113..1114
 inline constexpr std::uint16_t kSpacecraftId = 0x2A5;
 inline constexpr std::uint16_t kFhpNoPacketStart = 0x7FF;
 inline constexpr std::uint16_t kFhpIdleFrame = 0x7FE;

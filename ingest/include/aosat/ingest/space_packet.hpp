@@ -16,7 +16,9 @@ struct SpacePacket {
   std::vector<std::uint8_t> bytes;  // whole packet: primary header + data field
 
   // Primary-header accessors; valid once bytes.size() >= 6 (the link layer guarantees it).
-  std::uint16_t apid() const { return static_cast<std::uint16_t>(((bytes[0] & 0x07) << 8) | bytes[1]); }
+  std::uint16_t apid() const {
+    return static_cast<std::uint16_t>(((bytes[0] & 0x07) << 8) | bytes[1]);
+  }
   bool has_secondary_header() const { return (bytes[0] & 0x08) != 0; }
   std::uint8_t sequence_flags() const { return static_cast<std::uint8_t>(bytes[2] >> 6); }
   std::uint16_t sequence_count() const {
