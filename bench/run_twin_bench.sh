@@ -5,7 +5,8 @@
 # on a jammed bed settled once by the twin and kept (in BUILD/bench_cache, reused by later runs).
 # Memory per grain = peak RSS / grains of the 1-core runs.
 # Usage: bench/run_twin_bench.sh [BUILD_DIR]   (needs `apt-get install lammps`; not a project
-# dependency). Writes bench/results/twin_vs_lammps.txt. Step counts: STEPS20K, STEPS100K.
+# dependency). Writes bench/results/twin_vs_lammps.txt. Step counts: STEPS20K, STEPS100K;
+# REPEAT (best of); JAMMED=0 skips the jammed-bed rows; SETTLE_STEPS for its preparation.
 set -euo pipefail
 ROOT=$(cd "$(dirname "$0")/.." && pwd)
 BUILD=${1:-$ROOT/build}
@@ -24,14 +25,17 @@ chmod -R u+w "$WORK"
 CACHE=$BUILD/bench_cache
 mkdir -p "$CACHE"
 
-# The jammed bed: bed20k compacted by the twin (field x100, then relaxed at the benchmark field).
+# The jammed bed: bed20k compacted by the twin (field x300, then relaxed at the benchmark field).
 JAM=$CACHE/jammed20k.data
-if [ ! -f "$JAM" ]; then
+SCENES="bed20k dense100k jammed20k"
+if [ "${JAMMED:-1}" = 0 ]; then
+  SCENES="bed20k dense100k"
+elif [ ! -f "$JAM" ]; then
   echo "preparing the jammed bed (once) ..." >&2
   "$BENCH" --data "$WORK/data/bed20k.data" --model hooke --force rotframe --steps 1 --threads 2 \
     --settle-out "$JAM" --settle-steps "${SETTLE_STEPS:-40000}" | tee "$CACHE/jammed20k.txt" >&2
 fi
-cp "$JAM" "$WORK/data/jammed20k.data"
+[ -f "$JAM" ] && cp "$JAM" "$WORK/data/jammed20k.data"
 
 # best loop rate of REPEAT runs; prints "rate rss_kib"
 lmp_run() {  # np data model force steps
@@ -76,7 +80,7 @@ twin_run() {  # threads data model force steps
     "lmp 1c" "twin 1t" ratio "lmp 2r" "twin 2t" ratio "twin x2" "lmp B/gr" "twin B/gr"
 } > "$OUT.tmp"
 
-for data in bed20k dense100k jammed20k; do
+for data in $SCENES; do
   steps=$STEPS20K
   n=20000
   if [ "$data" = dense100k ]; then steps=$STEPS100K; n=100000; fi

@@ -38,7 +38,7 @@ int usage() {
   std::fprintf(stderr,
                "usage: twin_bench --data FILE --model hooke|hertz --force gravity|rotframe "
                "--steps N [--threads T] [--settle-out FILE --settle-steps N]\n"
-               "  --settle-out: instead of timing, settle the grains (field x100 for half the "
+               "  --settle-out: instead of timing, settle the grains (field x300 for half the "
                "steps, then x1) and write a LAMMPS data file of the jammed bed\n");
   return 2;
 }
@@ -74,6 +74,10 @@ EngineDef peer_def(const Args& a, const Eigen::Vector3d& lo, const Eigen::Vector
   } else {
     def.contact.law = NormalLaw::hertz;
     def.contact.dt_s = 3e-5;
+    // Work-around: the engine (twin-core) sizes its stability limit from the linear k_n even for
+    // the Hertz law (1000 N/m default: t_c = 8.8e-5 s for 1 mm pairs, refusing the peer's 3e-5 s).
+    // 40 N/m keeps its limit at 4.4e-5 s; k_n is not used by the Hertz force.
+    def.contact.k_n_n_per_m = 40.0;
     def.contact.hertz_reference_speed_m_s = 0.01;
   }
   auto plane = [&](const char* name, Eigen::Vector3d p, Eigen::Vector3d n) {
@@ -144,7 +148,7 @@ int main(int argc, char** argv) {
     const Eigen::Vector3d hi = Eigen::Vector3d(0.1, 0.1, 0.2) + shift;
     g.translate(shift);
     const bool settle = !a.settle_out.empty();
-    EngineDef def = peer_def(a, lo, hi, settle ? 100.0 : 1.0);
+    EngineDef def = peer_def(a, lo, hi, settle ? 300.0 : 1.0);
     def.min_radius_m = *std::min_element(g.radius_m.begin(), g.radius_m.end());
     def.max_radius_m = *std::max_element(g.radius_m.begin(), g.radius_m.end());
     Engine e(def);
@@ -159,7 +163,7 @@ int main(int argc, char** argv) {
     e.add_grains(defs);
 
     if (settle) {
-      // Compact in a field 100x the benchmark's, then relax at the benchmark field, and keep
+      // Compact in a field 300x the benchmark's, then relax at the benchmark field, and keep
       // the jammed bed as a LAMMPS data file for both codes.
       e.step(static_cast<std::uint64_t>(a.settle_steps / 2));
       EngineDef relax = peer_def(a, lo, hi, 1.0);

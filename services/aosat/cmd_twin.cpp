@@ -246,7 +246,7 @@ int cmd_twin(int argc, char** argv) {
     const auto wall_start = std::chrono::steady_clock::now();
     auto last_report = wall_start;
     std::int64_t done = 0;
-    bool frame_written = true;
+    bool frame_written = true, observables_written = true;
     while (done < steps) {
       // Advance to the next output event (frame, observable, checkpoint) or the end.
       std::int64_t chunk = steps - done;
@@ -258,11 +258,15 @@ int cmd_twin(int argc, char** argv) {
       done += chunk;
       const auto now_step = static_cast<std::int64_t>(engine.step_count());
       frame_written = false;
+      observables_written = false;
       if (frame_every > 0 && now_step % frame_every == 0) {
         record_frame();
         frame_written = true;
       }
-      if (obs_every > 0 && now_step % obs_every == 0) record_observables();
+      if (obs_every > 0 && now_step % obs_every == 0) {
+        record_observables();
+        observables_written = true;
+      }
       if (out.checkpoint_every_steps > 0 && now_step % out.checkpoint_every_steps == 0 &&
           !o.checkpoint.empty())
         save_checkpoint(o.checkpoint, engine, scene.text, grains.id);
@@ -280,10 +284,8 @@ int cmd_twin(int argc, char** argv) {
         last_report = now;
       }
     }
-    if (!frame_written) {
-      record_frame();
-      record_observables();
-    }
+    if (!frame_written) record_frame();
+    if (!observables_written) record_observables();
     writer.flush();
     if (!o.checkpoint.empty()) {
       save_checkpoint(o.checkpoint, engine, scene.text, grains.id);
