@@ -32,9 +32,9 @@ struct ContactFlags {
 // a point-evaluated leapfrog resolves only to O(dt) and with a jitter that depends on where in
 // the step the contact ends. The dashpot term is therefore averaged over the step interval
 // [t - dt/2, t + dt/2] with the overlap taken linear in time (d(t) = d + v_n (t - t_k)): weight
-// = fraction of the interval in contact. The elastic term stays point-evaluated (it is
-// continuous, and keeps the scheme symplectic for e_n = 1). in.overlap may be <= 0 here: a
-// contact that begins or ended within half a step still gets its share of the dashpot.
+// = fraction of the interval in contact. The Hertz elastic term stays point-evaluated (smooth at
+// zero overlap); the linear one is averaged at the first and last step (see below). in.overlap
+// may be <= 0 here: a contact that begins or ended within half a step gets its share.
 inline ContactOutput evaluate_contact(const PairRuntime& pr, const ContactFlags& fl,
                                       const ContactInput& in, double dt, Vec3& s, Vec3& theta_r,
                                       double& theta_t) {
@@ -59,7 +59,16 @@ inline ContactOutput evaluate_contact(const PairRuntime& pr, const ContactFlags&
   } else {
     k_n = pr.p.k_n_n_per_m;
     c_n = pr.damp_n * std::sqrt(k_n * in.m_red);
-    f_n = (touching ? k_n * in.overlap : 0.0) + weight * c_n * v_n;
+    // The linear spring has a kink at zero overlap; at the first and last step of a contact it
+    // is averaged over the step interval as well (k d_max^2 / (4 half), which joins k overlap
+    // continuously at overlap = half). That smooths the kink to first order and cuts the
+    // per-collision energy error of an elastic impact by an order of magnitude, keeping the
+    // scheme time-reversible (the average depends on |v_n| only).
+    const double el =
+        in.overlap >= half
+            ? k_n * in.overlap
+            : (half > 0.0 ? k_n * (in.overlap + half) * (in.overlap + half) / (4.0 * half) : 0.0);
+    f_n = el + weight * c_n * v_n;
   }
   double f_total = f_n;
   if (touching && fl.cohesion && pr.cohesive)

@@ -1,0 +1,80 @@
+// Determinism: forces are gathered per grain in a fixed order, so a run gives the same state hash
+// on 1 and 2 threads and with static or dynamic scheduling; and serialize / deserialize restarts
+// bit-identically (contact history included). Corrupt state bytes are refused with a message.
+#include <catch2/catch.hpp>
+
+#include "aosat/geometry/geometry.hpp"
+#include "aosat/twin/chamber.hpp"
+#include "aosat/twin/engine.hpp"
+#include "polydisperse_support.hpp"
+
+using namespace aosat::twin;
+
+namespace {
+
+EngineDef bed_def(int threads, bool deterministic) {
+  EngineDef def;
+  def.materials[0].surface_energy_j_m2 = 0.01;
+  def.spin = SpinStateSeries::constant_rpm(3.0, Eigen::Vector3d::UnitX());
+  add_chamber_walls(def, aosat::geometry::nominal_laboratory(), 0);
+  def.threads = threads;
+  def.deterministic = deterministic;
+  return def;
+}
+
+Engine make_bed(int threads, bool deterministic) {
+  Engine e(bed_def(threads, deterministic));
+  e.add_grains(test::polydisperse(3000, 0.001, {-0.1, -0.1, -0.16}, {0.1, 0.1, -0.10}, 7, 0.02));
+  return e;
+}
+
+}  // namespace
+
+TEST_CASE("same state hash on 1 and 2 threads, static and dynamic schedule",
+          "[twin][determinism]") {
+  Engine a = make_bed(1, true);
+  Engine b = make_bed(2, true);
+  Engine c = make_bed(2, false);
+  a.step(150);
+  b.step(150);
+  c.step(150);
+  CHECK(a.stats().touching_pairs > 100u);
+  CHECK(a.state_hash() == b.state_hash());
+  CHECK(a.state_hash() == c.state_hash());
+  CHECK(a.energy().total_j() == b.energy().total_j());
+}
+
+TEST_CASE("serialize and deserialize restart bit-identically", "[twin][determinism][restart]") {
+  Engine a = make_bed(2, true);
+  a.step(60);
+  const auto bytes = a.serialize();
+  a.step(60);
+  Engine b(bed_def(1, true));
+  b.deserialize(bytes);
+  CHECK(b.time_s() == Approx(60 * a.dt_s()).epsilon(1e-12));
+  b.step(60);
+  CHECK(b.step_count() == a.step_count());
+  CHECK(b.state_hash() == a.state_hash());
+  CHECK(b.taxel_forces().size() == a.taxel_forces().size());
+  CHECK(b.plane_forces_B()[0] == a.plane_forces_B()[0]);
+}
+
+TEST_CASE("corrupt or mismatched state bytes are refused with a message", "[twin][restart]") {
+  Engine a = make_bed(1, true);
+  a.step(5);
+  auto bytes = a.serialize();
+  Engine b(bed_def(1, true));
+  auto truncated = bytes;
+  truncated.resize(bytes.size() - 10);
+  CHECK_THROWS_WITH(b.deserialize(truncated), Catch::Contains("truncated at byte"));
+  truncated.resize(bytes.size() / 2);
+  CHECK_THROWS_WITH(b.deserialize(truncated), Catch::Contains("twin state:"));
+  auto bad = bytes;
+  bad[0] = 'X';
+  CHECK_THROWS_WITH(b.deserialize(bad), Catch::Contains("magic"));
+  EngineDef other = bed_def(1, true);
+  other.materials[0].e_n = 0.5;
+  Engine c(other);
+  CHECK_THROWS_WITH(c.deserialize(bytes), Catch::Contains("different EngineDef"));
+  CHECK(b.grain_count() == 0u);  // a refused state leaves the engine untouched
+}
