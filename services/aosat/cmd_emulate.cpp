@@ -89,11 +89,16 @@ nlohmann::json truth_json(const emulator::PassTruth& t, const emulator::PassConf
     if (s.redump) ++samples_redump[s.stream];
     stream_apid[s.stream] = s.apid;
   }
+  // Re-sent packets (the same event on VC 0 and VC 2, re-dumps of an earlier pass) are
+  // duplicates a receiver drops: count them apart so "unique" is what a product should hold.
+  std::map<std::uint16_t, std::uint64_t> redumped;
+  for (const auto& p : t.packets)
+    if (p.redump) ++redumped[p.apid];
   json apids = json::object();
   for (const auto& [apid, n] : t.packets_per_apid) {
     char key[8];
     std::snprintf(key, sizeof key, "0x%03X", apid);
-    apids[key]["packets"] = n;
+    apids[key] = {{"packets", n}, {"packets_redump", redumped[apid]}};
   }
   json streams = json::object();
   for (const auto& [name, n] : samples)
