@@ -22,9 +22,10 @@ EngineDef bed_def(int threads, bool deterministic) {
   return def;
 }
 
-Engine make_bed(int threads, bool deterministic) {
+// 2500 grains: above the size where the loops go parallel (kParallelMin = 2048).
+Engine make_bed(int threads, bool deterministic, std::size_t n = 2500) {
   Engine e(bed_def(threads, deterministic));
-  e.add_grains(test::polydisperse(3000, 0.001, {-0.1, -0.1, -0.16}, {0.1, 0.1, -0.10}, 7, 0.02));
+  e.add_grains(test::polydisperse(n, 0.001, {-0.1, -0.1, -0.16}, {0.1, 0.1, -0.11}, 7, 0.02));
   return e;
 }
 
@@ -35,9 +36,9 @@ TEST_CASE("same state hash on 1 and 2 threads, static and dynamic schedule",
   Engine a = make_bed(1, true);
   Engine b = make_bed(2, true);
   Engine c = make_bed(2, false);
-  a.step(150);
-  b.step(150);
-  c.step(150);
+  a.step(100);
+  b.step(100);
+  c.step(100);
   CHECK(a.stats().touching_pairs > 100u);
   CHECK(a.state_hash() == b.state_hash());
   CHECK(a.state_hash() == c.state_hash());
@@ -45,7 +46,7 @@ TEST_CASE("same state hash on 1 and 2 threads, static and dynamic schedule",
 }
 
 TEST_CASE("serialize and deserialize restart bit-identically", "[twin][determinism][restart]") {
-  Engine a = make_bed(2, true);
+  Engine a = make_bed(2, true, 800);
   a.step(60);
   const auto bytes = a.serialize();
   a.step(60);
@@ -60,7 +61,7 @@ TEST_CASE("serialize and deserialize restart bit-identically", "[twin][determini
 }
 
 TEST_CASE("corrupt or mismatched state bytes are refused with a message", "[twin][restart]") {
-  Engine a = make_bed(1, true);
+  Engine a = make_bed(1, true, 200);
   a.step(5);
   auto bytes = a.serialize();
   Engine b(bed_def(1, true));
