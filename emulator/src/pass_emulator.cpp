@@ -226,13 +226,14 @@ struct PassEmulator::Impl {
     if (cmd.t0_s > truth.spin.segments.front().t0_s) truth.spin.segments.push_back(cmd);
     const Eigen::Vector3d axis(uni(rng) - 0.5, uni(rng) - 0.5, uni(rng) - 0.5);
     truth.spin.q_BN0 = Eigen::Quaterniond(Eigen::AngleAxisd(uni(rng) * M_PI, axis.normalized()));
-    // Bed: about 7 cm of regolith (surface near z = -0.09 m) with three gentle undulations.
-    truth.bed.mean_height_m = -0.09;
+    // Bed: about 8.5 cm of regolith (surface near z = -0.075 m, where the laser lines fall mid-
+    // frame in cameras 0 and 2) with three gentle undulations.
+    truth.bed.mean_height_m = -0.075;
     for (int k = 0; k < 3; ++k) {
       const double lambda = 0.06 + 0.14 * uni(rng);
       const double dir = uni(rng) * 2 * M_PI;
       truth.bed.modes.push_back({2 * M_PI / lambda * std::cos(dir),
-                                 2 * M_PI / lambda * std::sin(dir), 0.002 + 0.004 * uni(rng),
+                                 2 * M_PI / lambda * std::sin(dir), 0.0015 + 0.0025 * uni(rng),
                                  uni(rng) * 2 * M_PI});
     }
   }
