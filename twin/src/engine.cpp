@@ -367,7 +367,10 @@ void Engine::Impl::compute_forces() {
 
 // ---------------------------------------------------------------- integration
 
-void Engine::Impl::kick(double h, bool first) {
+// first = true: the opening half kick, fused with the drift over 2h = dt and the Verlet-skin
+// check (one pass over the grains and one OpenMP region instead of three); returns whether a grain
+// has moved more than half the skin since the last neighbour build.
+bool Engine::Impl::kick(double h, bool first) {
   const SpinSample spin = def.spin.at(t);
   const Vec3 om = spin.omega_BN_B_rad_s, omd = spin.omega_dot_BN_B_rad_s2;
   const Eigen::Matrix3d rot_v =
@@ -376,7 +379,11 @@ void Engine::Impl::kick(double h, bool first) {
   const bool spinning = om.squaredNorm() > 0.0 || omd.squaredNorm() > 0.0;
   const std::int64_t nn = std::int64_t(x.size());
   const double hh = 0.5 * h;
-#pragma omp parallel for num_threads(threads) schedule(static) if (nn >= kParallelMin)
+  const double lim2 = 0.25 * skin_m * skin_m;
+  int moved = 0;
+#pragma omp parallel for num_threads(threads) schedule(static) if (nn >= kParallelMin) \
+    reduction(|                                                                        \
+              : moved)
   for (std::int64_t ii = 0; ii < nn; ++ii) {
     const std::size_t i = std::size_t(ii);
     if (state[i] != GrainState::active) continue;
@@ -396,17 +403,11 @@ void Engine::Impl::kick(double h, bool first) {
     if (first) {
       vp[i] = 2.0 * v[i] - v0;
       wp[i] = 2.0 * w[i] - w0;
+      x[i] += (2.0 * h) * v[i];
+      if ((x[i] - x_ref[i]).squaredNorm() > lim2) moved = 1;
     }
   }
-}
-
-void Engine::Impl::drift(double h) {
-  const std::int64_t nn = std::int64_t(x.size());
-#pragma omp parallel for num_threads(threads) schedule(static) if (nn >= kParallelMin)
-  for (std::int64_t ii = 0; ii < nn; ++ii) {
-    const std::size_t i = std::size_t(ii);
-    if (state[i] == GrainState::active) x[i] += h * v[i];
-  }
+  return moved != 0;
 }
 
 // ---------------------------------------------------------------- public API
@@ -468,15 +469,14 @@ void Engine::step(std::uint64_t n) {
       s.wp = s.w;
       s.compute_forces();
     }
-    s.kick(s.dt * 0.5, true);
-    s.drift(s.dt);
+    const bool moved = s.kick(s.dt * 0.5, true);  // and drift
     s.t += s.dt;
     ++s.steps;
     while (!s.scheduled.empty() && s.scheduled.front().first <= s.t) {
       s.push_grain(s.scheduled.front().second);
       s.scheduled.erase(s.scheduled.begin());
     }
-    if (!s.list_valid || s.needs_rebuild()) {
+    if (!s.list_valid || moved) {
       s.apply_active_region();
       s.build_neighbour_list(s.x, &s.list);
     }

@@ -127,8 +127,7 @@ struct Engine::Impl {
   void gas_jet_forces();
   void reduce_wall_outputs();
   std::uint64_t def_fingerprint() const;
-  void kick(double h, bool first);
-  void drift(double h);
+  bool kick(double h, bool first);
 
   // Walls: plate centre and velocity at time t.
   Vec3 plate_centre(double time) const;
