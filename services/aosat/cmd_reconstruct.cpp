@@ -252,7 +252,11 @@ void reconstruct_images(hid_t f, hid_t root, const geometry::Laboratory& lab, st
     int frame = 0;
     for (std::size_t k = 0; k < t.size() && k < no.size(); ++k) {
       const int image_no = static_cast<int>(no[k]);
-      const std::string ds = g + "/image_" + std::to_string(image_no);
+      // products names image datasets image_%06u (docs/products.md says image_<image_no>).
+      char padded[32];
+      std::snprintf(padded, sizeof padded, "/image_%06d", image_no);
+      std::string ds = g + padded;
+      if (!exists(f, ds)) ds = g + "/image_" + std::to_string(image_no);
       if (!exists(f, ds)) {
         ++n_bad;
         continue;
