@@ -201,6 +201,7 @@ TEST_CASE("C API errors become DdsError naming the call", "[dds]") {
 }
 
 TEST_CASE("entities created and destroyed in a loop leave no participant behind", "[dds]") {
+  node();  // the process's own participant, on the loopback domain (CTest runs each case alone)
   for (int i = 0; i < 20; ++i) {
     Participant p(test::private_domain_id());
     Topic<aosat_topics_Skin> t(p, "test_entity_churn");
