@@ -616,9 +616,21 @@ WrittenCounts PassProduct::flush() {
 
 namespace {
 
+// Generation time of every staged row from the final time correlation: samples decoded before
+// the first TIMECORR point (or while the fit was still converging) get the TAI of the fit that
+// covers the whole pass. Without any fit, the time in force at decoding is kept.
+std::vector<std::int64_t> final_tai(hid_t group, const ingest::TimeCorrelation& fit) {
+  Handle t_ds = h5::dataset_handle(H5Dopen2(group, "time_tai_ns", H5P_DEFAULT), "time_tai_ns");
+  auto tai = h5::read_column<std::int64_t>(t_ds, H5T_NATIVE_INT64);
+  if (!fit.valid()) return tai;
+  Handle s_ds = h5::dataset_handle(H5Dopen2(group, "sclk_ticks", H5P_DEFAULT), "sclk_ticks");
+  const auto sclk = h5::read_column<std::uint64_t>(s_ds, H5T_NATIVE_UINT64);
+  for (std::size_t i = 0; i < tai.size() && i < sclk.size(); ++i) tai[i] = fit.to_tai_ns(sclk[i]);
+  return tai;
+}
+
 // Row order that sorts by TAI (stable: equal times keep arrival order).
-std::vector<std::size_t> tai_order(hid_t time_ds) {
-  auto t = h5::read_column<std::int64_t>(time_ds, H5T_NATIVE_INT64);
+std::vector<std::size_t> tai_order(const std::vector<std::int64_t>& t) {
   std::vector<std::size_t> order(t.size());
   std::iota(order.begin(), order.end(), 0);
   std::stable_sort(order.begin(), order.end(), [&](auto a, auto b) { return t[a] < t[b]; });
@@ -634,8 +646,14 @@ std::vector<std::uint8_t> permute_rows(const std::vector<std::uint8_t>& in, std:
 }
 
 void copy_sorted(hid_t src_group, std::vector<Column>& dst_cols,
-                 const std::vector<std::size_t>& order) {
+                 const std::vector<std::size_t>& order, const std::vector<std::int64_t>& tai) {
   for (auto& c : dst_cols) {
+    if (c.name == "time_tai_ns") {
+      std::vector<std::int64_t> sorted(order.size());
+      for (std::size_t i = 0; i < order.size(); ++i) sorted[i] = tai[order[i]];
+      h5::append_rows(c.ds, c.mem_type, sorted.data(), order.size());
+      continue;
+    }
     Handle src = h5::dataset_handle(H5Dopen2(src_group, c.name.c_str(), H5P_DEFAULT),
                                     "cannot reopen staging dataset '" + c.name + "'");
     Handle mtype;
@@ -670,18 +688,18 @@ void PassProduct::Impl::write_final(const std::filesystem::path& tmp) {
   for (auto& s : streams) {
     Handle g = h5::group_handle(H5Gopen2(src, s.group_path.c_str(), H5P_DEFAULT),
                                 "cannot reopen " + s.group_path);
-    Handle t = h5::dataset_handle(H5Dopen2(g, "time_tai_ns", H5P_DEFAULT), "time_tai_ns");
-    const auto order = tai_order(t);
-    copy_sorted(g, s.cols, order);
+    const auto tai_final = final_tai(g, fit);
+    const auto order = tai_order(tai_final);
+    copy_sorted(g, s.cols, order, tai_final);
     cover(s.cols[0].ds);
   }
   for (int cam = 0; cam < kCameraCount; ++cam) {
     auto& c = cameras[cam];
     Handle g = h5::group_handle(H5Gopen2(src, c.group_path.c_str(), H5P_DEFAULT),
                                 "cannot reopen " + c.group_path);
-    Handle t = h5::dataset_handle(H5Dopen2(g, "time_tai_ns", H5P_DEFAULT), "time_tai_ns");
-    const auto order = tai_order(t);
-    copy_sorted(g, c.cols, order);
+    const auto tai = final_tai(g, fit);
+    const auto order = tai_order(tai);
+    copy_sorted(g, c.cols, order, tai);
     cover(c.cols[0].ds);
     Handle off_ds = h5::dataset_handle(H5Dopen2(g, "staging_byte_offset", H5P_DEFAULT), "offsets");
     Handle bytes_ds = h5::dataset_handle(H5Dopen2(g, "staging_bytes", H5P_DEFAULT), "bytes");
@@ -705,7 +723,6 @@ void PassProduct::Impl::write_final(const std::filesystem::path& tmp) {
     const auto height = read_meta("height");
     const auto sclk = read_meta("sclk_ticks");
     const auto vc = read_meta("vc");
-    const auto tai = read_i64("time_tai_ns");
     const auto ert = read_i64("t_ert_ns");
     std::map<std::string, int> used;
     for (std::size_t row = 0; row < order.size(); ++row) {

@@ -328,3 +328,38 @@ TEST_CASE("bad input to the product is a clear error naming what and where", "[p
   std::fclose(f);
   CHECK_THROWS_WITH(read_summary(junk), Catch::Contains("not an HDF5 file"));
 }
+
+TEST_CASE("the final product times every sample by the final time correlation", "[pass_product]") {
+  // Samples decoded before the first TIMECORR point carry t_tai_ns = 0 (no fit yet); the final
+  // layout re-times every row from its SCLK with the fit that covers the whole pass, then sorts.
+  const auto streams = test_streams();
+  const auto path = temp_path("retimed.h5");
+  ingest::TimeCorrelation fit;
+  // TAI = 7e18 ns + (sclk - 1000 s) * (1 + 20 ppm).
+  fit.segments.push_back({65536ull * 1000, 7'000'000'000'000'000'000LL, 1.0 + 20e-6,
+                          65536ull * 1000, 65536ull * 2000, 5, 0.0});
+  {
+    PassProduct product(path, test_info(), streams);
+    for (int i : {4, 2, 0}) {  // before any fit, out of order
+      auto s = imu_sample(i);
+      s.t_tai_ns = 0;
+      product.add_sample(streams[0], s);
+    }
+    product.flush();
+    product.set_time_correlation(fit);
+    for (int i : {3, 1}) product.add_sample(streams[0], imu_sample(i));
+    product.finish();
+  }
+  const hid_t f = H5Fopen(path.c_str(), H5F_ACC_RDONLY, H5P_DEFAULT);
+  REQUIRE(f >= 0);
+  const auto t = read_ds<std::int64_t>(f, "/telemetry/IMU_A/time_tai_ns", H5T_NATIVE_INT64);
+  const auto sclk = read_ds<std::uint64_t>(f, "/telemetry/IMU_A/sclk_ticks", H5T_NATIVE_UINT64);
+  H5Fclose(f);
+  REQUIRE(t.size() == 5);
+  for (int i = 0; i < 5; ++i) {
+    CHECK(sclk[i] == imu_sample(i).sclk_ticks);  // sorted by generation time
+    CHECK(t[i] == fit.to_tai_ns(sclk[i]));
+    const double expect_ns = 7e18 + (i * 655 / 65536.0) * (1.0 + 20e-6) * 1e9;
+    CHECK(static_cast<double>(t[i]) == Approx(expect_ns).margin(1.0));
+  }
+}
