@@ -94,9 +94,10 @@ inline SpinSynth make_spin_pass(const geometry::Laboratory& lab, const SpinSynth
       AdcsSample a;
       a.t_s = t;
       const Eigen::Vector3d e = noise3(def.att_sigma);
-      a.q_NB = (q * Eigen::Quaterniond(Eigen::AngleAxisd(
-                        e.norm(), e.norm() > 0 ? e.normalized() : Eigen::Vector3d::UnitX())))
-                   .normalized();
+      // Named axis: a ?: between a vector and Eigen's UnitX() expression dangles (ASan).
+      Eigen::Vector3d axis = Eigen::Vector3d::UnitX();
+      if (e.norm() > 0) axis = e.normalized();
+      a.q_NB = (q * Eigen::Quaterniond(Eigen::AngleAxisd(e.norm(), axis))).normalized();
       a.rate_B_radps = s.omega(t) + noise3(def.rate_sigma);
       s.adcs.push_back(a);
     }
