@@ -4,7 +4,6 @@ set(_twin_core_tests
   oblique_impact
   energy_conservation
   rotating_frame
-  stability
   neighbour_search
   determinism
   walls
@@ -14,3 +13,8 @@ set(_twin_core_tests
 foreach(t ${_twin_core_tests})
   aosat_add_test(twin_${t}_test SOURCES ${CMAKE_CURRENT_LIST_DIR}/${t}_test.cpp LIBS aosat_twin)
 endforeach()
+# The extreme-regime runs (5 x 10,000 steps of 400 grains) take minutes under ASan + UBSan.
+add_executable(twin_stability_test ${CMAKE_CURRENT_LIST_DIR}/stability_test.cpp)
+target_link_libraries(twin_stability_test PRIVATE Catch2::Catch2WithMain aosat_twin)
+catch_discover_tests(twin_stability_test TEST_PREFIX "twin_stability_test:"
+                     PROPERTIES TIMEOUT 600 LABELS no_sanitizer)
