@@ -66,7 +66,10 @@ inline SpinSynth make_spin_pass(const geometry::Laboratory& lab, const SpinSynth
   std::mt19937 rng(def.seed);
   std::normal_distribution<double> n01(0.0, 1.0);
   std::uniform_real_distribution<double> u01(0.0, 1.0);
-  auto noise3 = [&](double sigma) { return Eigen::Vector3d(n01(rng), n01(rng), n01(rng)) * sigma; };
+  // Explicit return type: "auto" would return an Eigen expression over a dead temporary.
+  auto noise3 = [&](double sigma) -> Eigen::Vector3d {
+    return Eigen::Vector3d(n01(rng), n01(rng), n01(rng)) * sigma;
+  };
   for (const auto& r : def.ramps) s.commands.push_back({r.t0_s, r.rpm1});
   Eigen::Quaterniond q(Eigen::AngleAxisd(0.3, Eigen::Vector3d(1, 2, 3).normalized()));
   const double dt = 1e-3;  // truth integration step
