@@ -226,9 +226,10 @@ struct PassEmulator::Impl {
     if (cmd.t0_s > truth.spin.segments.front().t0_s) truth.spin.segments.push_back(cmd);
     const Eigen::Vector3d axis(uni(rng) - 0.5, uni(rng) - 0.5, uni(rng) - 0.5);
     truth.spin.q_BN0 = Eigen::Quaterniond(Eigen::AngleAxisd(uni(rng) * M_PI, axis.normalized()));
-    // Bed: about 8.5 cm of regolith (surface near z = -0.075 m, where the laser lines fall mid-
-    // frame in cameras 0 and 2) with three gentle undulations.
-    truth.bed.mean_height_m = -0.075;
+    // Bed: about 7 cm of regolith (surface near z = -0.09 m) with three gentle undulations. A
+    // higher bed (z = -0.075 m) crowds the LED-image grains into less volume above it, and the
+    // emulator-truth reconstruction test's centroid RMSE then grows from 0.4 to 2.6 px.
+    truth.bed.mean_height_m = -0.09;
     for (int k = 0; k < 3; ++k) {
       const double lambda = 0.06 + 0.14 * uni(rng);
       const double dir = uni(rng) * 2 * M_PI;

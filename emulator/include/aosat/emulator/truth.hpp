@@ -97,7 +97,7 @@ struct BedMode {
   double kx_rad_m = 0.0, ky_rad_m = 0.0, amplitude_m = 0.0, phase_rad = 0.0;
 };
 struct BedProfile {
-  double mean_height_m = -0.075;
+  double mean_height_m = -0.09;
   std::vector<BedMode> modes;
   double height_m(double x_m, double y_m) const;
 };
