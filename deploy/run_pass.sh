@@ -1,10 +1,21 @@
 #!/usr/bin/env bash
-# The main job: emulate a whole pass, stream it as a ground-station front end would (loopback
-# TCP), ingest it into an HDF5 product + SQLite catalogue, and print where they are and a summary.
-# Usage: bash deploy/run_pass.sh [OUT_DIR]   (default out/)
+# The main job: emulate a whole pass, serve it as a ground-station front end would (loopback TCP),
+# and process it through the daemons: aosat-ingestd (raw archive, DDS out) -> aosat-archiverd
+# (HDF5 product + SQLite catalogue), all on loopback without multicast; then print where the
+# outputs are and a summary of what was decoded.
+# Usage: bash deploy/run_pass.sh [OUT_DIR]   (default out/; AOSAT_MAIN_JOB=direct skips DDS and
+# runs `aosat ingest` straight off the TCP stream, deploy/demo_pass.sh)
 set -euo pipefail
 cd "$(dirname "$0")/.."
 bash deploy/install_deps.sh
 cmake -S . -B build -DCMAKE_BUILD_TYPE=RelWithDebInfo > build.cmake.log
-cmake --build build -j"${AOSAT_JOBS:-2}" --target aosat
-exec bash deploy/demo_pass.sh build/services/aosat/aosat "${1:-out}"
+out="${1:-out}"
+if [ "${AOSAT_MAIN_JOB:-dds}" = "direct" ]; then
+  cmake --build build -j"${AOSAT_JOBS:-2}" --target aosat
+  exec bash deploy/demo_pass.sh build/services/aosat/aosat "$out"
+fi
+cmake --build build -j"${AOSAT_JOBS:-2}" --target aosat aosat-ingestd aosat-archiverd
+bash deploy/demo_pass_dds.sh build "$out"
+echo
+echo "== summary of the archived product"
+build/services/aosat/aosat info "$(realpath -m "$out")/dds/pass.h5"
