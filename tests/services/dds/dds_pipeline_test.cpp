@@ -239,7 +239,15 @@ TEST_CASE("SIGKILL of the ingest daemon mid-pass: restart resumes, nothing twice
   const auto end = Clock::now() + 30s;
   while (!seen.pass_complete && Clock::now() < end) checker.poll(h, 20ms);
   REQUIRE(seen.pass_complete);
-  REQUIRE(archiverd.wait(30s) == 0);
+  // Topics are not ordered with one another: the statistics saying "complete" can be read before
+  // the last samples. Keep reading while the archiver finishes, then until the topics are quiet.
+  std::optional<int> archiver_rc;
+  while (!(archiver_rc = archiverd.wait(0ms)) && Clock::now() < end + 30s) checker.poll(h, 20ms);
+  for (auto n = seen.samples.size(), quiet = std::size_t{0}; quiet < 10; ++quiet) {
+    checker.poll(h, 50ms);
+    if (seen.samples.size() != n) n = seen.samples.size(), quiet = 0;
+  }
+  REQUIRE(archiver_rc == 0);
   CHECK(seen.restarts == 1);
   CHECK(at_kill > 0);
 
