@@ -9,7 +9,7 @@ aosat_add_test(dds_telemetry_bridge_test SOURCES dds_telemetry_bridge_test.cpp L
 add_executable(dds_test_station dds_test_station.cpp)
 target_link_libraries(dds_test_station PRIVATE aosat_emulator nlohmann_json::nlohmann_json)
 aosat_add_test(dds_pipeline_test SOURCES dds_pipeline_test.cpp
-               LIBS aosat_dds_telemetry aosat_products nlohmann_json::nlohmann_json)
+               LIBS aosat_dds_telemetry aosat_products nlohmann_json::nlohmann_json hdf5::hdf5)
 add_dependencies(dds_pipeline_test dds_test_station aosat-ingestd aosat-archiverd)
 # Two network namespaces joined by a veth pair; skipped (77) where namespaces cannot be made.
 add_test(NAME dds_netns_test

@@ -6,6 +6,7 @@
 // and a restart, the product holds every sample once and its missing report names exactly the
 // packets that never reached the archive; SIGTERM stops the daemons cleanly.
 #include <catch2/catch.hpp>
+#include <hdf5.h>
 
 #include <filesystem>
 #include <fstream>
@@ -124,6 +125,34 @@ struct Setup {
     return -1;
   }
 };
+
+// The identity of every sample the product holds, read from its own columns (docs/products.md).
+std::multiset<Key> read_archived(const fs::path& product, const products::ProductSummary& summary) {
+  std::multiset<Key> out;
+  const hid_t file = H5Fopen(product.c_str(), H5F_ACC_RDONLY, H5P_DEFAULT);
+  REQUIRE(file >= 0);
+  const auto column = [&](const std::string& path, hid_t type, void* data, std::size_t n) {
+    const hid_t ds = H5Dopen2(file, path.c_str(), H5P_DEFAULT);
+    REQUIRE(ds >= 0);
+    const hid_t space = H5Dget_space(ds);
+    REQUIRE(H5Sget_simple_extent_npoints(space) == static_cast<hssize_t>(n));
+    REQUIRE(H5Dread(ds, type, H5S_ALL, H5S_ALL, H5P_DEFAULT, data) >= 0);
+    H5Sclose(space);
+    H5Dclose(ds);
+  };
+  for (const auto& st : summary.streams) {
+    const std::size_t n = st.samples;
+    std::vector<std::uint64_t> sclk(n);
+    std::vector<std::uint8_t> vc(n);
+    std::vector<std::uint16_t> seq(n);
+    column(st.group + "/sclk_ticks", H5T_NATIVE_UINT64, sclk.data(), n);
+    column(st.group + "/vc", H5T_NATIVE_UINT8, vc.data(), n);
+    column(st.group + "/sequence_count", H5T_NATIVE_UINT16, seq.data(), n);
+    for (std::size_t i = 0; i < n; ++i) out.insert({st.name, st.apid, vc[i], seq[i], sclk[i]});
+  }
+  H5Fclose(file);
+  return out;
+}
 
 }  // namespace
 
@@ -254,21 +283,25 @@ TEST_CASE("SIGKILL of the ingest daemon mid-pass: restart resumes, nothing twice
   // The restart republished what the raw archive held: the checker saw duplicates...
   const std::set<Key> unique = seen.unique();
   CHECK(seen.samples.size() > unique.size());
-  // ... the archive holds each sample once: its counts equal the distinct samples delivered.
+  // ... the archive holds each sample once, and exactly the distinct samples delivered.
   const auto summary = products::read_summary(s.dir / "out/pass.h5");
-  std::map<std::string, std::size_t> archived, distinct;
-  for (const auto& st : summary.streams) archived[st.name] = st.samples;
-  for (const auto& k : unique) ++distinct[std::get<0>(k)];
-  CHECK(archived == distinct);
+  const std::multiset<Key> archived_all = read_archived(s.dir / "out/pass.h5", summary);
+  const std::set<Key> archived(archived_all.begin(), archived_all.end());
+  CHECK(archived_all.size() == archived.size());
+  std::map<std::string, std::size_t> archived_count, distinct_count;
+  for (const auto& k : archived) ++archived_count[std::get<0>(k)];
+  for (const auto& k : unique) ++distinct_count[std::get<0>(k)];
+  CHECK(archived_count == distinct_count);
+  CHECK((archived == unique));
   // Nothing that was not sent.
-  for (const auto& k : unique) REQUIRE(truth.samples.count(k) == 1);
+  for (const auto& k : archived) REQUIRE(truth.samples.count(k) == 1);
 
   // Exactly the packets that never arrived are reported: per (APID, VC), truth packets between
   // the first and last archived sequence count = archived packets + reported missing, disjoint.
   std::ifstream rep(s.dir / "out/pass.h5.missing.json");
   const auto report = nlohmann::json::parse(rep);
   std::set<std::tuple<std::uint16_t, std::uint8_t, std::uint16_t>> archived_packets, missing;
-  for (const auto& k : unique) {
+  for (const auto& k : archived) {
     archived_packets.insert({std::get<1>(k), std::get<2>(k), std::get<3>(k)});
   }
   for (const auto& m : report["missing_packets"]) {
