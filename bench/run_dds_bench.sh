@@ -54,8 +54,11 @@ run ddsperf -i "$domain" -D "$secs" ping size "$ping_size" waitset > "$tmp/ddspe
 kill "$pong_pid" 2> /dev/null || true
 wait "$pong_pid" 2> /dev/null || true
 # "... size 1024 mean Xus min Xus 50% Xus 90% ..." per second: median of the per-second medians.
-ddsperf_rtt=$( (grep -oE ' 50% [0-9.]+us' "$tmp/ddsperf_ping.txt" || true) | tr -d 'us' |
+# ddsperf prints half the round trip: process_pong() records (t_now - t_source) / 2
+# (cyclonedds src/tools/ddsperf/ddsperf.c), so its figure is doubled to compare round trips.
+ddsperf_half_rtt=$( (grep -oE ' 50% [0-9.]+us' "$tmp/ddsperf_ping.txt" || true) | tr -d 'us' |
   awk '{print $2}' | sort -n | awk '{a[NR]=$1} END {if (NR) print a[int((NR+1)/2)]; else print 0}')
+ddsperf_rtt=$(awk -v h="$ddsperf_half_rtt" 'BEGIN {printf "%.1f", 2 * h}')
 
 run "$bench" pong $((secs + 2)) > "$tmp/aosat_pong.txt" 2>&1 &
 pong_pid=$!
@@ -72,7 +75,8 @@ mkdir -p bench/results
   echo "# DDS benchmark: aosat_dds (C++ layer) vs Cyclone ddsperf, same run, loopback, 2 processes"
   echo "# $(date -u +%Y-%m-%dT%H:%M:%SZ)  $(uname -n)  $(nproc) cores  Cyclone $(dpkg-query -W -f='${Version}' cyclonedds-tools 2>/dev/null)"
   echo "# throughput: reliable keep-all, ${size}-byte samples (one raw image), ${secs} s"
-  echo "# latency: round trip of a ${ping_size}-byte sample, median; both sides take on waitsets"
+  echo "# latency: round trip of a ${ping_size}-byte sample, median; both sides take on waitsets;"
+  echo "#   ddsperf reports half the round trip (${ddsperf_half_rtt} us here), doubled below"
   echo "# load average at start: $(cut -d' ' -f1-3 /proc/loadavg) (other builds share these cores; nice ${prio} for both)"
   printf "%-28s %14s %14s %10s\n" "measure" "aosat_dds" "ddsperf" "ratio"
   printf "%-28s %14s %14s %10s\n" "image throughput (MB/s)" "$aosat_mbps" "$ddsperf_mbps" "$ratio_tp"
