@@ -7,9 +7,7 @@
 //   rotframe: spin about an axis parallel to x through (y, z) = (0.05, 0.30) m (LAMMPS
 //             force_rotframe.lmp), centrifugal + Coriolis; the engine's axis passes through the
 //             body origin, so the box is shifted by (0, -0.05, -0.30) m.
-//   gravity:  the engine has no uniform-field option; the same field is made by a spin axis
-//             1e4 m from the floor (field uniform to 2e-5 over the box, Coriolis 2 omega v with
-//             omega = 3.2e-4 rad/s). The cost per step is the same as a uniform field's.
+//   gravity:  a uniform 1e-3 m/s^2 along -z (EngineDef::uniform_acceleration_B_m_s2), no spin.
 // Differences from LAMMPS kept on purpose (the twin's own model): damping from e_n per pair
 // (LAMMPS hooke uses a constant gamma_n), rolling and twisting friction off to match the peer.
 // Timing: one untimed step (neighbour build, like LAMMPS's setup), then N timed steps.
@@ -37,7 +35,9 @@ namespace {
 int usage() {
   std::fprintf(stderr,
                "usage: twin_bench --data FILE --model hooke|hertz --force gravity|rotframe "
-               "--steps N [--threads T] [--settle-out FILE --settle-steps N]\n"
+               "--steps N [--threads T] [--skin F] [--settle-out FILE --settle-steps N]\n"
+               "  --skin: Verlet skin as a fraction of the smallest radius (EngineDef default)\n"
+               "  --sort-cell M: Z-order the grains on cells of M metres first (0: file order)\n"
                "  --settle-out: instead of timing, settle the grains (field x300 for half the "
                "steps, then x1) and write a LAMMPS data file of the jammed bed\n");
   return 2;
@@ -47,6 +47,9 @@ struct Args {
   std::string data, model = "hooke", force = "rotframe", settle_out;
   long steps = 1000, settle_steps = 0;
   int threads = 1;
+  double skin_over_min_radius = EngineDef{}.skin_over_min_radius;
+  bool sort = true;            // grains in Z-order (GrainSample::sort_spatially)
+  double sort_cell_m = 0.004;  // about two mean grain diameters
 };
 
 EngineDef peer_def(const Args& a, const Eigen::Vector3d& lo, const Eigen::Vector3d& hi,
@@ -93,10 +96,14 @@ EngineDef peer_def(const Args& a, const Eigen::Vector3d& lo, const Eigen::Vector
   plane("x+", hi, -Eigen::Vector3d::UnitX());
   plane("y-", lo, Eigen::Vector3d::UnitY());
   plane("y+", hi, -Eigen::Vector3d::UnitY());
-  // floor distance from the axis: 0.30 m (rotframe) or 1e4 m (uniform stand-in)
-  const double r_floor = a.force == "rotframe" ? 0.30 : 1.0e4;
-  const double omega = std::sqrt(field_scale * 1.0e-3 / r_floor);
-  def.spin = SpinStateSeries::constant(Eigen::Vector3d(omega, 0, 0));
+  if (a.force == "rotframe") {
+    // floor 0.30 m from the axis, omega so that it sees 1e-3 m/s^2
+    const double omega = std::sqrt(field_scale * 1.0e-3 / 0.30);
+    def.spin = SpinStateSeries::constant(Eigen::Vector3d(omega, 0, 0));
+  } else {
+    def.uniform_acceleration_B_m_s2 = Eigen::Vector3d(0, 0, -field_scale * 1.0e-3);
+  }
+  def.skin_over_min_radius = a.skin_over_min_radius;
   def.threads = a.threads;
   return def;
 }
@@ -127,6 +134,10 @@ int main(int argc, char** argv) {
       a.steps = std::atol(v);
     else if (k == "--threads")
       a.threads = std::atoi(v);
+    else if (k == "--sort-cell")
+      a.sort_cell_m = std::atof(v), a.sort = a.sort_cell_m > 0;
+    else if (k == "--skin")
+      a.skin_over_min_radius = std::atof(v);
     else if (k == "--settle-out")
       a.settle_out = v;
     else if (k == "--settle-steps")
@@ -142,11 +153,12 @@ int main(int argc, char** argv) {
     GrainSample g = std::move(d.grains);
     // Box of in.chamber: [0, 0.1] x [0, 0.1] x [0, 0.2]; the axis frame puts the spin axis at
     // the origin: shift by (0, -0.05, -z_floor_from_axis).
-    const double r_floor = a.force == "rotframe" ? 0.30 : 1.0e4;
+    const double r_floor = a.force == "rotframe" ? 0.30 : 0.0;
     const Eigen::Vector3d shift(0, -0.05, -r_floor);
     const Eigen::Vector3d lo = Eigen::Vector3d(0, 0, 0) + shift;
     const Eigen::Vector3d hi = Eigen::Vector3d(0.1, 0.1, 0.2) + shift;
     g.translate(shift);
+    if (a.sort) g.sort_spatially(a.sort_cell_m);
     const bool settle = !a.settle_out.empty();
     EngineDef def = peer_def(a, lo, hi, settle ? 300.0 : 1.0);
     def.min_radius_m = *std::min_element(g.radius_m.begin(), g.radius_m.end());
@@ -199,9 +211,11 @@ int main(int argc, char** argv) {
     const double ps = double(g.size()) * double(a.steps) / loop_s;
     std::printf(
         "RESULT grains=%zu steps=%ld threads=%d loop_s=%.4f psteps_per_s=%.4e rss_kib=%ld "
-        "contacts=%zu rebuilds=%llu\n",
+        "contacts=%zu candidates=%zu rebuilds=%llu kick_s=%.3f pair_s=%.3f wall_s=%.3f "
+        "neighbour_s=%.3f\n",
         g.size(), a.steps, a.threads, loop_s, ps, peak_rss_kib(), e.stats().touching_pairs,
-        static_cast<unsigned long long>(e.stats().neighbour_rebuilds));
+        e.stats().candidate_pairs, static_cast<unsigned long long>(e.stats().neighbour_rebuilds),
+        e.stats().kick_drift_s, e.stats().pair_s, e.stats().wall_s, e.stats().neighbour_s);
     return 0;
   } catch (const std::exception& ex) {
     std::fprintf(stderr, "twin_bench: %s\n", ex.what());

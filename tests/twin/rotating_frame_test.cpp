@@ -68,3 +68,29 @@ TEST_CASE("a grain resting on the floor of the spinning chamber stays at rest", 
   CHECK(-e.plane_forces_B()[floor_z_min].z() ==
         Approx(m * omega * omega * std::abs(start.z())).epsilon(1e-6));
 }
+
+TEST_CASE("a free grain in a uniform field follows the parabola; energy with its potential holds",
+          "[twin][frame]") {
+  EngineDef def;
+  def.uniform_acceleration_B_m_s2 = Eigen::Vector3d(0.0, 2.0e-3, -1.0e-2);
+  def.contact.k_n_n_per_m = 10.0;
+  Engine e(def);
+  const Eigen::Vector3d r0(0.01, -0.02, 0.03), v0(0.003, -0.001, 0.02);
+  e.add_grain({r0, v0, {0, 0, 0}, 0.002, 0});
+  const double e0 = e.energy().total_j();
+  e.step(20000);
+  const double t = e.time_s();
+  const Eigen::Vector3d g = def.uniform_acceleration_B_m_s2;
+  const Eigen::Vector3d want = r0 + v0 * t + 0.5 * g * t * t;
+  // Leapfrog is exact for a constant acceleration: round-off only.
+  CHECK((e.positions_B()[0] - want).norm() < 1e-12);
+  CHECK((e.velocities_B()[0] - (v0 + g * t)).norm() < 1e-12);
+  CHECK(std::abs(e.energy().total_j() - e0) < 1e-12 * std::abs(e.energy().uniform_potential_j));
+  CHECK(e.energy().uniform_potential_j != 0.0);
+}
+
+TEST_CASE("a non-finite uniform field is refused naming it", "[twin][frame]") {
+  EngineDef def;
+  def.uniform_acceleration_B_m_s2.x() = std::nan("");
+  CHECK_THROWS_WITH(Engine(def), Catch::Contains("uniform_acceleration_B_m_s2"));
+}

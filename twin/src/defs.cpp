@@ -90,6 +90,8 @@ void validate(const EngineDef& def) {
   non_negative("contact.dt_s", c.dt_s);
   positive("contact.hertz_reference_speed_m_s", c.hertz_reference_speed_m_s);
   def.spin.validate();
+  if (!def.uniform_acceleration_B_m_s2.allFinite())
+    throw DefError("uniform_acceleration_B_m_s2 must be finite");
   for (std::size_t i = 0; i < def.planes.size(); ++i) {
     const auto& w = def.planes[i];
     const std::string p = "planes[" + std::to_string(i) + "] (" + w.name + ").";

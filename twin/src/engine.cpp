@@ -221,6 +221,7 @@ GrainIndex Engine::Impl::push_grain(const GrainDef& g) {
   v.push_back(g.velocity_B);
   w.push_back(g.omega_B);
   vp.push_back(g.velocity_B);
+  vp_max = std::max(vp_max, g.velocity_B.norm());
   wp.push_back(g.omega_B);
   f.push_back(Vec3::Zero());
   tau.push_back(Vec3::Zero());
@@ -231,7 +232,7 @@ GrainIndex Engine::Impl::push_grain(const GrainDef& g) {
   mat.push_back(g.material);
   state.push_back(GrainState::active);
   x_ref.push_back(g.position_B);
-  wall_slots.resize(wall_slots.size() + kWallSlots);
+  wall_block.push_back(-1);  // gets slots at the next neighbour build if near a wall
   if (mass < lightest_m[g.material]) {
     lightest_m[g.material] = mass;
     lightest_r[g.material] = g.radius_m;
@@ -257,108 +258,160 @@ void Engine::Impl::apply_active_region() {
     } else {
       state[i] = GrainState::removed;
     }
-    for (int k = 0; k < kWallSlots; ++k) wall_slots[i * kWallSlots + k] = WallSlot{};
+    if (WallSlot* sl = slots_of(i))
+      for (int k = 0; k < kWallSlots; ++k) sl[k] = WallSlot{};
   }
 }
 
 // ---------------------------------------------------------------- forces
 
+// Pair forces in two phases inside one parallel region, with a fixed summation order that does
+// not depend on the thread count (so 1 and N threads give bit-identical results):
+//  1. each thread takes a contiguous block of grains i holding about the same number of
+//     candidate pairs, evaluates their pairs (i, j > i) in list order, sums the i side in
+//     registers (f[i] = sum over its pairs in increasing j) and appends the j side of every
+//     touching pair to its own buffer (so the buffers, in thread order, run in increasing k);
+//  2. after a barrier each thread adds, for the grains of its block, the j sides from every
+//     buffer in thread order, i.e. in increasing partner index i.
+// Only touching pairs reach phase 2 (a dilute scene has a few per cent of its candidates
+// touching), and no per-candidate force arrays are kept.
 void Engine::Impl::pair_forces() {
   const std::size_t n = x.size();
   const detail::ContactFlags fl{def.contact.law == NormalLaw::hertz, def.contact.tangential,
                                 def.contact.rolling, def.contact.twisting, def.contact.cohesion};
   const double h = dt;
-  const std::int64_t nn = std::int64_t(n);
   std::size_t touching_total = 0;
-  // The schedule changes only which thread computes a pair, never the result (each pair writes its
-  // own slots; the gather below has a fixed order).
-  omp_set_schedule(def.deterministic ? omp_sched_static : omp_sched_dynamic,
-                   def.deterministic ? 0 : 256);
-#pragma omp parallel for num_threads(threads) schedule(runtime) if (nn >= kParallelMin) reduction(+ : touching_total)
-  for (std::int64_t ii = 0; ii < nn; ++ii) {
-    const std::size_t i = std::size_t(ii);
-    const std::uint32_t k0 = list.start[i], k1 = list.start[i + 1];
-    if (k0 == k1) continue;
-    const Vec3 xi = x[i], vi = vp[i], wi = wp[i];
-    const double ri = r[i], mi = m[i];
-    const bool frozen_i = state[i] == GrainState::frozen;
-    const MaterialId mat_i = mat[i];
-    for (std::uint32_t k = k0; k < k1; ++k) {
-      const std::uint32_t j = list.j[k];
-      const Vec3 d = x[j] - xi;
-      const double rs = ri + r[j];
-      const double dist2 = d.squaredNorm();
-      bool near_only = false;
-      if (dist2 >= rs * rs) {
-        // Not overlapping: still in contact within the half step before or after? (dashpot
-        // averaging, contact_eval.hpp)
-        const double reach = rs + 0.5 * h * (vi - vp[j]).norm();
-        if (dist2 >= reach * reach) {
-          list.touching[k] = 0;
+  // Raw pointers: the outlined OpenMP body would otherwise reload each vector's data pointer
+  // every iteration.
+  const Vec3* const xs = x.data();
+  const Vec3* const vps = vp.data();
+  const Vec3* const wps = wp.data();
+  const double* const rs_ = r.data();
+  const double* const ms = m.data();
+  const MaterialId* const mats = mat.data();
+  const GrainState* const states = state.data();
+  const std::uint32_t* const starts = list.start.data();
+  const std::uint32_t* const js = list.j.data();
+  std::uint8_t* const touching = list.touching.data();
+  Vec3* const hist_s = list.s.data();
+  Vec3* const hist_r = list.theta_r.data();
+  double* const hist_t = list.theta_t.data();
+  Vec3* const fs = f.data();
+  Vec3* const taus = tau.data();
+  const double reach_extra = h * vp_max;
+  const int want = std::int64_t(n) >= kParallelMin ? std::max(1, threads) : 1;
+  if (int(pair_side_j.size()) < want) pair_side_j.resize(std::size_t(want));
+#pragma omp parallel num_threads(want) reduction(+ : touching_total)
+  {
+    const int nt = omp_get_num_threads();
+    const int tid = omp_get_thread_num();
+    // Block of grains with about 1/nt of the candidate pairs (by the CSR offsets).
+    const auto block_start = [&](int t) -> std::size_t {
+      if (t >= nt) return n;
+      const std::uint64_t target = std::uint64_t(starts[n]) * std::uint64_t(t) / std::uint64_t(nt);
+      return std::size_t(std::lower_bound(starts, starts + n, std::uint32_t(target)) - starts);
+    };
+    const std::size_t i0 = block_start(tid), i1 = block_start(tid + 1);
+    std::vector<PairSideJ>& side = pair_side_j[std::size_t(tid)];
+    side.clear();
+    for (std::size_t i = i0; i < i1; ++i) {
+      const std::uint32_t k0 = starts[i], k1 = starts[i + 1];
+      Vec3 fi = Vec3::Zero(), ti = Vec3::Zero();
+      if (k0 == k1) {
+        fs[i] = fi;
+        taus[i] = ti;
+        continue;
+      }
+      const Vec3 xi = xs[i], vi = vps[i], wi = wps[i];
+      const double ri = rs_[i], mi = ms[i];
+      const bool frozen_i = states[i] == GrainState::frozen;
+      const MaterialId mat_i = mats[i];
+      for (std::uint32_t k = k0; k < k1; ++k) {
+        const std::uint32_t j = js[k];
+        const Vec3 d = xs[j] - xi;
+        const double rs = ri + rs_[j];
+        const double dist2 = d.squaredNorm();
+        // 0.5 h |vi - vj| <= h vp_max: beyond rs + h vp_max no pair can reach (no sqrt needed).
+        const double reach_max = rs + reach_extra;
+        if (dist2 >= reach_max * reach_max) {
+          if (touching[k]) touching[k] = 0;
           continue;
         }
+        bool near_only = false;
+        if (dist2 >= rs * rs) {
+          // Not overlapping: still in contact within the half step before or after? (dashpot
+          // averaging, contact_eval.hpp)
+          const double reach = rs + 0.5 * h * (vi - vps[j]).norm();
+          if (dist2 >= reach * reach) {
+            touching[k] = 0;
+            continue;
+          }
+          const double dist = std::sqrt(dist2);
+          const double closing = (vi - vps[j]).dot(d) / dist;
+          if (rs - dist + 0.5 * h * std::abs(closing) <= 0.0) {
+            touching[k] = 0;
+            continue;
+          }
+          near_only = true;
+        }
+        if (near_only) {
+          touching[k] = 2;  // dashpot share, no live history
+          hist_s[k].setZero();
+          hist_r[k].setZero();
+          hist_t[k] = 0.0;
+        } else if (touching[k] != 1) {
+          hist_s[k].setZero();
+          hist_r[k].setZero();
+          hist_t[k] = 0.0;
+          touching[k] = 1;
+        }
+        touching_total += near_only ? 0 : 1;
         const double dist = std::sqrt(dist2);
-        const double closing = (vi - vp[j]).dot(d) / dist;
-        if (rs - dist + 0.5 * h * std::abs(closing) <= 0.0) {
-          list.touching[k] = 0;
-          continue;
-        }
-        near_only = true;
+        const double rj = rs_[j];
+        detail::ContactInput in;
+        in.n = d / dist;
+        in.overlap = rs - dist;
+        const double mj = ms[j];
+        in.m_red = frozen_i ? mj : (states[j] == GrainState::frozen ? mi : mi * mj / (mi + mj));
+        in.r_star = ri * rj / rs;
+        in.lever_i = ri - 0.5 * in.overlap;
+        in.lever_j = rj - 0.5 * in.overlap;
+        in.v_rel = vi - vps[j] + in.lever_i * wi.cross(in.n) + in.lever_j * wps[j].cross(in.n);
+        in.w_rel = wi - wps[j];
+        const detail::ContactOutput out = detail::evaluate_contact(pair(mat_i, mats[j]), fl, in, h,
+                                                                   hist_s[k], hist_r[k], hist_t[k]);
+        fi += out.force_i;
+        ti += out.torque_i;
+        side.push_back(PairSideJ{j, -out.force_i, out.torque_j});
       }
-      if (near_only) {
-        list.touching[k] = 2;  // dashpot share, no live history
-        list.s[k].setZero();
-        list.theta_r[k].setZero();
-        list.theta_t[k] = 0.0;
-      } else if (list.touching[k] != 1) {
-        list.s[k].setZero();
-        list.theta_r[k].setZero();
-        list.theta_t[k] = 0.0;
-        list.touching[k] = 1;
+      fs[i] = fi;
+      taus[i] = ti;
+    }
+#pragma omp barrier
+    for (int t2 = 0; t2 < nt; ++t2) {
+      for (const PairSideJ& c : pair_side_j[std::size_t(t2)]) {
+        if (c.j < i0 || c.j >= i1) continue;
+        fs[c.j] += c.force;
+        taus[c.j] += c.torque;
       }
-      touching_total += near_only ? 0 : 1;
-      const double dist = std::sqrt(dist2);
-      detail::ContactInput in;
-      in.n = d / dist;
-      in.overlap = rs - dist;
-      const double mj = m[j];
-      in.m_red = frozen_i ? mj : (state[j] == GrainState::frozen ? mi : mi * mj / (mi + mj));
-      in.r_star = ri * r[j] / rs;
-      in.lever_i = ri - 0.5 * in.overlap;
-      in.lever_j = r[j] - 0.5 * in.overlap;
-      in.v_rel = vi - vp[j] + in.lever_i * wi.cross(in.n) + in.lever_j * wp[j].cross(in.n);
-      in.w_rel = wi - wp[j];
-      const detail::ContactOutput out = detail::evaluate_contact(
-          pair(mat_i, mat[j]), fl, in, h, list.s[k], list.theta_r[k], list.theta_t[k]);
-      pf[k] = out.force_i;
-      pti[k] = out.torque_i;
-      ptj[k] = out.torque_j;
     }
   }
   touching_count = touching_total;
-  // Gather in a fixed order per grain: pairs (a, g) by increasing a, then (g, b) by increasing b.
-#pragma omp parallel for num_threads(threads) schedule(static) if (nn >= kParallelMin)
-  for (std::int64_t gg = 0; gg < nn; ++gg) {
-    const std::size_t g = std::size_t(gg);
-    Vec3 fg = Vec3::Zero(), tg = Vec3::Zero();
-    for (std::uint32_t q = list.in_start[g]; q < list.in_start[g + 1]; ++q) {
-      const std::uint32_t k = list.in_pair[q];
-      if (!list.touching[k]) continue;
-      fg -= pf[k];
-      tg += ptj[k];
-    }
-    for (std::uint32_t k = list.start[g]; k < list.start[g + 1]; ++k) {
-      if (!list.touching[k]) continue;
-      fg += pf[k];
-      tg += pti[k];
-    }
-    f[g] = fg;
-    tau[g] = tg;
-  }
+}
+
+void Engine::Impl::update_vp_max() {
+  double m2 = 0.0;
+  for (std::size_t i = 0; i < vp.size(); ++i)
+    if (state[i] == GrainState::active) m2 = std::max(m2, vp[i].squaredNorm());
+  vp_max = std::sqrt(m2);
 }
 
 void Engine::Impl::compute_forces() {
-  pair_forces();
+  {
+    const PhaseTimer timer(phase_s[1]);
+    pair_forces();
+  }
+  const PhaseTimer timer(phase_s[2]);
   wall_forces();
   gas_jet_forces();
   reduce_wall_outputs();
@@ -367,46 +420,87 @@ void Engine::Impl::compute_forces() {
 
 // ---------------------------------------------------------------- integration
 
-// first = true: the opening half kick, fused with the drift over 2h = dt and the Verlet-skin
-// check (one pass over the grains and one OpenMP region instead of three); returns whether a grain
-// has moved more than half the skin since the last neighbour build.
-bool Engine::Impl::kick(double h, bool first) {
+// One pass over the grains for the half kicks around a force evaluation: close = the closing half
+// kick of the step whose forces were just computed, open = the opening half kick of the next step
+// fused with its drift over 2h = dt and the Verlet-skin check. Both together (the usual case
+// inside step(n)) do exactly the arithmetic of two separate passes, in registers, with one OpenMP
+// region and one read of the grain arrays instead of two. Returns whether a grain has moved more
+// than half the skin since the last neighbour build (open only).
+bool Engine::Impl::kick(double h, bool close, bool open) {
+  const PhaseTimer timer(phase_s[0]);
   const SpinSample spin = def.spin.at(t);
   const Vec3 om = spin.omega_BN_B_rad_s, omd = spin.omega_dot_BN_B_rad_s2;
   const Eigen::Matrix3d rot_v =
       def.coriolis ? detail::frame_rotation(om, 2.0 * h) : Eigen::Matrix3d::Identity();
   const Eigen::Matrix3d rot_w = detail::frame_rotation(om, h);
   const bool spinning = om.squaredNorm() > 0.0 || omd.squaredNorm() > 0.0;
+  const Vec3 g_uniform = def.uniform_acceleration_B_m_s2;
+  const bool uniform = g_uniform.squaredNorm() > 0.0;
   const std::int64_t nn = std::int64_t(x.size());
   const double hh = 0.5 * h;
   const double lim2 = 0.25 * skin_m * skin_m;
+  // Raw pointers: the outlined OpenMP body would otherwise reload every vector's data pointer
+  // each iteration (it cannot prove the stores do not alias them).
+  Vec3* const xs = x.data();
+  Vec3* const vs = v.data();
+  Vec3* const ws = w.data();
+  Vec3* const vps = vp.data();
+  Vec3* const wps = wp.data();
+  const Vec3* const fs = f.data();
+  const Vec3* const taus = tau.data();
+  const Vec3* const xrefs = x_ref.data();
+  const double* const inv_ms = inv_m.data();
+  const double* const inv_is = inv_i.data();
+  const GrainState* const states = state.data();
   int moved = 0;
-#pragma omp parallel for num_threads(threads) schedule(static) if (nn >= kParallelMin) \
-    reduction(|                                                                        \
-              : moved)
+  double vp2_max = 0.0;
+  // firstprivate: each thread reads its own copies. Shared, they live in the calling thread's
+  // frame and every iteration re-reads them there (measured: the 2-thread kick ran 2.3x slower
+  // than 1 thread).
+#pragma omp parallel for num_threads(threads) schedule(static) if (nn >= kParallelMin)       \
+    reduction(|                                                                              \
+              : moved) reduction(max                                                         \
+                                 : vp2_max)                                                  \
+        firstprivate(xs, vs, ws, vps, wps, fs, taus, xrefs, inv_ms, inv_is, states, om, omd, \
+                     rot_v, rot_w, spinning, g_uniform, uniform, h, hh, lim2, close, open)
   for (std::int64_t ii = 0; ii < nn; ++ii) {
     const std::size_t i = std::size_t(ii);
-    if (state[i] != GrainState::active) continue;
-    const Vec3 v0 = v[i], w0 = w[i];
-    Vec3 a = f[i] * inv_m[i];
-    Vec3 alpha = tau[i] * inv_i[i];
+    if (states[i] != GrainState::active) continue;
+    Vec3 vi = vs[i], wi = ws[i];
+    const Vec3 xi = xs[i];
+    Vec3 a = fs[i] * inv_ms[i];
+    Vec3 alpha = taus[i] * inv_is[i];
+    if (uniform) a += g_uniform;
     if (spinning) {
-      a += detail::frame_acceleration(om, omd, x[i]);
+      a += detail::frame_acceleration(om, omd, xi);
       alpha -= omd;
-      // Strang split: half kick, exact rotation (Coriolis / frame spin), half kick.
-      v[i] = rot_v * (v[i] + hh * a) + hh * a;
-      w[i] = rot_w * (w[i] + hh * alpha) + hh * alpha;
-    } else {
-      v[i] += h * a;
-      w[i] += h * alpha;
     }
-    if (first) {
-      vp[i] = 2.0 * v[i] - v0;
-      wp[i] = 2.0 * w[i] - w0;
-      x[i] += (2.0 * h) * v[i];
-      if ((x[i] - x_ref[i]).squaredNorm() > lim2) moved = 1;
+    // Strang split when spinning: half kick, exact rotation (Coriolis / frame spin), half kick.
+    const auto half_kick = [&]() __attribute__((always_inline)) {
+      if (spinning) {
+        vi = rot_v * (vi + hh * a) + hh * a;
+        wi = rot_w * (wi + hh * alpha) + hh * alpha;
+      } else {
+        vi += h * a;
+        wi += h * alpha;
+      }
+    };
+    if (close) half_kick();
+    if (open) {
+      const Vec3 v0 = vi, w0 = wi;
+      half_kick();
+      const Vec3 vpi = 2.0 * vi - v0;
+      vps[i] = vpi;
+      wps[i] = 2.0 * wi - w0;
+      const Vec3 xn = xi + (2.0 * h) * vi;
+      xs[i] = xn;
+      if ((xn - xrefs[i]).squaredNorm() > lim2) moved = 1;
+      vp2_max = std::max(vp2_max, vpi.squaredNorm());
     }
+    vs[i] = vi;
+    ws[i] = wi;
   }
+  if (open) vp_max = std::sqrt(vp2_max);
   return moved != 0;
 }
 
@@ -429,7 +523,6 @@ Engine::Engine(EngineDef def) : impl_(std::make_unique<Impl>()) {
   for (std::size_t k = 0; k < s.def.vibrators.size(); ++k)
     s.vibrators_of_plane[s.def.vibrators[k].plane_wall].push_back(int(k));
   s.list.start.assign(1, 0);
-  s.list.in_start.assign(1, 0);
   if (s.def.min_radius_m > 0.0 && s.def.max_radius_m > 0.0) s.fix_time_step();
 }
 
@@ -459,6 +552,7 @@ void Engine::schedule_grain(double t_s, const GrainDef& grain) {
 void Engine::step(std::uint64_t n) {
   Impl& s = *impl_;
   s.fix_time_step();
+  bool closing = false;  // the closing half kick of the previous step is still to do
   for (std::uint64_t k = 0; k < n; ++k) {
     if (!s.forces_valid) {
       if (!s.list_valid || s.needs_rebuild()) {
@@ -467,9 +561,10 @@ void Engine::step(std::uint64_t n) {
       }
       s.vp = s.v;
       s.wp = s.w;
+      s.update_vp_max();
       s.compute_forces();
     }
-    const bool moved = s.kick(s.dt * 0.5, true);  // and drift
+    const bool moved = s.kick(s.dt * 0.5, closing, true);  // and drift
     s.t += s.dt;
     ++s.steps;
     while (!s.scheduled.empty() && s.scheduled.front().first <= s.t) {
@@ -481,8 +576,9 @@ void Engine::step(std::uint64_t n) {
       s.build_neighbour_list(s.x, &s.list);
     }
     s.compute_forces();
-    s.kick(s.dt * 0.5, false);
+    closing = true;
   }
+  if (closing) s.kick(s.dt * 0.5, true, false);
 }
 
 double Engine::time_s() const {
@@ -522,6 +618,10 @@ EngineStats Engine::stats() const {
   st.candidate_pairs = impl_->list.size();
   st.touching_pairs = impl_->touching_count;
   st.wall_contacts = impl_->wall_contacts;
+  st.kick_drift_s = impl_->phase_s[0];
+  st.pair_s = impl_->phase_s[1];
+  st.wall_s = impl_->phase_s[2];
+  st.neighbour_s = impl_->phase_s[3];
   return st;
 }
 
@@ -579,6 +679,7 @@ EnergyTerms Engine::energy() const {
     e.kinetic_translational_j += 0.5 * s.m[i] * s.v[i].squaredNorm();
     e.kinetic_rotational_j += 0.5 / s.inv_i[i] * s.w[i].squaredNorm();
     e.centrifugal_potential_j += s.m[i] * detail::centrifugal_potential_per_kg(om, s.x[i]);
+    e.uniform_potential_j -= s.m[i] * s.def.uniform_acceleration_B_m_s2.dot(s.x[i]);
   }
   const bool hertz = s.def.contact.law == NormalLaw::hertz;
   auto springs = [&](const PairRuntime& pr, double overlap, double r_star, const Vec3& sp,
@@ -608,9 +709,10 @@ EnergyTerms Engine::energy() const {
               s.list.theta_r[k], s.list.theta_t[k]);
     }
   }
-  for (std::size_t i = 0; i < s.x.size(); ++i) {
+  for (const std::uint32_t i : s.wall_near) {
+    const WallSlot* slots = s.slots_of(i);
     for (int q = 0; q < kWallSlots; ++q) {
-      const WallSlot& sl = s.wall_slots[i * kWallSlots + q];
+      const WallSlot& sl = slots[q];
       if (sl.wall < 0 || sl.overlap_m <= 0.0) continue;
       const MaterialId wm = std::size_t(sl.wall) < s.def.planes.size()
                                 ? s.def.planes[sl.wall].material

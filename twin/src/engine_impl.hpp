@@ -4,6 +4,8 @@
 
 #include <Eigen/Core>
 #include <Eigen/Geometry>
+#include <array>
+#include <chrono>
 #include <cstdint>
 #include <vector>
 
@@ -39,6 +41,13 @@ constexpr int kWallSlots = 4;  // a corner (3 planes) plus the plate
 // costs more than the work. Results do not depend on it (fixed-order accumulation).
 constexpr std::int64_t kParallelMin = 2048;
 
+// The j side of one touching pair (i, j), kept until the grains' own sums are done.
+struct PairSideJ {
+  std::uint32_t j;
+  Vec3 force;   // on j
+  Vec3 torque;  // on j
+};
+
 // Half Verlet list (i < j) in CSR form with the contact history per pair.
 struct PairList {
   std::vector<std::uint32_t> start;  // size n + 1
@@ -46,9 +55,6 @@ struct PairList {
   std::vector<Vec3> s, theta_r;
   std::vector<double> theta_t;
   std::vector<std::uint8_t> touching;  // 1 while the pair overlaps (history is live)
-  // For each grain g, the pairs (a, g) with a < g, in increasing a: the gather side.
-  std::vector<std::uint32_t> in_start;
-  std::vector<std::uint32_t> in_pair;
   std::size_t size() const { return j.size(); }
   void resize_pairs(std::size_t m) {
     j.resize(m);
@@ -57,6 +63,21 @@ struct PairList {
     theta_t.assign(m, 0.0);
     touching.assign(m, 0);
   }
+};
+
+// Adds the wall-clock time of its scope to a phase counter (EngineStats).
+class PhaseTimer {
+ public:
+  explicit PhaseTimer(double& total_s) : total_s_(total_s), t0_(std::chrono::steady_clock::now()) {}
+  ~PhaseTimer() {
+    total_s_ += std::chrono::duration<double>(std::chrono::steady_clock::now() - t0_).count();
+  }
+  PhaseTimer(const PhaseTimer&) = delete;
+  PhaseTimer& operator=(const PhaseTimer&) = delete;
+
+ private:
+  double& total_s_;
+  std::chrono::steady_clock::time_point t0_;
 };
 
 struct Engine::Impl {
@@ -75,17 +96,30 @@ struct Engine::Impl {
   std::vector<GrainState> state;
   std::vector<Vec3> x_ref;                     // positions at the last neighbour build
   std::vector<double> lightest_m, lightest_r;  // lightest grain per material (time step)
-  std::vector<WallSlot> wall_slots;            // kWallSlots per grain
+  // Grain-wall contact history, kept only for grains near a wall: wall_near lists them (in
+  // increasing index, so wall sums keep grain order), wall_block[i] is grain i's block of
+  // kWallSlots slots in wall_slots (-1: none). Rebuilt with the neighbour list
+  // (build_wall_candidates): a grain farther than its radius + skin + the largest vibrator
+  // amplitude from every plane cannot touch one before the next rebuild, the same argument as
+  // the Verlet skin. Every grain when the plate is on (it moves).
+  std::vector<std::int32_t> wall_block;
+  std::vector<std::uint32_t> wall_near;
+  std::vector<WallSlot> wall_slots;
+  // Largest predicted speed |vp| this step (m/s): bounds the half-step reach of every pair so
+  // far candidates are rejected without a square root.
+  double vp_max = 0.0;
 
   // Neighbour list and per-pair outputs of the force pass.
   PairList list;
-  std::vector<Vec3> pf, pti, ptj;
+  std::vector<std::vector<PairSideJ>> pair_side_j;       // per thread, this step (pair_forces)
   std::vector<std::vector<std::uint32_t>> thread_pairs;  // neighbour build scratch, per thread
   std::vector<std::uint32_t> cell_start, cell_grains;    // neighbour build scratch
+  std::vector<std::array<std::int32_t, 6>> cell_range;   // per grain: first and last cell
   std::vector<double> vib_u, vib_ud;                     // vibrator state this step
   bool list_valid = false;
   double skin_m = 0.0;
   std::uint64_t rebuilds = 0;
+  double phase_s[4] = {0, 0, 0, 0};  // kick/drift, pairs, walls, neighbour (EngineStats)
 
   // Scheduled grains, sorted by time (stable).
   std::vector<std::pair<double, GrainDef>> scheduled;
@@ -120,6 +154,14 @@ struct Engine::Impl {
   void apply_active_region();
 
   void build_neighbour_list(const std::vector<Vec3>& positions, const PairList* history);
+  void build_wall_candidates(const std::vector<Vec3>& positions);
+  WallSlot* slots_of(std::size_t i) {
+    return wall_block[i] < 0 ? nullptr : &wall_slots[std::size_t(wall_block[i]) * kWallSlots];
+  }
+  const WallSlot* slots_of(std::size_t i) const {
+    return wall_block[i] < 0 ? nullptr : &wall_slots[std::size_t(wall_block[i]) * kWallSlots];
+  }
+  void update_vp_max();
   bool needs_rebuild() const;
   void compute_forces();
   void pair_forces();
@@ -127,7 +169,7 @@ struct Engine::Impl {
   void gas_jet_forces();
   void reduce_wall_outputs();
   std::uint64_t def_fingerprint() const;
-  bool kick(double h, bool first);
+  bool kick(double h, bool close, bool open);
 
   // Walls: plate centre and velocity at time t.
   Vec3 plate_centre(double time) const;

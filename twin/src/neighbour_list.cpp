@@ -29,6 +29,7 @@ bool Engine::Impl::needs_rebuild() const {
 }
 
 void Engine::Impl::build_neighbour_list(const std::vector<Vec3>& pos, const PairList* old_in) {
+  const PhaseTimer timer(phase_s[3]);
   const std::size_t n = pos.size();
   // The old list is moved aside so its history can be merged into the new one.
   PairList old;
@@ -38,7 +39,6 @@ void Engine::Impl::build_neighbour_list(const std::vector<Vec3>& pos, const Pair
   }
   list = PairList{};
   list.start.assign(n + 1, 0);
-  list.in_start.assign(n + 1, 0);
   x_ref = pos;
   list_valid = true;
   ++rebuilds;
@@ -55,6 +55,7 @@ void Engine::Impl::build_neighbour_list(const std::vector<Vec3>& pos, const Pair
   }
   if (count == 0) {
     skin_m = 0.0;
+    build_wall_candidates(pos);
     return;
   }
   skin_m = def.skin_over_min_radius * r_min;
@@ -76,11 +77,20 @@ void Engine::Impl::build_neighbour_list(const std::vector<Vec3>& pos, const Pair
   auto cell_of = [&](double c, int a) {
     return std::clamp(int(std::floor((c - lo[a]) * inv_cell)), 0, dims[a] - 1);
   };
-  auto range = [&](std::size_t i, Eigen::Array3i& c0, Eigen::Array3i& c1) {
+  // Each grain's cell range, computed once per build (the candidate loop needs its partner's
+  // range for the first-shared-cell test).
+  cell_range.resize(n);
+  for (std::size_t i = 0; i < n; ++i) {
+    if (state[i] == GrainState::removed) continue;
     for (int a = 0; a < 3; ++a) {
-      c0[a] = cell_of(pos[i][a] - r[i] - half, a);
-      c1[a] = cell_of(pos[i][a] + r[i] + half, a);
+      cell_range[i][a] = cell_of(pos[i][a] - r[i] - half, a);
+      cell_range[i][3 + a] = cell_of(pos[i][a] + r[i] + half, a);
     }
+  }
+  auto range = [&](std::size_t i, Eigen::Array3i& c0, Eigen::Array3i& c1) {
+    const auto& cr = cell_range[i];
+    c0 = Eigen::Array3i(cr[0], cr[1], cr[2]);
+    c1 = Eigen::Array3i(cr[3], cr[4], cr[5]);
   };
   const std::size_t n_cells = std::size_t(dims[0]) * dims[1] * dims[2];
   auto cell_index = [&](int cx, int cy, int cz) {
@@ -139,11 +149,10 @@ void Engine::Impl::build_neighbour_list(const std::vector<Vec3>& pos, const Pair
               const std::uint32_t j = cell_grains[q];
               if (j <= i) continue;
               if (frozen_i && state[j] == GrainState::frozen) continue;
-              Eigen::Array3i d0, d1;
-              range(j, d0, d1);
               // Only in the first shared cell.
-              if (std::max(c0[0], d0[0]) != cx || std::max(c0[1], d0[1]) != cy ||
-                  std::max(c0[2], d0[2]) != cz)
+              const auto& dj = cell_range[j];
+              if (std::max(c0[0], dj[0]) != cx || std::max(c0[1], dj[1]) != cy ||
+                  std::max(c0[2], dj[2]) != cz)
                 continue;
               const double cut = r[i] + r[j] + skin_m;
               if ((pos[j] - pos[i]).squaredNorm() < cut * cut) buf.push_back(j);
@@ -185,19 +194,7 @@ void Engine::Impl::build_neighbour_list(const std::vector<Vec3>& pos, const Pair
       }
     }
   }
-  // Gather side: for each j, the pairs (a, j) in increasing a.
-  for (std::size_t k = 0; k < m_pairs; ++k) ++list.in_start[list.j[k] + 1];
-  for (std::size_t i = 0; i < n; ++i) list.in_start[i + 1] += list.in_start[i];
-  list.in_pair.resize(m_pairs);
-  {
-    std::vector<std::uint32_t> fill(list.in_start.begin(), list.in_start.end() - 1);
-    for (std::size_t i = 0; i < n; ++i)
-      for (std::uint32_t k = list.start[i]; k < list.start[i + 1]; ++k)
-        list.in_pair[fill[list.j[k]]++] = k;
-  }
-  pf.resize(m_pairs);
-  pti.resize(m_pairs);
-  ptj.resize(m_pairs);
+  build_wall_candidates(pos);
 }
 
 }  // namespace aosat::twin

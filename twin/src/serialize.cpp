@@ -99,6 +99,7 @@ std::uint64_t Engine::Impl::def_fingerprint() const {
                    c.dt_s, c.hertz_reference_speed_m_s, double(c.tangential), double(c.rolling),
                    double(c.twisting), double(c.cohesion)})
     mix(v);
+  for (int a = 0; a < 3; ++a) mix(def.uniform_acceleration_B_m_s2[a]);
   mix(double(def.planes.size()));
   mix(double(def.vibrators.size()));
   mix(double(def.taxels.size()));
@@ -148,15 +149,25 @@ std::vector<std::uint8_t> Engine::serialize() const {
       w.put(s.list.theta_t[k]);
     }
   }
-  for (const WallSlot& sl : s.wall_slots) {
-    w.put(sl.wall);
-    if (sl.wall < 0) continue;
-    w.vec(sl.s);
-    w.vec(sl.theta_r);
-    w.put(sl.theta_t);
-    w.vec(sl.force_B);
-    w.vec(sl.point_B);
-    w.put(sl.overlap_m);
+  // kWallSlots per grain (grains without a block write empty slots: the format does not depend
+  // on which grains were near a wall).
+  for (std::size_t i = 0; i < s.x.size(); ++i) {
+    for (int q = 0; q < kWallSlots; ++q) {
+      const WallSlot* slots = s.slots_of(i);
+      if (!slots) {
+        w.put(std::int32_t(-1));
+        continue;
+      }
+      const WallSlot& sl = slots[q];
+      w.put(sl.wall);
+      if (sl.wall < 0) continue;
+      w.vec(sl.s);
+      w.vec(sl.theta_r);
+      w.put(sl.theta_t);
+      w.vec(sl.force_B);
+      w.vec(sl.point_B);
+      w.put(sl.overlap_m);
+    }
   }
   w.put(std::uint64_t(s.scheduled.size()));
   for (const auto& [ts, g] : s.scheduled) {
@@ -270,22 +281,35 @@ void Engine::deserialize(std::span<const std::uint8_t> bytes) {
     ++old.start[i + 1];
   }
   for (std::size_t i = 0; i < n; ++i) old.start[i + 1] += old.start[i];
-  d.wall_slots.assign(n * kWallSlots, WallSlot{});
+  // Grains with a live wall slot get a block (and are near a wall until the next rebuild).
+  d.wall_block.assign(n, -1);
+  d.wall_near.clear();
+  d.wall_slots.clear();
   const auto n_walls = std::int32_t(d.def.planes.size() + (d.def.plate.enabled ? 1 : 0));
-  for (WallSlot& sl : d.wall_slots) {
-    sl.wall = rd.get<std::int32_t>("wall slot");
-    if (sl.wall < 0) {
-      sl.wall = -1;
-      continue;
+  WallSlot grain_slots[kWallSlots];
+  for (std::size_t i = 0; i < n; ++i) {
+    bool any = false;
+    for (WallSlot& sl : grain_slots) {
+      sl = WallSlot{};
+      sl.wall = rd.get<std::int32_t>("wall slot");
+      if (sl.wall < 0) {
+        sl.wall = -1;
+        continue;
+      }
+      any = true;
+      if (sl.wall >= n_walls)
+        throw std::runtime_error("twin state: wall slot names wall " + std::to_string(sl.wall));
+      sl.s = rd.vec("wall slot");
+      sl.theta_r = rd.vec("wall slot");
+      sl.theta_t = rd.get<double>("wall slot");
+      sl.force_B = rd.vec("wall slot");
+      sl.point_B = rd.vec("wall slot");
+      sl.overlap_m = rd.get<double>("wall slot");
     }
-    if (sl.wall >= n_walls)
-      throw std::runtime_error("twin state: wall slot names wall " + std::to_string(sl.wall));
-    sl.s = rd.vec("wall slot");
-    sl.theta_r = rd.vec("wall slot");
-    sl.theta_t = rd.get<double>("wall slot");
-    sl.force_B = rd.vec("wall slot");
-    sl.point_B = rd.vec("wall slot");
-    sl.overlap_m = rd.get<double>("wall slot");
+    if (!any) continue;
+    d.wall_block[i] = std::int32_t(d.wall_near.size());
+    d.wall_near.push_back(std::uint32_t(i));
+    d.wall_slots.insert(d.wall_slots.end(), std::begin(grain_slots), std::end(grain_slots));
   }
   const auto n_sched = rd.get<std::uint64_t>("scheduled count");
   if (n_sched > rd.size() - rd.pos())
@@ -313,7 +337,6 @@ void Engine::deserialize(std::span<const std::uint8_t> bytes) {
                              " trailing bytes");
   }
   d.list.start.assign(n + 1, 0);
-  d.list.in_start.assign(n + 1, 0);
   if (list_valid) {
     // Rebuild from the positions of the original build: the same candidate list, so the rebuild
     // cadence (and everything after) matches the run that wrote this state.
@@ -322,9 +345,9 @@ void Engine::deserialize(std::span<const std::uint8_t> bytes) {
   } else {
     d.list = std::move(old);
     d.list_valid = false;
-    d.list.in_start.assign(n + 1, 0);
   }
   d.rebuilds = s.rebuilds;
+  d.update_vp_max();
   impl_ = std::move(fresh);
 }
 

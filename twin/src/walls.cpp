@@ -60,8 +60,44 @@ void Engine::Impl::vibrator_state(const VibratorDef& vib, double time, double& u
   u_dot = last->amplitude_m * om * std::cos(ph);
 }
 
+void Engine::Impl::build_wall_candidates(const std::vector<Vec3>& pos) {
+  const std::size_t n = pos.size();
+  double max_amplitude = 0.0;
+  for (const VibratorDef& vb : def.vibrators)
+    for (const VibratorCommand& c : vb.commands)
+      max_amplitude = std::max(max_amplitude, c.amplitude_m);
+  const double margin = skin_m + max_amplitude;
+  std::vector<std::int32_t> old_block(n, -1);
+  old_block.swap(wall_block);
+  std::vector<WallSlot> old_slots;
+  old_slots.swap(wall_slots);
+  wall_near.clear();
+  for (std::size_t i = 0; i < n; ++i) {
+    const WallSlot* old =
+        old_block[i] < 0 ? nullptr : &old_slots[std::size_t(old_block[i]) * kWallSlots];
+    bool live = false;  // never drop a history
+    if (old)
+      for (int q = 0; q < kWallSlots; ++q) live = live || old[q].wall >= 0;
+    bool near = live || (def.plate.enabled && state[i] == GrainState::active);
+    if (!near && state[i] == GrainState::active) {
+      for (const PlaneWallDef& pw : def.planes) {
+        if (pw.normal_B.dot(pos[i] - pw.point_B) < r[i] + margin) {
+          near = true;
+          break;
+        }
+      }
+    }
+    if (!near) continue;
+    wall_block[i] = std::int32_t(wall_near.size());
+    wall_near.push_back(std::uint32_t(i));
+    if (old)
+      wall_slots.insert(wall_slots.end(), old, old + kWallSlots);
+    else
+      wall_slots.resize(wall_slots.size() + kWallSlots);
+  }
+}
+
 void Engine::Impl::wall_forces() {
-  const std::size_t n = x.size();
   const std::size_t n_planes = def.planes.size();
   const detail::ContactFlags fl{def.contact.law == NormalLaw::hertz, def.contact.tangential,
                                 def.contact.rolling, def.contact.twisting, def.contact.cohesion};
@@ -80,11 +116,11 @@ void Engine::Impl::wall_forces() {
   max_wall_speed = std::max(max_wall_speed, pv.norm());
   const double h = dt;
   std::size_t contacts = 0;
-  const std::int64_t nn = std::int64_t(n);
+  const std::int64_t nn = std::int64_t(wall_near.size());
 #pragma omp parallel for num_threads(threads) schedule(static) if (nn >= kParallelMin) reduction(+ : contacts)
-  for (std::int64_t ii = 0; ii < nn; ++ii) {
-    const std::size_t i = std::size_t(ii);
-    WallSlot* slots = &wall_slots[i * kWallSlots];
+  for (std::int64_t kk = 0; kk < nn; ++kk) {
+    const std::size_t i = wall_near[std::size_t(kk)];
+    WallSlot* slots = &wall_slots[std::size_t(kk) * kWallSlots];
     if (state[i] != GrainState::active) {
       for (int q = 0; q < kWallSlots; ++q) slots[q].wall = -1;
       continue;
@@ -207,7 +243,8 @@ void Engine::Impl::reduce_wall_outputs() {
   plate_force.setZero();
   const std::size_t n_planes = def.planes.size();
   const bool any_taxels = !def.taxels.empty();
-  // Serial and in grain order: wall sums are bit-identical for any thread count.
+  // Serial and in grain order (wall_near is sorted): wall sums are bit-identical for any thread
+  // count.
   for (std::size_t q = 0; q < wall_slots.size(); ++q) {
     const WallSlot& sl = wall_slots[q];
     if (sl.wall < 0) continue;

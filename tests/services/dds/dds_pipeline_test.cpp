@@ -5,8 +5,8 @@
 // whole pass (transient-local durability, configs/qos.toml); after SIGKILL of the ingest daemon
 // and a restart, the product holds every sample once and its missing report names exactly the
 // packets that never reached the archive; SIGTERM stops the daemons cleanly.
-#include <catch2/catch.hpp>
 #include <hdf5.h>
+#include <catch2/catch.hpp>
 
 #include <filesystem>
 #include <fstream>

@@ -167,6 +167,10 @@ struct EngineDef {
   ContactModelDef contact;
   SpinStateSeries spin;  // chamber rotation omega_BN_B(t); default: not spinning
   bool coriolis = true;  // fidelity knob: Coriolis term of the rotating frame
+  // A uniform body acceleration in B (m/s^2), added to the rotating-frame terms: a ground test
+  // under gravity, or a uniform-field comparison (the LAMMPS peer's fix gravity). Default none:
+  // in orbit the chamber's field is the spin's alone (self-gravity is many orders below it).
+  Eigen::Vector3d uniform_acceleration_B_m_s2 = Eigen::Vector3d::Zero();
   std::vector<PlaneWallDef> planes;
   PlateWallDef plate;
   std::vector<VibratorDef> vibrators;
@@ -177,8 +181,9 @@ struct EngineDef {
   // a grain has moved more than half the skin.
   double skin_over_min_radius = 0.3;
   int threads = 0;  // OpenMP threads; 0 = OpenMP default
-  // Fixed-order force accumulation is always used (results are bit-identical for any thread
-  // count); deterministic = true additionally uses a static OpenMP schedule.
+  // Results are bit-identical for any thread count and on every rerun whatever this says: each
+  // loop splits its grains into fixed contiguous blocks and sums in a fixed order (engine.cpp,
+  // pair_forces). Kept so that configs and callers that set it stay valid.
   bool deterministic = true;
   // Smallest and largest radius the engine will be asked to hold; used to size the time step
   // before any grain exists (0 = take them from the grains at the first step).

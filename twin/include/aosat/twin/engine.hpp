@@ -47,11 +47,12 @@ struct EnergyTerms {
   double kinetic_translational_j = 0.0;  // sum m v_B^2 / 2
   double kinetic_rotational_j = 0.0;     // sum I omega_B^2 / 2 (spin relative to the chamber)
   double centrifugal_potential_j = 0.0;  // -sum m |omega x r|^2 / 2
+  double uniform_potential_j = 0.0;      // -sum m g . r (EngineDef::uniform_acceleration_B_m_s2)
   double spring_normal_j = 0.0;          // elastic normal energy of every contact
   double spring_tangential_j = 0.0;      // tangential, rolling and twisting springs
   double total_j() const {
     return kinetic_translational_j + kinetic_rotational_j + centrifugal_potential_j +
-           spring_normal_j + spring_tangential_j;
+           uniform_potential_j + spring_normal_j + spring_tangential_j;
   }
 };
 
@@ -68,6 +69,11 @@ struct EngineStats {
   std::size_t candidate_pairs = 0;  // pairs in the Verlet list
   std::size_t touching_pairs = 0;   // grain-grain contacts at the last step
   std::size_t wall_contacts = 0;    // grain-wall contacts at the last step
+  // Wall-clock seconds spent in each phase since the engine was made (where a run's time goes).
+  double kick_drift_s = 0.0;  // half kicks, drift, skin check
+  double pair_s = 0.0;        // grain-grain forces
+  double wall_s = 0.0;        // walls, plate, gas jets and their sums
+  double neighbour_s = 0.0;   // neighbour-list and wall-candidate rebuilds
 };
 
 class Engine {
