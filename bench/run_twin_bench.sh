@@ -25,15 +25,15 @@ chmod -R u+w "$WORK"
 CACHE=$BUILD/bench_cache
 mkdir -p "$CACHE"
 
-# The jammed bed: bed20k compacted by the twin (field x300, then relaxed at the benchmark field).
+# The jammed bed: bed20k compacted by the twin (field x30, then relaxed at the benchmark field).
 JAM=$CACHE/jammed20k.data
-SCENES="bed20k dense100k jammed20k"
+SCENES="${SCENES:-bed20k dense100k jammed20k}"
 if [ "${JAMMED:-1}" = 0 ]; then
   SCENES="bed20k dense100k"
 elif [ ! -f "$JAM" ]; then
   echo "preparing the jammed bed (once) ..." >&2
   "$BENCH" --data "$WORK/data/bed20k.data" --model hooke --force rotframe --steps 1 --threads 2 \
-    --settle-out "$JAM" --settle-steps "${SETTLE_STEPS:-40000}" | tee "$CACHE/jammed20k.txt" >&2
+    --settle-out "$JAM" --settle-steps "${SETTLE_STEPS:-200000}" | tee "$CACHE/jammed20k.txt" >&2
 fi
 [ -f "$JAM" ] && cp "$JAM" "$WORK/data/jammed20k.data"
 
@@ -74,7 +74,8 @@ twin_run() {  # threads data model force steps
   echo "# twin vs LAMMPS ($(lmp -h 2> /dev/null | grep -m1 -o 'LAMMPS ([^)]*)' || echo LAMMPS)), peer scene ../shared/bench/lammps"
   echo "# $(date -u '+%Y-%m-%d %H:%M UTC'), $(nproc) cores, load average at start: $(cut -d' ' -f1-3 /proc/loadavg)"
   echo "# particle-steps/s (best of $REPEAT); steps: 20k grains $STEPS20K, 100k grains $STEPS100K"
-  echo "# 'uniform' = LAMMPS fix gravity; twin: spin axis 1e4 m away (no uniform-field option in the engine)"
+  echo "# 'uniform' = LAMMPS fix gravity, twin EngineDef::uniform_acceleration_B_m_s2; 'rotframe' = spin about x, floor 0.30 m from the axis"
+  echo "# twin grains Z-ordered once at load (GrainSample::sort_spatially; LAMMPS sorts atoms by default, atom_modify sort)"
   echo "# goals: twin/LAMMPS >= 1.5 per core on every row, twin 2-thread speed-up >= 1.8, memory/grain <= LAMMPS"
   printf "%-10s %-6s %-8s | %9s %9s %6s | %9s %9s %6s | %7s | %8s %8s\n" scene model field \
     "lmp 1c" "twin 1t" ratio "lmp 2r" "twin 2t" ratio "twin x2" "lmp B/gr" "twin B/gr"

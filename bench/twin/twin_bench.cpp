@@ -38,7 +38,7 @@ int usage() {
                "--steps N [--threads T] [--skin F] [--settle-out FILE --settle-steps N]\n"
                "  --skin: Verlet skin as a fraction of the smallest radius (EngineDef default)\n"
                "  --sort-cell M: Z-order the grains on cells of M metres first (0: file order)\n"
-               "  --settle-out: instead of timing, settle the grains (field x300 for half the "
+               "  --settle-out: instead of timing, settle the grains (field x30 for half the "
                "steps, then x1) and write a LAMMPS data file of the jammed bed\n");
   return 2;
 }
@@ -108,6 +108,11 @@ EngineDef peer_def(const Args& a, const Eigen::Vector3d& lo, const Eigen::Vector
   return def;
 }
 
+// Settling field, as a multiple of the benchmark's 1e-3 m/s^2: strong enough to compact the
+// bed in about a second of simulated time, weak enough that the k_n = 40 N/m contacts of the
+// largest grains keep their overlaps within a few per cent of the radius.
+constexpr double kSettleFieldScale = 30.0;
+
 long peak_rss_kib() {
   rusage u{};
   getrusage(RUSAGE_SELF, &u);
@@ -160,7 +165,7 @@ int main(int argc, char** argv) {
     g.translate(shift);
     if (a.sort) g.sort_spatially(a.sort_cell_m);
     const bool settle = !a.settle_out.empty();
-    EngineDef def = peer_def(a, lo, hi, settle ? 300.0 : 1.0);
+    EngineDef def = peer_def(a, lo, hi, settle ? kSettleFieldScale : 1.0);
     def.min_radius_m = *std::min_element(g.radius_m.begin(), g.radius_m.end());
     def.max_radius_m = *std::max_element(g.radius_m.begin(), g.radius_m.end());
     Engine e(def);
@@ -175,8 +180,8 @@ int main(int argc, char** argv) {
     e.add_grains(defs);
 
     if (settle) {
-      // Compact in a field 300x the benchmark's, then relax at the benchmark field, and keep
-      // the jammed bed as a LAMMPS data file for both codes.
+      // Compact in a field kSettleFieldScale x the benchmark's, then relax at the benchmark field,
+      // and keep the jammed bed as a LAMMPS data file for both codes.
       e.step(static_cast<std::uint64_t>(a.settle_steps / 2));
       EngineDef relax = peer_def(a, lo, hi, 1.0);
       relax.min_radius_m = def.min_radius_m;
@@ -197,9 +202,10 @@ int main(int argc, char** argv) {
       for (const auto& v : out.velocity_B_m_s) v2 += v.squaredNorm();
       write_lammps_data(a.settle_out, out, Eigen::Vector3d(-0.001, -0.001, -0.001),
                         Eigen::Vector3d(0.101, 0.101, 0.201));
-      std::printf("SETTLED grains=%zu rms_speed_m_s=%.3e top_m=%.4f contacts=%zu\n", out.size(),
-                  std::sqrt(v2 / double(out.size())), out.upper_B_m().z(),
-                  e2.stats().touching_pairs);
+      std::printf(
+          "SETTLED grains=%zu rms_speed_m_s=%.3e top_m=%.4f contacts=%zu contacts_per_grain=%.2f\n",
+          out.size(), std::sqrt(v2 / double(out.size())), out.upper_B_m().z(),
+          e2.stats().touching_pairs, 2.0 * double(e2.stats().touching_pairs) / double(out.size()));
       return 0;
     }
 

@@ -9,6 +9,7 @@ set(_twin_core_tests
   walls
   defs
   spin_state
+  active_region
 )
 foreach(t ${_twin_core_tests})
   aosat_add_test(twin_${t}_test SOURCES ${CMAKE_CURRENT_LIST_DIR}/${t}_test.cpp LIBS aosat_twin)

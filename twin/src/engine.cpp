@@ -265,24 +265,22 @@ void Engine::Impl::apply_active_region() {
 
 // ---------------------------------------------------------------- forces
 
-// Pair forces in two phases inside one parallel region, with a fixed summation order that does
-// not depend on the thread count (so 1 and N threads give bit-identical results):
-//  1. each thread takes a contiguous block of grains i holding about the same number of
-//     candidate pairs, evaluates their pairs (i, j > i) in list order, sums the i side in
-//     registers (f[i] = sum over its pairs in increasing j) and appends the j side of every
+// Pair forces in two phases, with a fixed summation order that does not depend on the thread
+// count (so 1 and N threads give bit-identical results). Each thread owns a contiguous block of
+// grains [i0, i1) holding about the same cost (block_begin):
+//  1. pair_phase1: it evaluates the pairs (i, j > i) of its grains in list order, sums the i side
+//     in registers (f[i] = sum over its pairs in increasing j) and appends the j side of every
 //     touching pair to its own buffer (so the buffers, in thread order, run in increasing k);
-//  2. after a barrier each thread adds, for the grains of its block, the j sides from every
+//  2. after a barrier, pair_phase2: it adds, for the grains of its block, the j sides from every
 //     buffer in thread order, i.e. in increasing partner index i.
 // Only touching pairs reach phase 2 (a dilute scene has a few per cent of its candidates
 // touching), and no per-candidate force arrays are kept.
-void Engine::Impl::pair_forces() {
-  const std::size_t n = x.size();
+std::size_t Engine::Impl::pair_phase1(int tid, std::size_t i0, std::size_t i1) {
   const detail::ContactFlags fl{def.contact.law == NormalLaw::hertz, def.contact.tangential,
                                 def.contact.rolling, def.contact.twisting, def.contact.cohesion};
   const double h = dt;
   std::size_t touching_total = 0;
-  // Raw pointers: the outlined OpenMP body would otherwise reload each vector's data pointer
-  // every iteration.
+  // Raw pointers, so the loop does not reload each vector's data pointer every iteration.
   const Vec3* const xs = x.data();
   const Vec3* const vps = vp.data();
   const Vec3* const wps = wp.data();
@@ -299,104 +297,115 @@ void Engine::Impl::pair_forces() {
   Vec3* const fs = f.data();
   Vec3* const taus = tau.data();
   const double reach_extra = h * vp_max;
-  const int want = std::int64_t(n) >= kParallelMin ? std::max(1, threads) : 1;
-  if (int(pair_side_j.size()) < want) pair_side_j.resize(std::size_t(want));
-#pragma omp parallel num_threads(want) reduction(+ : touching_total)
-  {
-    const int nt = omp_get_num_threads();
-    const int tid = omp_get_thread_num();
-    // Block of grains with about 1/nt of the candidate pairs (by the CSR offsets).
-    const auto block_start = [&](int t) -> std::size_t {
-      if (t >= nt) return n;
-      const std::uint64_t target = std::uint64_t(starts[n]) * std::uint64_t(t) / std::uint64_t(nt);
-      return std::size_t(std::lower_bound(starts, starts + n, std::uint32_t(target)) - starts);
-    };
-    const std::size_t i0 = block_start(tid), i1 = block_start(tid + 1);
-    std::vector<PairSideJ>& side = pair_side_j[std::size_t(tid)];
-    side.clear();
-    for (std::size_t i = i0; i < i1; ++i) {
-      const std::uint32_t k0 = starts[i], k1 = starts[i + 1];
-      Vec3 fi = Vec3::Zero(), ti = Vec3::Zero();
-      if (k0 == k1) {
-        fs[i] = fi;
-        taus[i] = ti;
-        continue;
-      }
-      const Vec3 xi = xs[i], vi = vps[i], wi = wps[i];
-      const double ri = rs_[i], mi = ms[i];
-      const bool frozen_i = states[i] == GrainState::frozen;
-      const MaterialId mat_i = mats[i];
-      for (std::uint32_t k = k0; k < k1; ++k) {
-        const std::uint32_t j = js[k];
-        const Vec3 d = xs[j] - xi;
-        const double rs = ri + rs_[j];
-        const double dist2 = d.squaredNorm();
-        // 0.5 h |vi - vj| <= h vp_max: beyond rs + h vp_max no pair can reach (no sqrt needed).
-        const double reach_max = rs + reach_extra;
-        if (dist2 >= reach_max * reach_max) {
-          if (touching[k]) touching[k] = 0;
-          continue;
-        }
-        bool near_only = false;
-        if (dist2 >= rs * rs) {
-          // Not overlapping: still in contact within the half step before or after? (dashpot
-          // averaging, contact_eval.hpp)
-          const double reach = rs + 0.5 * h * (vi - vps[j]).norm();
-          if (dist2 >= reach * reach) {
-            touching[k] = 0;
-            continue;
-          }
-          const double dist = std::sqrt(dist2);
-          const double closing = (vi - vps[j]).dot(d) / dist;
-          if (rs - dist + 0.5 * h * std::abs(closing) <= 0.0) {
-            touching[k] = 0;
-            continue;
-          }
-          near_only = true;
-        }
-        if (near_only) {
-          touching[k] = 2;  // dashpot share, no live history
-          hist_s[k].setZero();
-          hist_r[k].setZero();
-          hist_t[k] = 0.0;
-        } else if (touching[k] != 1) {
-          hist_s[k].setZero();
-          hist_r[k].setZero();
-          hist_t[k] = 0.0;
-          touching[k] = 1;
-        }
-        touching_total += near_only ? 0 : 1;
-        const double dist = std::sqrt(dist2);
-        const double rj = rs_[j];
-        detail::ContactInput in;
-        in.n = d / dist;
-        in.overlap = rs - dist;
-        const double mj = ms[j];
-        in.m_red = frozen_i ? mj : (states[j] == GrainState::frozen ? mi : mi * mj / (mi + mj));
-        in.r_star = ri * rj / rs;
-        in.lever_i = ri - 0.5 * in.overlap;
-        in.lever_j = rj - 0.5 * in.overlap;
-        in.v_rel = vi - vps[j] + in.lever_i * wi.cross(in.n) + in.lever_j * wps[j].cross(in.n);
-        in.w_rel = wi - wps[j];
-        const detail::ContactOutput out = detail::evaluate_contact(pair(mat_i, mats[j]), fl, in, h,
-                                                                   hist_s[k], hist_r[k], hist_t[k]);
-        fi += out.force_i;
-        ti += out.torque_i;
-        side.push_back(PairSideJ{j, -out.force_i, out.torque_j});
-      }
+  std::vector<PairSideJ>& side = pair_side_j[std::size_t(tid)];
+  side.clear();
+  for (std::size_t i = i0; i < i1; ++i) {
+    const std::uint32_t k0 = starts[i], k1 = starts[i + 1];
+    Vec3 fi = Vec3::Zero(), ti = Vec3::Zero();
+    if (k0 == k1) {
       fs[i] = fi;
       taus[i] = ti;
+      continue;
     }
-#pragma omp barrier
-    for (int t2 = 0; t2 < nt; ++t2) {
-      for (const PairSideJ& c : pair_side_j[std::size_t(t2)]) {
-        if (c.j < i0 || c.j >= i1) continue;
-        fs[c.j] += c.force;
-        taus[c.j] += c.torque;
+    const Vec3 xi = xs[i], vi = vps[i], wi = wps[i];
+    const double ri = rs_[i], mi = ms[i];
+    const bool frozen_i = states[i] == GrainState::frozen;
+    const MaterialId mat_i = mats[i];
+    for (std::uint32_t k = k0; k < k1; ++k) {
+      const std::uint32_t j = js[k];
+      const Vec3 d = xs[j] - xi;
+      const double rs = ri + rs_[j];
+      const double dist2 = d.squaredNorm();
+      // 0.5 h |vi - vj| <= h vp_max: beyond rs + h vp_max no pair can reach (no sqrt needed).
+      const double reach_max = rs + reach_extra;
+      if (dist2 >= reach_max * reach_max) {
+        if (touching[k]) touching[k] = 0;
+        continue;
       }
+      bool near_only = false;
+      if (dist2 >= rs * rs) {
+        // Not overlapping: still in contact within the half step before or after? (dashpot
+        // averaging, contact_eval.hpp)
+        const double reach = rs + 0.5 * h * (vi - vps[j]).norm();
+        if (dist2 >= reach * reach) {
+          touching[k] = 0;
+          continue;
+        }
+        const double dist = std::sqrt(dist2);
+        const double closing = (vi - vps[j]).dot(d) / dist;
+        if (rs - dist + 0.5 * h * std::abs(closing) <= 0.0) {
+          touching[k] = 0;
+          continue;
+        }
+        near_only = true;
+      }
+      if (near_only) {
+        touching[k] = 2;  // dashpot share, no live history
+        hist_s[k].setZero();
+        hist_r[k].setZero();
+        hist_t[k] = 0.0;
+      } else if (touching[k] != 1) {
+        hist_s[k].setZero();
+        hist_r[k].setZero();
+        hist_t[k] = 0.0;
+        touching[k] = 1;
+      }
+      touching_total += near_only ? 0 : 1;
+      const double dist = std::sqrt(dist2);
+      const double rj = rs_[j];
+      detail::ContactInput in;
+      in.n = d / dist;
+      in.overlap = rs - dist;
+      const double mj = ms[j];
+      in.m_red = frozen_i ? mj : (states[j] == GrainState::frozen ? mi : mi * mj / (mi + mj));
+      in.r_star = ri * rj / rs;
+      in.lever_i = ri - 0.5 * in.overlap;
+      in.lever_j = rj - 0.5 * in.overlap;
+      in.v_rel = vi - vps[j] + in.lever_i * wi.cross(in.n) + in.lever_j * wps[j].cross(in.n);
+      in.w_rel = wi - wps[j];
+      const detail::ContactOutput out = detail::evaluate_contact(pair(mat_i, mats[j]), fl, in, h,
+                                                                 hist_s[k], hist_r[k], hist_t[k]);
+      fi += out.force_i;
+      ti += out.torque_i;
+      side.push_back(PairSideJ{j, -out.force_i, out.torque_j});
+    }
+    fs[i] = fi;
+    taus[i] = ti;
+  }
+  return touching_total;
+}
+
+void Engine::Impl::pair_phase2(int nt, std::size_t i0, std::size_t i1) {
+  Vec3* const fs = f.data();
+  Vec3* const taus = tau.data();
+  for (int t2 = 0; t2 < nt; ++t2) {
+    for (const PairSideJ& c : pair_side_j[std::size_t(t2)]) {
+      if (c.j < i0 || c.j >= i1) continue;
+      fs[c.j] += c.force;
+      taus[c.j] += c.torque;
     }
   }
-  touching_count = touching_total;
+}
+
+std::size_t Engine::Impl::block_begin(int t, int nt) const {
+  const std::size_t n = x.size();
+  if (t <= 0) return 0;
+  if (t >= nt) return n;
+  if (list.start.size() != n + 1) return n * std::size_t(t) / std::size_t(nt);
+  // Cost of grains [0, i): kBlockGrainWeight per grain plus one per candidate pair.
+  const auto cost = [&](std::size_t i) {
+    return std::uint64_t(list.start[i]) + kBlockGrainWeight * i;
+  };
+  const std::uint64_t target = cost(n) * std::uint64_t(t) / std::uint64_t(nt);
+  std::size_t lo = 0, hi = n;
+  while (lo < hi) {
+    const std::size_t mid = lo + (hi - lo) / 2;
+    if (cost(mid) < target)
+      lo = mid + 1;
+    else
+      hi = mid;
+  }
+  return lo;
 }
 
 void Engine::Impl::update_vp_max() {
@@ -406,41 +415,33 @@ void Engine::Impl::update_vp_max() {
   vp_max = std::sqrt(m2);
 }
 
-void Engine::Impl::compute_forces() {
-  {
-    const PhaseTimer timer(phase_s[1]);
-    pair_forces();
-  }
-  const PhaseTimer timer(phase_s[2]);
-  wall_forces();
-  gas_jet_forces();
-  reduce_wall_outputs();
-  forces_valid = true;
-}
-
 // ---------------------------------------------------------------- integration
 
-// One pass over the grains for the half kicks around a force evaluation: close = the closing half
-// kick of the step whose forces were just computed, open = the opening half kick of the next step
-// fused with its drift over 2h = dt and the Verlet-skin check. Both together (the usual case
-// inside step(n)) do exactly the arithmetic of two separate passes, in registers, with one OpenMP
-// region and one read of the grain arrays instead of two. Returns whether a grain has moved more
-// than half the skin since the last neighbour build (open only).
-bool Engine::Impl::kick(double h, bool close, bool open) {
-  const PhaseTimer timer(phase_s[0]);
+// The half kicks around a force evaluation: close = the closing half kick of the step whose
+// forces were just computed, open = the opening half kick of the next step fused with its drift
+// over 2h = dt and the Verlet-skin check. Both together (the usual case inside step(n)) do
+// exactly the arithmetic of two separate passes, in registers, in one read of the grain arrays.
+KickStep Engine::Impl::kick_step(double h, bool close, bool open) const {
+  KickStep k;
   const SpinSample spin = def.spin.at(t);
-  const Vec3 om = spin.omega_BN_B_rad_s, omd = spin.omega_dot_BN_B_rad_s2;
-  const Eigen::Matrix3d rot_v =
-      def.coriolis ? detail::frame_rotation(om, 2.0 * h) : Eigen::Matrix3d::Identity();
-  const Eigen::Matrix3d rot_w = detail::frame_rotation(om, h);
-  const bool spinning = om.squaredNorm() > 0.0 || omd.squaredNorm() > 0.0;
-  const Vec3 g_uniform = def.uniform_acceleration_B_m_s2;
-  const bool uniform = g_uniform.squaredNorm() > 0.0;
-  const std::int64_t nn = std::int64_t(x.size());
-  const double hh = 0.5 * h;
-  const double lim2 = 0.25 * skin_m * skin_m;
-  // Raw pointers: the outlined OpenMP body would otherwise reload every vector's data pointer
-  // each iteration (it cannot prove the stores do not alias them).
+  k.om = spin.omega_BN_B_rad_s;
+  k.omd = spin.omega_dot_BN_B_rad_s2;
+  k.rot_v = def.coriolis ? detail::frame_rotation(k.om, 2.0 * h) : Eigen::Matrix3d::Identity();
+  k.rot_w = detail::frame_rotation(k.om, h);
+  k.spinning = k.om.squaredNorm() > 0.0 || k.omd.squaredNorm() > 0.0;
+  k.g_uniform = def.uniform_acceleration_B_m_s2;
+  k.uniform = k.g_uniform.squaredNorm() > 0.0;
+  k.h = h;
+  k.lim2 = 0.25 * skin_m * skin_m;
+  k.close = close;
+  k.open = open;
+  return k;
+}
+
+// Kicks grains [i0, i1); moved |= a grain left half the skin, vp2_max = max |vp|^2 (open only).
+void Engine::Impl::kick_range(const KickStep& k, std::size_t i0, std::size_t i1, int& moved,
+                              double& vp2_max) {
+  const double h = k.h, hh = 0.5 * k.h;
   Vec3* const xs = x.data();
   Vec3* const vs = v.data();
   Vec3* const ws = w.data();
@@ -452,41 +453,29 @@ bool Engine::Impl::kick(double h, bool close, bool open) {
   const double* const inv_ms = inv_m.data();
   const double* const inv_is = inv_i.data();
   const GrainState* const states = state.data();
-  int moved = 0;
-  double vp2_max = 0.0;
-  // firstprivate: each thread reads its own copies. Shared, they live in the calling thread's
-  // frame and every iteration re-reads them there (measured: the 2-thread kick ran 2.3x slower
-  // than 1 thread).
-#pragma omp parallel for num_threads(threads) schedule(static) if (nn >= kParallelMin)       \
-    reduction(|                                                                              \
-              : moved) reduction(max                                                         \
-                                 : vp2_max)                                                  \
-        firstprivate(xs, vs, ws, vps, wps, fs, taus, xrefs, inv_ms, inv_is, states, om, omd, \
-                     rot_v, rot_w, spinning, g_uniform, uniform, h, hh, lim2, close, open)
-  for (std::int64_t ii = 0; ii < nn; ++ii) {
-    const std::size_t i = std::size_t(ii);
+  for (std::size_t i = i0; i < i1; ++i) {
     if (states[i] != GrainState::active) continue;
     Vec3 vi = vs[i], wi = ws[i];
     const Vec3 xi = xs[i];
     Vec3 a = fs[i] * inv_ms[i];
     Vec3 alpha = taus[i] * inv_is[i];
-    if (uniform) a += g_uniform;
-    if (spinning) {
-      a += detail::frame_acceleration(om, omd, xi);
-      alpha -= omd;
+    if (k.uniform) a += k.g_uniform;
+    if (k.spinning) {
+      a += detail::frame_acceleration(k.om, k.omd, xi);
+      alpha -= k.omd;
     }
     // Strang split when spinning: half kick, exact rotation (Coriolis / frame spin), half kick.
     const auto half_kick = [&]() __attribute__((always_inline)) {
-      if (spinning) {
-        vi = rot_v * (vi + hh * a) + hh * a;
-        wi = rot_w * (wi + hh * alpha) + hh * alpha;
+      if (k.spinning) {
+        vi = k.rot_v * (vi + hh * a) + hh * a;
+        wi = k.rot_w * (wi + hh * alpha) + hh * alpha;
       } else {
         vi += h * a;
         wi += h * alpha;
       }
     };
-    if (close) half_kick();
-    if (open) {
+    if (k.close) half_kick();
+    if (k.open) {
       const Vec3 v0 = vi, w0 = wi;
       half_kick();
       const Vec3 vpi = 2.0 * vi - v0;
@@ -494,13 +483,78 @@ bool Engine::Impl::kick(double h, bool close, bool open) {
       wps[i] = 2.0 * wi - w0;
       const Vec3 xn = xi + (2.0 * h) * vi;
       xs[i] = xn;
-      if ((xn - xrefs[i]).squaredNorm() > lim2) moved = 1;
+      if ((xn - xrefs[i]).squaredNorm() > k.lim2) moved = 1;
       vp2_max = std::max(vp2_max, vpi.squaredNorm());
     }
     vs[i] = vi;
     ws[i] = wi;
   }
+}
+
+bool Engine::Impl::kick(double h, bool close, bool open) {
+  const PhaseTimer timer(phase_s[0]);
+  const KickStep k = kick_step(h, close, open);
+  const std::int64_t nn = std::int64_t(x.size());
+  int moved = 0;
+  double vp2_max = 0.0;
+#pragma omp parallel num_threads(threads) if (nn >= kParallelMin) reduction(|        \
+                                                                            : moved) \
+    reduction(max                                                                    \
+              : vp2_max)
+  {
+    const int nt = omp_get_num_threads(), tid = omp_get_thread_num();
+    kick_range(k, block_begin(tid, nt), block_begin(tid + 1, nt), moved, vp2_max);
+  }
   if (open) vp_max = std::sqrt(vp2_max);
+  return moved != 0;
+}
+
+// Forces at the current positions and, if kick is given, the half kicks that follow them, in one
+// parallel region: each thread sums the pair, wall and jet forces of its block of grains and
+// kicks them while they are still in its cache. After the barrier of the pair pass a thread reads
+// and writes only its own grains, so it need not wait for the others before kicking.
+bool Engine::Impl::compute_forces(const KickStep* kick_after) {
+  const std::size_t n = x.size();
+  const WallStep ws = wall_step_begin();
+  const bool jets = !def.gas_jets.empty();
+  const int want = std::int64_t(n) >= kParallelMin ? std::max(1, threads) : 1;
+  if (int(pair_side_j.size()) < want) pair_side_j.resize(std::size_t(want));
+  std::size_t touching_total = 0, contacts = 0;
+  int moved = 0;
+  double vp2_max = 0.0;
+  double t_pairs = 0.0, t_walls = 0.0, t_kick = 0.0;  // the master thread's, for EngineStats
+#pragma omp parallel num_threads(want) reduction(+ : touching_total, contacts) \
+    reduction(| : moved) reduction(max : vp2_max)
+  {
+    using Clock = std::chrono::steady_clock;
+    const auto t0 = Clock::now();
+    const int nt = omp_get_num_threads(), tid = omp_get_thread_num();
+    const std::size_t i0 = block_begin(tid, nt), i1 = block_begin(tid + 1, nt);
+    touching_total += pair_phase1(tid, i0, i1);
+#pragma omp barrier
+    pair_phase2(nt, i0, i1);
+    const auto t1 = Clock::now();
+    contacts += wall_range(ws, wall_near_begin(i0), wall_near_begin(i1));
+    if (jets) jet_range(i0, i1);
+    const auto t2 = Clock::now();
+    if (kick_after) kick_range(*kick_after, i0, i1, moved, vp2_max);
+    if (tid == 0) {
+      t_pairs = std::chrono::duration<double>(t1 - t0).count();
+      t_walls = std::chrono::duration<double>(t2 - t1).count();
+      t_kick = std::chrono::duration<double>(Clock::now() - t2).count();
+    }
+  }
+  touching_count = touching_total;
+  wall_contacts = contacts;
+  {
+    const PhaseTimer timer(phase_s[2]);
+    reduce_wall_outputs();
+  }
+  phase_s[0] += t_kick;
+  phase_s[1] += t_pairs;
+  phase_s[2] += t_walls;
+  forces_valid = true;
+  if (kick_after && kick_after->open) vp_max = std::sqrt(vp2_max);
   return moved != 0;
 }
 
@@ -552,7 +606,9 @@ void Engine::schedule_grain(double t_s, const GrainDef& grain) {
 void Engine::step(std::uint64_t n) {
   Impl& s = *impl_;
   s.fix_time_step();
-  bool closing = false;  // the closing half kick of the previous step is still to do
+  // The opening half kick and drift of step k+1 run with the forces of step k (compute_forces
+  // with a kick); only the first step of a call kicks on its own, and the last closes alone.
+  bool kicked = false, moved = false;
   for (std::uint64_t k = 0; k < n; ++k) {
     if (!s.forces_valid) {
       if (!s.list_valid || s.needs_rebuild()) {
@@ -562,9 +618,9 @@ void Engine::step(std::uint64_t n) {
       s.vp = s.v;
       s.wp = s.w;
       s.update_vp_max();
-      s.compute_forces();
+      s.compute_forces(nullptr);
     }
-    const bool moved = s.kick(s.dt * 0.5, closing, true);  // and drift
+    if (!kicked) moved = s.kick(s.dt * 0.5, false, true);  // and drift
     s.t += s.dt;
     ++s.steps;
     while (!s.scheduled.empty() && s.scheduled.front().first <= s.t) {
@@ -575,10 +631,11 @@ void Engine::step(std::uint64_t n) {
       s.apply_active_region();
       s.build_neighbour_list(s.x, &s.list);
     }
-    s.compute_forces();
-    closing = true;
+    const bool last = k + 1 == n;
+    const KickStep kick = s.kick_step(s.dt * 0.5, true, !last);
+    moved = s.compute_forces(&kick);
+    kicked = !last;
   }
-  if (closing) s.kick(s.dt * 0.5, true, false);
 }
 
 double Engine::time_s() const {

@@ -40,6 +40,8 @@ constexpr int kWallSlots = 4;  // a corner (3 planes) plus the plate
 // Below this many grains (or pairs) a loop runs on one thread: the fork/join of a parallel region
 // costs more than the work. Results do not depend on it (fixed-order accumulation).
 constexpr std::int64_t kParallelMin = 2048;
+// Cost of integrating one grain, in units of one candidate pair's distance check (block_begin).
+constexpr std::uint64_t kBlockGrainWeight = 2;
 
 // The j side of one touching pair (i, j), kept until the grains' own sums are done.
 struct PairSideJ {
@@ -63,6 +65,21 @@ struct PairList {
     theta_t.assign(m, 0.0);
     touching.assign(m, 0);
   }
+};
+
+// What the kick of one step needs, computed once (Engine::Impl::kick_step).
+struct KickStep {
+  Vec3 om, omd, g_uniform;  // spin, its derivative (B), uniform field
+  Eigen::Matrix3d rot_v, rot_w;
+  bool spinning = false, uniform = false, close = false, open = false;
+  double h = 0.0, lim2 = 0.0;  // half step; (skin / 2)^2
+};
+
+// The walls' state this step (Engine::Impl::wall_step_begin).
+struct WallStep {
+  double max_u = 0.0, max_wall_speed = 0.0;
+  bool plate_on = false;
+  Vec3 plate_centre = Vec3::Zero(), plate_velocity = Vec3::Zero();
 };
 
 // Adds the wall-clock time of its scope to a phase counter (EngineStats).
@@ -105,13 +122,14 @@ struct Engine::Impl {
   std::vector<std::int32_t> wall_block;
   std::vector<std::uint32_t> wall_near;
   std::vector<WallSlot> wall_slots;
+  std::vector<std::uint8_t> wall_used;  // per wall_near entry: slots in contact this step (bits)
   // Largest predicted speed |vp| this step (m/s): bounds the half-step reach of every pair so
   // far candidates are rejected without a square root.
   double vp_max = 0.0;
 
   // Neighbour list and per-pair outputs of the force pass.
   PairList list;
-  std::vector<std::vector<PairSideJ>> pair_side_j;       // per thread, this step (pair_forces)
+  std::vector<std::vector<PairSideJ>> pair_side_j;       // per thread, this step (pair_phase1)
   std::vector<std::vector<std::uint32_t>> thread_pairs;  // neighbour build scratch, per thread
   std::vector<std::uint32_t> cell_start, cell_grains;    // neighbour build scratch
   std::vector<std::array<std::int32_t, 6>> cell_range;   // per grain: first and last cell
@@ -162,12 +180,22 @@ struct Engine::Impl {
     return wall_block[i] < 0 ? nullptr : &wall_slots[std::size_t(wall_block[i]) * kWallSlots];
   }
   void update_vp_max();
+  // First grain of thread t's block out of nt: contiguous blocks of about equal cost (grains
+  // plus their candidate pairs), shared by the kick and pair passes so each thread keeps its
+  // grains in its own cache. Depends only on the list, never on which thread asks.
+  std::size_t block_begin(int t, int nt) const;
   bool needs_rebuild() const;
-  void compute_forces();
-  void pair_forces();
-  void wall_forces();
-  void gas_jet_forces();
+  // Forces now, then (kick_after) the half kicks; returns whether a grain left half the skin.
+  bool compute_forces(const KickStep* kick_after);
+  std::size_t pair_phase1(int tid, std::size_t i0, std::size_t i1);
+  void pair_phase2(int nt, std::size_t i0, std::size_t i1);
+  WallStep wall_step_begin();
+  std::size_t wall_near_begin(std::size_t grain) const;  // first wall_near entry >= grain
+  std::size_t wall_range(const WallStep& ws, std::size_t kk0, std::size_t kk1);
+  void jet_range(std::size_t i0, std::size_t i1);
   void reduce_wall_outputs();
+  KickStep kick_step(double h, bool close, bool open) const;
+  void kick_range(const KickStep& k, std::size_t i0, std::size_t i1, int& moved, double& vp2_max);
   std::uint64_t def_fingerprint() const;
   bool kick(double h, bool close, bool open);
 

@@ -97,30 +97,44 @@ void Engine::Impl::build_wall_candidates(const std::vector<Vec3>& pos) {
   }
 }
 
-void Engine::Impl::wall_forces() {
-  const std::size_t n_planes = def.planes.size();
-  const detail::ContactFlags fl{def.contact.law == NormalLaw::hertz, def.contact.tangential,
-                                def.contact.rolling, def.contact.twisting, def.contact.cohesion};
+WallStep Engine::Impl::wall_step_begin() {
+  WallStep ws;
   // Vibrator displacements now, and the largest one, for a cheap reject of far grains.
   vib_u.resize(def.vibrators.size());
   vib_ud.resize(def.vibrators.size());
-  double max_u = 0.0, max_wall_speed = 0.0;
   for (std::size_t k = 0; k < def.vibrators.size(); ++k) {
     vibrator_state(def.vibrators[k], t, vib_u[k], vib_ud[k]);
-    max_u = std::max(max_u, std::abs(vib_u[k]));
-    max_wall_speed = std::max(max_wall_speed, std::abs(vib_ud[k]));
+    ws.max_u = std::max(ws.max_u, std::abs(vib_u[k]));
+    ws.max_wall_speed = std::max(ws.max_wall_speed, std::abs(vib_ud[k]));
   }
-  const bool plate_on = def.plate.enabled;
-  const Vec3 pc = plate_on ? plate_centre(t) : Vec3::Zero();
-  const Vec3 pv = plate_on ? plate_velocity(t) : Vec3::Zero();
-  max_wall_speed = std::max(max_wall_speed, pv.norm());
+  ws.plate_on = def.plate.enabled;
+  ws.plate_centre = ws.plate_on ? plate_centre(t) : Vec3::Zero();
+  ws.plate_velocity = ws.plate_on ? plate_velocity(t) : Vec3::Zero();
+  ws.max_wall_speed = std::max(ws.max_wall_speed, ws.plate_velocity.norm());
+  wall_used.resize(wall_near.size());
+  return ws;
+}
+
+std::size_t Engine::Impl::wall_near_begin(std::size_t grain) const {
+  return std::size_t(std::lower_bound(wall_near.begin(), wall_near.end(), std::uint32_t(grain)) -
+                     wall_near.begin());
+}
+
+// The wall contacts of wall_near entries [kk0, kk1): each entry is one grain, whose forces and
+// slots only this call touches. Returns the number of contacts.
+std::size_t Engine::Impl::wall_range(const WallStep& ws, std::size_t kk0, std::size_t kk1) {
+  const std::size_t n_planes = def.planes.size();
+  const detail::ContactFlags fl{def.contact.law == NormalLaw::hertz, def.contact.tangential,
+                                def.contact.rolling, def.contact.twisting, def.contact.cohesion};
+  const double max_u = ws.max_u, max_wall_speed = ws.max_wall_speed;
+  const bool plate_on = ws.plate_on;
+  const Vec3 pc = ws.plate_centre, pv = ws.plate_velocity;
   const double h = dt;
   std::size_t contacts = 0;
-  const std::int64_t nn = std::int64_t(wall_near.size());
-#pragma omp parallel for num_threads(threads) schedule(static) if (nn >= kParallelMin) reduction(+ : contacts)
-  for (std::int64_t kk = 0; kk < nn; ++kk) {
-    const std::size_t i = wall_near[std::size_t(kk)];
-    WallSlot* slots = &wall_slots[std::size_t(kk) * kWallSlots];
+  for (std::size_t kk = kk0; kk < kk1; ++kk) {
+    const std::size_t i = wall_near[kk];
+    WallSlot* slots = &wall_slots[kk * kWallSlots];
+    wall_used[kk] = 0;
     if (state[i] != GrainState::active) {
       for (int q = 0; q < kWallSlots; ++q) slots[q].wall = -1;
       continue;
@@ -210,22 +224,23 @@ void Engine::Impl::wall_forces() {
           contact(int(n_planes), def.plate.material, -dd / dist, overlap, q, pv);
       }
     }
-    for (int q = 0; q < kWallSlots; ++q)
+    std::uint8_t mask = 0;
+    for (int q = 0; q < kWallSlots; ++q) {
       if (!used[q]) slots[q].wall = -1;
+      if (used[q]) mask |= std::uint8_t(1u << q);
+    }
+    wall_used[kk] = mask;
   }
-  wall_contacts = contacts;
+  return contacts;
 }
 
-void Engine::Impl::gas_jet_forces() {
-  if (def.gas_jets.empty()) return;
+// Gas-jet forcing of grains [i0, i1) (docs/twin_physics.md, "Gas jet").
+void Engine::Impl::jet_range(std::size_t i0, std::size_t i1) {
   for (const GasJetPulseDef& g : def.gas_jets) {
     if (t < g.t_open_s || t >= g.t_open_s + g.open_s) continue;
     const double p_t = g.pressure_pa * std::exp(-(t - g.t_open_s) / g.decay_time_s);
     const double cos_half = std::cos(g.half_angle_rad);
-    const std::int64_t nn = std::int64_t(x.size());
-#pragma omp parallel for num_threads(threads) schedule(static) if (nn >= kParallelMin)
-    for (std::int64_t ii = 0; ii < nn; ++ii) {
-      const std::size_t i = std::size_t(ii);
+    for (std::size_t i = i0; i < i1; ++i) {
       if (state[i] != GrainState::active) continue;
       const Vec3 d = x[i] - g.nozzle_B;
       const double dist = d.norm();
@@ -245,7 +260,14 @@ void Engine::Impl::reduce_wall_outputs() {
   const bool any_taxels = !def.taxels.empty();
   // Serial and in grain order (wall_near is sorted): wall sums are bit-identical for any thread
   // count.
+  // wall_used says which slots hold a contact, so the slots of grains touching nothing are not
+  // read at all.
   for (std::size_t q = 0; q < wall_slots.size(); ++q) {
+    if (q % kWallSlots == 0 && wall_used[q / kWallSlots] == 0) {
+      q += kWallSlots - 1;
+      continue;
+    }
+    if (!(wall_used[q / kWallSlots] & (1u << (q % kWallSlots)))) continue;
     const WallSlot& sl = wall_slots[q];
     if (sl.wall < 0) continue;
     const Vec3 on_wall = -sl.force_B;
