@@ -25,14 +25,15 @@ chmod -R u+w "$WORK"
 CACHE=$BUILD/bench_cache
 mkdir -p "$CACHE"
 
-# The jammed bed: bed20k compacted by the twin (field x30, then relaxed at the benchmark field).
+# The jammed bed: bed20k compacted by the twin (restitution 0.1, field x100, then relaxed at the
+# benchmark field).
 JAM=$CACHE/jammed20k.data
 SCENES="${SCENES:-bed20k dense100k jammed20k}"
 if [ "${JAMMED:-1}" = 0 ]; then
   SCENES="bed20k dense100k"
 elif [ ! -f "$JAM" ]; then
   echo "preparing the jammed bed (once) ..." >&2
-  "$BENCH" --data "$WORK/data/bed20k.data" --model hooke --force rotframe --steps 1 --threads 2 \
+  "$BENCH" --data "$WORK/data/bed20k.data" --model hooke --force gravity --steps 1 --threads 2 \
     --settle-out "$JAM" --settle-steps "${SETTLE_STEPS:-200000}" | tee "$CACHE/jammed20k.txt" >&2
 fi
 [ -f "$JAM" ] && cp "$JAM" "$WORK/data/jammed20k.data"

@@ -21,6 +21,7 @@
 #include <cstdlib>
 #include <cstring>
 #include <exception>
+#include <memory>
 #include <string>
 #include <vector>
 
@@ -33,13 +34,15 @@ using namespace aosat::twin;
 namespace {
 
 int usage() {
-  std::fprintf(stderr,
-               "usage: twin_bench --data FILE --model hooke|hertz --force gravity|rotframe "
-               "--steps N [--threads T] [--skin F] [--settle-out FILE --settle-steps N]\n"
-               "  --skin: Verlet skin as a fraction of the smallest radius (EngineDef default)\n"
-               "  --sort-cell M: Z-order the grains on cells of M metres first (0: file order)\n"
-               "  --settle-out: instead of timing, settle the grains (field x30 for half the "
-               "steps, then x1) and write a LAMMPS data file of the jammed bed\n");
+  std::fprintf(
+      stderr,
+      "usage: twin_bench --data FILE --model hooke|hertz --force gravity|rotframe "
+      "--steps N [--threads T] [--skin F] [--settle-out FILE --settle-steps N]\n"
+      "  --skin: Verlet skin as a fraction of the smallest radius (EngineDef default)\n"
+      "  --sort-cell M: Z-order the grains on cells of M metres first (0: file order)\n"
+      "  --settle-out: instead of timing, settle the grains (restitution 0.1, field x100 for "
+      "40%% of the steps, then x30, x10, x3, x1) and write a LAMMPS data file of the "
+      "jammed bed\n");
   return 2;
 }
 
@@ -108,10 +111,12 @@ EngineDef peer_def(const Args& a, const Eigen::Vector3d& lo, const Eigen::Vector
   return def;
 }
 
-// Settling field, as a multiple of the benchmark's 1e-3 m/s^2: strong enough to compact the
-// bed in about a second of simulated time, weak enough that the k_n = 40 N/m contacts of the
-// largest grains keep their overlaps within a few per cent of the radius.
-constexpr double kSettleFieldScale = 30.0;
+// Settling field, as a multiple of the benchmark's 1e-3 m/s^2: the 4 cm bed falls in about
+// 0.9 s and hits at under 0.1 m/s, so the k_n = 40 N/m contacts of the largest grains overlap by
+// about a tenth of their radius at impact and 0.3 % at rest. Settling restitution 0.1: the bed
+// loses its energy in a few collisions (the timed runs then use the peer's 0.8 on a bed at rest).
+constexpr double kSettleFieldScale = 100.0;
+constexpr double kSettleRestitution = 0.1;
 
 long peak_rss_kib() {
   rusage u{};
@@ -166,6 +171,7 @@ int main(int argc, char** argv) {
     if (a.sort) g.sort_spatially(a.sort_cell_m);
     const bool settle = !a.settle_out.empty();
     EngineDef def = peer_def(a, lo, hi, settle ? kSettleFieldScale : 1.0);
+    if (settle) def.materials[0].e_n = def.materials[0].e_t = kSettleRestitution;
     def.min_radius_m = *std::min_element(g.radius_m.begin(), g.radius_m.end());
     def.max_radius_m = *std::max_element(g.radius_m.begin(), g.radius_m.end());
     Engine e(def);
@@ -180,22 +186,38 @@ int main(int argc, char** argv) {
     e.add_grains(defs);
 
     if (settle) {
-      // Compact in a field kSettleFieldScale x the benchmark's, then relax at the benchmark field,
-      // and keep the jammed bed as a LAMMPS data file for both codes.
-      e.step(static_cast<std::uint64_t>(a.settle_steps / 2));
-      EngineDef relax = peer_def(a, lo, hi, 1.0);
-      relax.min_radius_m = def.min_radius_m;
-      relax.max_radius_m = def.max_radius_m;
-      Engine e2(relax);
-      auto s = grains_of(e);
-      std::vector<GrainDef> d2(s.size());
-      for (std::size_t i = 0; i < s.size(); ++i) {
-        d2[i].position_B = s.position_B_m[i];
-        d2[i].radius_m = s.radius_m[i];
-        d2[i].density_kg_m3 = s.density_kg_m3[i];
+      // Compact in a field kSettleFieldScale x the benchmark's, then unload in steps down to the
+      // benchmark field (x30, x10, x3, x1: a sudden drop lets the compressed contacts spring the
+      // bed apart), and keep the jammed bed as a LAMMPS data file for both codes.
+      const long compaction_steps = a.settle_steps * 4 / 10;
+      e.step(static_cast<std::uint64_t>(compaction_steps));
+      std::printf("COMPACTED contacts_per_grain=%.2f\n",
+                  2.0 * double(e.stats().touching_pairs) / double(e.grain_count()));
+      std::unique_ptr<Engine> current;
+      Engine* last = &e;
+      for (const double scale : {30.0, 10.0, 3.0, 1.0}) {
+        EngineDef stage = peer_def(a, lo, hi, scale);
+        stage.materials[0].e_n = stage.materials[0].e_t = kSettleRestitution;
+        stage.min_radius_m = def.min_radius_m;
+        stage.max_radius_m = def.max_radius_m;
+        auto next = std::make_unique<Engine>(stage);
+        const auto s = grains_of(*last);
+        std::vector<GrainDef> d2(s.size());
+        for (std::size_t i = 0; i < s.size(); ++i) {
+          d2[i].position_B = s.position_B_m[i];
+          d2[i].velocity_B = s.velocity_B_m_s[i];
+          d2[i].omega_B = s.omega_B_rad_s[i];
+          d2[i].radius_m = s.radius_m[i];
+          d2[i].density_kg_m3 = s.density_kg_m3[i];
+        }
+        next->add_grains(d2);
+        next->step(static_cast<std::uint64_t>((a.settle_steps - compaction_steps) / 4));
+        std::printf("UNLOADED field_x=%.0f contacts_per_grain=%.2f\n", scale,
+                    2.0 * double(next->stats().touching_pairs) / double(next->grain_count()));
+        current = std::move(next);
+        last = current.get();
       }
-      e2.add_grains(d2);
-      e2.step(static_cast<std::uint64_t>(a.settle_steps - a.settle_steps / 2));
+      Engine& e2 = *current;
       auto out = grains_of(e2, g.id);
       out.translate(-shift);
       double v2 = 0;
