@@ -35,30 +35,29 @@ struct ContactFlags {
 // = fraction of the interval in contact. The Hertz elastic term stays point-evaluated (smooth at
 // zero overlap); the linear one is averaged at the first and last step (see below). in.overlap
 // may be <= 0 here: a contact that begins or ended within half a step gets its share.
-inline ContactOutput evaluate_contact(const PairRuntime& pr, const ContactFlags& fl,
-                                      const ContactInput& in, double dt, Vec3& s, Vec3& theta_r,
-                                      double& theta_t) {
+inline __attribute__((always_inline)) ContactOutput evaluate_contact(
+    const PairRuntime& pr, const ContactFlags& fl, const ContactInput& in, double dt, Vec3& s,
+    Vec3& theta_r, double& theta_t) {
   using namespace kernels;
   const double v_n = in.v_rel.dot(in.n);  // closing speed
   const double half = 0.5 * dt * std::abs(v_n);
   const bool touching = in.overlap > 0.0;
   double weight = 1.0;  // fraction of the step interval in contact
-  double d_quarter = touching ? std::sqrt(std::sqrt(in.overlap)) : 0.0;  // Hertz overlap^(1/4)
-  if (in.overlap < half) {
-    const double d_max = in.overlap + half;  // largest overlap over the interval
-    weight = d_max / (2.0 * half);
-    d_quarter = std::sqrt(std::sqrt(d_max)) / 1.25;  // mean of d^(1/4) over the part in contact
-  }
+  if (in.overlap < half) weight = (in.overlap + half) / (2.0 * half);
+  const double sqrt_m_red = std::sqrt(in.m_red);  // every dashpot below scales with it
   double f_n, c_n, k_n;
   if (fl.hertz) {
+    // Hertz overlap^(1/4), or its mean over the part of the interval in contact.
+    double d_quarter = touching ? std::sqrt(std::sqrt(in.overlap)) : 0.0;
+    if (in.overlap < half) d_quarter = std::sqrt(std::sqrt(in.overlap + half)) / 1.25;
     const double k_h = hertz_stiffness(pr.p.e_star_pa, in.r_star);
     const double el = touching ? k_h * in.overlap * std::sqrt(in.overlap) : 0.0;
     f_n = el + weight * pr.p.hertz_alpha * std::sqrt(in.m_red * k_h) * d_quarter * v_n;
     k_n = pr.k_ref;
-    c_n = pr.damp_ref * std::sqrt(k_n * in.m_red);
+    c_n = pr.c_ref_per_sqrt_m * sqrt_m_red;
   } else {
     k_n = pr.p.k_n_n_per_m;
-    c_n = pr.damp_n * std::sqrt(k_n * in.m_red);
+    c_n = pr.c_n_per_sqrt_m * sqrt_m_red;
     // The linear spring has a kink at zero overlap; at the first and last step of a contact it
     // is averaged over the step interval as well (k d_max^2 / (4 half), which joins k overlap
     // continuously at overlap = half). That smooths the kink to first order and cuts the
@@ -81,7 +80,7 @@ inline ContactOutput evaluate_contact(const PairRuntime& pr, const ContactFlags&
   const double load = f_n > 0.0 ? f_n : 0.0;
   if (fl.tangential) {
     const Vec3 v_t = in.v_rel - v_n * in.n;
-    const double c_t = pr.damp_t * std::sqrt(pr.k_t * in.m_red);
+    const double c_t = pr.c_t_per_sqrt_m * sqrt_m_red;
     const Vec3 f_t = tangential_force(s, in.n, v_t, dt, pr.k_t, c_t, pr.p.mu_s, load);
     out.force_i += f_t;
     const Vec3 arm = in.n.cross(f_t);
@@ -98,7 +97,7 @@ inline ContactOutput evaluate_contact(const PairRuntime& pr, const ContactFlags&
       out.torque_j -= m_r;
     }
     if (fl.twisting) {
-      const double c_t = pr.damp_t * std::sqrt(pr.k_t * in.m_red);
+      const double c_t = pr.c_t_per_sqrt_m * sqrt_m_red;
       const double k_tw = twisting_stiffness(pr.k_t, a);
       const double c_tw = 0.5 * c_t * a * a;
       const Vec3 m_t =

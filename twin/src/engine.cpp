@@ -85,6 +85,9 @@ void Engine::Impl::build_pair_table() {
       pr.k_t = c.k_t_over_k_n * p.k_n_n_per_m;
       pr.k_ref = p.k_n_n_per_m;
       pr.damp_ref = pr.damp_n;
+      pr.c_n_per_sqrt_m = pr.damp_n * std::sqrt(p.k_n_n_per_m);
+      pr.c_t_per_sqrt_m = pr.damp_t * std::sqrt(pr.k_t);
+      pr.c_ref_per_sqrt_m = pr.damp_ref * std::sqrt(pr.k_ref);
       pr.cohesive = p.surface_energy_j_m2 > 0.0;
       pairs[a * n_materials + b] = pr;
     }
@@ -354,7 +357,7 @@ std::size_t Engine::Impl::pair_phase1(int tid, std::size_t i0, std::size_t i1) {
       const double dist = std::sqrt(dist2);
       const double rj = rs_[j];
       detail::ContactInput in;
-      in.n = d / dist;
+      in.n = d * (1.0 / dist);
       in.overlap = rs - dist;
       const double mj = ms[j];
       in.m_red = frozen_i ? mj : (states[j] == GrainState::frozen ? mi : mi * mj / (mi + mj));

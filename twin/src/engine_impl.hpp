@@ -23,6 +23,9 @@ struct PairRuntime {
   double k_t = 0;     // tangential stiffness, N/m
   double k_ref = 0;   // linear-equivalent k_n for the rolling / twisting springs
   double damp_ref = 0;
+  // The same with the stiffness's square root folded in, so a contact takes one square root
+  // (of m_red) for all its dashpots: c_n = c_n_per_sqrt_m sqrt(m_red), likewise c_t, c_ref.
+  double c_n_per_sqrt_m = 0, c_t_per_sqrt_m = 0, c_ref_per_sqrt_m = 0;
   bool cohesive = false;
 };
 
