@@ -175,15 +175,7 @@ int main(int argc, char** argv) {
     def.min_radius_m = *std::min_element(g.radius_m.begin(), g.radius_m.end());
     def.max_radius_m = *std::max_element(g.radius_m.begin(), g.radius_m.end());
     Engine e(def);
-    std::vector<GrainDef> defs(g.size());
-    for (std::size_t i = 0; i < g.size(); ++i) {
-      defs[i].position_B = g.position_B_m[i];
-      defs[i].velocity_B = g.velocity_B_m_s[i];
-      defs[i].omega_B = g.omega_B_rad_s[i];
-      defs[i].radius_m = g.radius_m[i];
-      defs[i].density_kg_m3 = g.density_kg_m3[i];
-    }
-    e.add_grains(defs);
+    e.add_grains(grain_defs_of(g));
 
     if (settle) {
       // Compact in a field kSettleFieldScale x the benchmark's, then unload in steps down to the
@@ -201,16 +193,7 @@ int main(int argc, char** argv) {
         stage.min_radius_m = def.min_radius_m;
         stage.max_radius_m = def.max_radius_m;
         auto next = std::make_unique<Engine>(stage);
-        const auto s = grains_of(*last);
-        std::vector<GrainDef> d2(s.size());
-        for (std::size_t i = 0; i < s.size(); ++i) {
-          d2[i].position_B = s.position_B_m[i];
-          d2[i].velocity_B = s.velocity_B_m_s[i];
-          d2[i].omega_B = s.omega_B_rad_s[i];
-          d2[i].radius_m = s.radius_m[i];
-          d2[i].density_kg_m3 = s.density_kg_m3[i];
-        }
-        next->add_grains(d2);
+        next->add_grains(grain_defs_of(grains_of(*last)));
         next->step(static_cast<std::uint64_t>((a.settle_steps - compaction_steps) / 4));
         std::printf("UNLOADED field_x=%.0f contacts_per_grain=%.2f\n", scale,
                     2.0 * double(next->stats().touching_pairs) / double(next->grain_count()));

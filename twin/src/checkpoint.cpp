@@ -126,6 +126,19 @@ std::uint32_t crc32(const std::uint8_t* data, std::size_t n) {
   return c ^ 0xFFFFFFFFu;
 }
 
+std::vector<GrainDef> grain_defs_of(const GrainSample& g) {
+  std::vector<GrainDef> defs(g.size());
+  for (std::size_t i = 0; i < g.size(); ++i) {
+    defs[i].position_B = g.position_B_m[i];
+    defs[i].velocity_B = g.velocity_B_m_s[i];
+    defs[i].omega_B = g.omega_B_rad_s[i];
+    defs[i].radius_m = g.radius_m[i];
+    defs[i].material = static_cast<MaterialId>(g.material[i]);
+    defs[i].density_kg_m3 = g.density_kg_m3[i];
+  }
+  return defs;
+}
+
 GrainSample grains_of(const Engine& e, const std::vector<std::int64_t>& ids) {
   GrainSample g;
   const std::size_t n = e.grain_count();

@@ -300,7 +300,10 @@ std::size_t Engine::Impl::pair_phase1(int tid, std::size_t i0, std::size_t i1) {
   Vec3* const fs = f.data();
   Vec3* const taus = tau.data();
   const double reach_extra = h * vp_max;
-  std::vector<PairSideJ>& side = pair_side_j[std::size_t(tid)];
+  // Filled as a local and moved back at the end: the threads' vector headers sit side by side in
+  // pair_side_j, and a push_back through them would bounce that cache line between the cores on
+  // every touching pair (measured on the jammed bed: 2 threads no faster than 1).
+  std::vector<PairSideJ> side = std::move(pair_side_j[std::size_t(tid)]);
   side.clear();
   for (std::size_t i = i0; i < i1; ++i) {
     const std::uint32_t k0 = starts[i], k1 = starts[i + 1];
@@ -375,6 +378,7 @@ std::size_t Engine::Impl::pair_phase1(int tid, std::size_t i0, std::size_t i1) {
     fs[i] = fi;
     taus[i] = ti;
   }
+  pair_side_j[std::size_t(tid)] = std::move(side);
   return touching_total;
 }
 

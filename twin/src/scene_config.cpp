@@ -373,16 +373,7 @@ Engine build_engine(const Scene& s, const GrainSample& g) {
     def.max_radius_m = *std::max_element(g.radius_m.begin(), g.radius_m.end());
   }
   Engine e(def);
-  std::vector<GrainDef> defs(g.size());
-  for (std::size_t i = 0; i < g.size(); ++i) {
-    defs[i].position_B = g.position_B_m[i];
-    defs[i].velocity_B = g.velocity_B_m_s[i];
-    defs[i].omega_B = g.omega_B_rad_s[i];
-    defs[i].radius_m = g.radius_m[i];
-    defs[i].material = static_cast<MaterialId>(g.material[i]);
-    defs[i].density_kg_m3 = g.density_kg_m3[i];
-  }
-  e.add_grains(defs);
+  e.add_grains(grain_defs_of(g));
   return e;
 }
 

@@ -37,6 +37,8 @@ struct Checkpoint {
 
 // Grains of an engine as a sample (ids = engine index + 1 unless ids is given, one per grain).
 GrainSample grains_of(const Engine& engine, const std::vector<std::int64_t>& ids = {});
+// The other way: one GrainDef per grain of the sample, for Engine::add_grains.
+std::vector<GrainDef> grain_defs_of(const GrainSample& grains);
 
 void save_checkpoint(const std::filesystem::path& file, const Engine& engine,
                      const std::string& scene_text, const std::vector<std::int64_t>& ids = {});
