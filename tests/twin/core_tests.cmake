@@ -10,6 +10,7 @@ set(_twin_core_tests
   defs
   spin_state
   active_region
+  rolling_resistance
 )
 foreach(t ${_twin_core_tests})
   aosat_add_test(twin_${t}_test SOURCES ${CMAKE_CURRENT_LIST_DIR}/${t}_test.cpp LIBS aosat_twin)
