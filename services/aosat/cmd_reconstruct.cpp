@@ -64,32 +64,27 @@ std::vector<double> read_doubles(hid_t f, const std::string& path,
   return v;
 }
 
-std::vector<std::int64_t> read_i64(hid_t f, const std::string& path) {
+// A whole 1-D (or flattened) dataset read as memory type `type` into T.
+template <class T>
+std::vector<T> read_all(hid_t f, const std::string& path, hid_t type) {
   const hid_t d = H5Dopen2(f, path.c_str(), H5P_DEFAULT);
   if (d < 0) throw H5Error("cannot open dataset " + path);
   const hid_t sp = H5Dget_space(d);
   const hssize_t n = H5Sget_simple_extent_npoints(sp);
-  std::vector<std::int64_t> v(static_cast<std::size_t>(std::max<hssize_t>(n, 0)));
-  const herr_t st =
-      n > 0 ? H5Dread(d, H5T_NATIVE_INT64, H5S_ALL, H5S_ALL, H5P_DEFAULT, v.data()) : 0;
+  std::vector<T> v(static_cast<std::size_t>(std::max<hssize_t>(n, 0)));
+  const herr_t st = n > 0 ? H5Dread(d, type, H5S_ALL, H5S_ALL, H5P_DEFAULT, v.data()) : 0;
   H5Sclose(sp);
   H5Dclose(d);
   if (st < 0) throw H5Error("cannot read dataset " + path);
   return v;
 }
 
+std::vector<std::int64_t> read_i64(hid_t f, const std::string& path) {
+  return read_all<std::int64_t>(f, path, H5T_NATIVE_INT64);
+}
+
 std::vector<std::uint8_t> read_bytes(hid_t f, const std::string& path) {
-  const hid_t d = H5Dopen2(f, path.c_str(), H5P_DEFAULT);
-  if (d < 0) throw H5Error("cannot open dataset " + path);
-  const hid_t sp = H5Dget_space(d);
-  const hssize_t n = H5Sget_simple_extent_npoints(sp);
-  std::vector<std::uint8_t> v(static_cast<std::size_t>(std::max<hssize_t>(n, 0)));
-  const herr_t st =
-      n > 0 ? H5Dread(d, H5T_NATIVE_UINT8, H5S_ALL, H5S_ALL, H5P_DEFAULT, v.data()) : 0;
-  H5Sclose(sp);
-  H5Dclose(d);
-  if (st < 0) throw H5Error("cannot read dataset " + path);
-  return v;
+  return read_all<std::uint8_t>(f, path, H5T_NATIVE_UINT8);
 }
 
 void write(hid_t g, const char* name, const std::vector<double>& v, std::size_t cols,
