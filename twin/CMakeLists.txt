@@ -10,8 +10,4 @@ if(AOSAT_TWIN_CORE_SOURCES OR AOSAT_TWIN_IO_SOURCES)
   target_include_directories(aosat_twin PUBLIC include PRIVATE src)
   target_link_libraries(aosat_twin PUBLIC aosat_common aosat_geometry Eigen3::Eigen OpenMP::OpenMP_CXX
                         PRIVATE hdf5::hdf5 hdf5::hdf5_hl)
-  # The integrator's per-grain loops are arithmetic on 3-vectors: -O3 inlines and unrolls them
-  # (measured: bench/results/twin_vs_lammps.txt). Optimised builds only; Debug/ASan stay -O0/-O1.
-  set_source_files_properties(src/engine.cpp src/neighbour_list.cpp src/walls.cpp
-                              PROPERTIES COMPILE_OPTIONS "$<$<NOT:$<CONFIG:Debug>>:-O3>")
 endif()

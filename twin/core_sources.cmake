@@ -6,11 +6,20 @@ set(AOSAT_TWIN_CORE_SOURCES
   ${CMAKE_CURRENT_LIST_DIR}/src/contact_kernels.cpp
   ${CMAKE_CURRENT_LIST_DIR}/src/chamber.cpp
   ${CMAKE_CURRENT_LIST_DIR}/src/engine.cpp
+  ${CMAKE_CURRENT_LIST_DIR}/src/pair_forces.cpp
+  ${CMAKE_CURRENT_LIST_DIR}/src/pair_batch.cpp
   ${CMAKE_CURRENT_LIST_DIR}/src/neighbour_list.cpp
   ${CMAKE_CURRENT_LIST_DIR}/src/walls.cpp
   ${CMAKE_CURRENT_LIST_DIR}/src/serialize.cpp)
 # The force loops are the hot path: -O3 and no errno from sqrt (lets the compiler inline and
 # vectorise it); portable x86-64 code, no -march, since results must match across machines.
+# Optimised builds only (Debug and the sanitizer build stay as configured). Measured:
+# bench/results/twin_vs_lammps.txt.
 if(NOT AOSAT_SANITIZE AND NOT AOSAT_FUZZ)
-  set_source_files_properties(${AOSAT_TWIN_CORE_SOURCES} PROPERTIES COMPILE_OPTIONS "-O3;-fno-math-errno")
+  set_source_files_properties(${AOSAT_TWIN_CORE_SOURCES} PROPERTIES COMPILE_OPTIONS
+    "$<$<NOT:$<CONFIG:Debug>>:-O3>;$<$<NOT:$<CONFIG:Debug>>:-fno-math-errno>")
 endif()
+# The batched contact law (pair_batch.hpp) without FMA contraction, in every build: vector and
+# scalar lanes then round alike, so a contact's forces do not depend on its place in a batch.
+set_property(SOURCE ${CMAKE_CURRENT_LIST_DIR}/src/pair_batch.cpp APPEND PROPERTY COMPILE_OPTIONS
+  "-ffp-contract=off;-fno-trapping-math")

@@ -15,6 +15,11 @@ set(_twin_core_tests
 foreach(t ${_twin_core_tests})
   aosat_add_test(twin_${t}_test SOURCES ${CMAKE_CURRENT_LIST_DIR}/${t}_test.cpp LIBS aosat_twin)
 endforeach()
+# The batched contact law is private to the engine (twin/src); this test checks it against the
+# one-contact reference, so it sees the engine's private headers.
+aosat_add_test(twin_pair_batch_test SOURCES ${CMAKE_CURRENT_LIST_DIR}/pair_batch_test.cpp
+               LIBS aosat_twin)
+target_include_directories(twin_pair_batch_test PRIVATE ${PROJECT_SOURCE_DIR}/twin/src)
 # The extreme-regime runs (5 x 10,000 steps of 400 grains) take minutes under ASan + UBSan.
 add_executable(twin_stability_test ${CMAKE_CURRENT_LIST_DIR}/stability_test.cpp)
 target_link_libraries(twin_stability_test PRIVATE Catch2::Catch2WithMain aosat_twin)

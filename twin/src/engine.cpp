@@ -224,7 +224,7 @@ GrainIndex Engine::Impl::push_grain(const GrainDef& g) {
   v.push_back(g.velocity_B);
   w.push_back(g.omega_B);
   vp.push_back(g.velocity_B);
-  vp_max = std::max(vp_max, g.velocity_B.norm());
+  vp_speed.push_back(g.velocity_B.norm());
   wp.push_back(g.omega_B);
   f.push_back(Vec3::Zero());
   tau.push_back(Vec3::Zero());
@@ -261,138 +261,13 @@ void Engine::Impl::apply_active_region() {
     } else {
       state[i] = GrainState::removed;
     }
+    vp_speed[i] = 0.0;
     if (WallSlot* sl = slots_of(i))
       for (int k = 0; k < kWallSlots; ++k) sl[k] = WallSlot{};
   }
 }
 
 // ---------------------------------------------------------------- forces
-
-// Pair forces in two phases, with a fixed summation order that does not depend on the thread
-// count (so 1 and N threads give bit-identical results). Each thread owns a contiguous block of
-// grains [i0, i1) holding about the same cost (block_begin):
-//  1. pair_phase1: it evaluates the pairs (i, j > i) of its grains in list order, sums the i side
-//     in registers (f[i] = sum over its pairs in increasing j) and appends the j side of every
-//     touching pair to its own buffer (so the buffers, in thread order, run in increasing k);
-//  2. after a barrier, pair_phase2: it adds, for the grains of its block, the j sides from every
-//     buffer in thread order, i.e. in increasing partner index i.
-// Only touching pairs reach phase 2 (a dilute scene has a few per cent of its candidates
-// touching), and no per-candidate force arrays are kept.
-std::size_t Engine::Impl::pair_phase1(int tid, std::size_t i0, std::size_t i1) {
-  const detail::ContactFlags fl{def.contact.law == NormalLaw::hertz, def.contact.tangential,
-                                def.contact.rolling, def.contact.twisting, def.contact.cohesion};
-  const double h = dt;
-  std::size_t touching_total = 0;
-  // Raw pointers, so the loop does not reload each vector's data pointer every iteration.
-  const Vec3* const xs = x.data();
-  const Vec3* const vps = vp.data();
-  const Vec3* const wps = wp.data();
-  const double* const rs_ = r.data();
-  const double* const ms = m.data();
-  const MaterialId* const mats = mat.data();
-  const GrainState* const states = state.data();
-  const std::uint32_t* const starts = list.start.data();
-  const std::uint32_t* const js = list.j.data();
-  std::uint8_t* const touching = list.touching.data();
-  Vec3* const hist_s = list.s.data();
-  Vec3* const hist_r = list.theta_r.data();
-  double* const hist_t = list.theta_t.data();
-  Vec3* const fs = f.data();
-  Vec3* const taus = tau.data();
-  const double reach_extra = h * vp_max;
-  // Filled as a local and moved back at the end: the threads' vector headers sit side by side in
-  // pair_side_j, and a push_back through them would bounce that cache line between the cores on
-  // every touching pair (measured on the jammed bed: 2 threads no faster than 1).
-  std::vector<PairSideJ> side = std::move(pair_side_j[std::size_t(tid)]);
-  side.clear();
-  for (std::size_t i = i0; i < i1; ++i) {
-    const std::uint32_t k0 = starts[i], k1 = starts[i + 1];
-    Vec3 fi = Vec3::Zero(), ti = Vec3::Zero();
-    if (k0 == k1) {
-      fs[i] = fi;
-      taus[i] = ti;
-      continue;
-    }
-    const Vec3 xi = xs[i], vi = vps[i], wi = wps[i];
-    const double ri = rs_[i], mi = ms[i];
-    const bool frozen_i = states[i] == GrainState::frozen;
-    const MaterialId mat_i = mats[i];
-    for (std::uint32_t k = k0; k < k1; ++k) {
-      const std::uint32_t j = js[k];
-      const Vec3 d = xs[j] - xi;
-      const double rs = ri + rs_[j];
-      const double dist2 = d.squaredNorm();
-      // 0.5 h |vi - vj| <= h vp_max: beyond rs + h vp_max no pair can reach (no sqrt needed).
-      const double reach_max = rs + reach_extra;
-      if (dist2 >= reach_max * reach_max) {
-        if (touching[k]) touching[k] = 0;
-        continue;
-      }
-      bool near_only = false;
-      if (dist2 >= rs * rs) {
-        // Not overlapping: still in contact within the half step before or after? (dashpot
-        // averaging, contact_eval.hpp)
-        const double reach = rs + 0.5 * h * (vi - vps[j]).norm();
-        if (dist2 >= reach * reach) {
-          touching[k] = 0;
-          continue;
-        }
-        const double dist = std::sqrt(dist2);
-        const double closing = (vi - vps[j]).dot(d) / dist;
-        if (rs - dist + 0.5 * h * std::abs(closing) <= 0.0) {
-          touching[k] = 0;
-          continue;
-        }
-        near_only = true;
-      }
-      if (near_only) {
-        touching[k] = 2;  // dashpot share, no live history
-        hist_s[k].setZero();
-        hist_r[k].setZero();
-        hist_t[k] = 0.0;
-      } else if (touching[k] != 1) {
-        hist_s[k].setZero();
-        hist_r[k].setZero();
-        hist_t[k] = 0.0;
-        touching[k] = 1;
-      }
-      touching_total += near_only ? 0 : 1;
-      const double dist = std::sqrt(dist2);
-      const double rj = rs_[j];
-      detail::ContactInput in;
-      in.n = d * (1.0 / dist);
-      in.overlap = rs - dist;
-      const double mj = ms[j];
-      in.m_red = frozen_i ? mj : (states[j] == GrainState::frozen ? mi : mi * mj / (mi + mj));
-      in.r_star = ri * rj / rs;
-      in.lever_i = ri - 0.5 * in.overlap;
-      in.lever_j = rj - 0.5 * in.overlap;
-      in.v_rel = vi - vps[j] + in.lever_i * wi.cross(in.n) + in.lever_j * wps[j].cross(in.n);
-      in.w_rel = wi - wps[j];
-      const detail::ContactOutput out = detail::evaluate_contact(pair(mat_i, mats[j]), fl, in, h,
-                                                                 hist_s[k], hist_r[k], hist_t[k]);
-      fi += out.force_i;
-      ti += out.torque_i;
-      side.push_back(PairSideJ{j, -out.force_i, out.torque_j});
-    }
-    fs[i] = fi;
-    taus[i] = ti;
-  }
-  pair_side_j[std::size_t(tid)] = std::move(side);
-  return touching_total;
-}
-
-void Engine::Impl::pair_phase2(int nt, std::size_t i0, std::size_t i1) {
-  Vec3* const fs = f.data();
-  Vec3* const taus = tau.data();
-  for (int t2 = 0; t2 < nt; ++t2) {
-    for (const PairSideJ& c : pair_side_j[std::size_t(t2)]) {
-      if (c.j < i0 || c.j >= i1) continue;
-      fs[c.j] += c.force;
-      taus[c.j] += c.torque;
-    }
-  }
-}
 
 std::size_t Engine::Impl::block_begin(int t, int nt) const {
   const std::size_t n = x.size();
@@ -415,11 +290,10 @@ std::size_t Engine::Impl::block_begin(int t, int nt) const {
   return lo;
 }
 
-void Engine::Impl::update_vp_max() {
-  double m2 = 0.0;
+void Engine::Impl::update_vp_speed() {
+  vp_speed.resize(vp.size());
   for (std::size_t i = 0; i < vp.size(); ++i)
-    if (state[i] == GrainState::active) m2 = std::max(m2, vp[i].squaredNorm());
-  vp_max = std::sqrt(m2);
+    vp_speed[i] = state[i] == GrainState::active ? vp[i].norm() : 0.0;
 }
 
 // ---------------------------------------------------------------- integration
@@ -445,15 +319,15 @@ KickStep Engine::Impl::kick_step(double h, bool close, bool open) const {
   return k;
 }
 
-// Kicks grains [i0, i1); moved |= a grain left half the skin, vp2_max = max |vp|^2 (open only).
-void Engine::Impl::kick_range(const KickStep& k, std::size_t i0, std::size_t i1, int& moved,
-                              double& vp2_max) {
+// Kicks grains [i0, i1); moved |= a grain left half the skin.
+void Engine::Impl::kick_range(const KickStep& k, std::size_t i0, std::size_t i1, int& moved) {
   const double h = k.h, hh = 0.5 * k.h;
   Vec3* const xs = x.data();
   Vec3* const vs = v.data();
   Vec3* const ws = w.data();
   Vec3* const vps = vp.data();
   Vec3* const wps = wp.data();
+  double* const vp_speeds = vp_speed.data();
   const Vec3* const fs = f.data();
   const Vec3* const taus = tau.data();
   const Vec3* const xrefs = x_ref.data();
@@ -491,7 +365,7 @@ void Engine::Impl::kick_range(const KickStep& k, std::size_t i0, std::size_t i1,
       const Vec3 xn = xi + (2.0 * h) * vi;
       xs[i] = xn;
       if ((xn - xrefs[i]).squaredNorm() > k.lim2) moved = 1;
-      vp2_max = std::max(vp2_max, vpi.squaredNorm());
+      vp_speeds[i] = vpi.norm();
     }
     vs[i] = vi;
     ws[i] = wi;
@@ -503,16 +377,11 @@ bool Engine::Impl::kick(double h, bool close, bool open) {
   const KickStep k = kick_step(h, close, open);
   const std::int64_t nn = std::int64_t(x.size());
   int moved = 0;
-  double vp2_max = 0.0;
-#pragma omp parallel num_threads(threads) if (nn >= kParallelMin) reduction(|        \
-                                                                            : moved) \
-    reduction(max                                                                    \
-              : vp2_max)
+#pragma omp parallel num_threads(threads) if (nn >= kParallelMin) reduction(| : moved)
   {
     const int nt = omp_get_num_threads(), tid = omp_get_thread_num();
-    kick_range(k, block_begin(tid, nt), block_begin(tid + 1, nt), moved, vp2_max);
+    kick_range(k, block_begin(tid, nt), block_begin(tid + 1, nt), moved);
   }
-  if (open) vp_max = std::sqrt(vp2_max);
   return moved != 0;
 }
 
@@ -526,12 +395,11 @@ bool Engine::Impl::compute_forces(const KickStep* kick_after) {
   const bool jets = !def.gas_jets.empty();
   const int want = std::int64_t(n) >= kParallelMin ? std::max(1, threads) : 1;
   if (int(pair_side_j.size()) < want) pair_side_j.resize(std::size_t(want));
+  prepare_pair_batches(std::size_t(want));
   std::size_t touching_total = 0, contacts = 0;
   int moved = 0;
-  double vp2_max = 0.0;
   double t_pairs = 0.0, t_walls = 0.0, t_kick = 0.0;  // the master thread's, for EngineStats
-#pragma omp parallel num_threads(want) reduction(+ : touching_total, contacts) \
-    reduction(| : moved) reduction(max : vp2_max)
+#pragma omp parallel num_threads(want) reduction(+ : touching_total, contacts) reduction(| : moved)
   {
     using Clock = std::chrono::steady_clock;
     const auto t0 = Clock::now();
@@ -544,7 +412,7 @@ bool Engine::Impl::compute_forces(const KickStep* kick_after) {
     contacts += wall_range(ws, wall_near_begin(i0), wall_near_begin(i1));
     if (jets) jet_range(i0, i1);
     const auto t2 = Clock::now();
-    if (kick_after) kick_range(*kick_after, i0, i1, moved, vp2_max);
+    if (kick_after) kick_range(*kick_after, i0, i1, moved);
     if (tid == 0) {
       t_pairs = std::chrono::duration<double>(t1 - t0).count();
       t_walls = std::chrono::duration<double>(t2 - t1).count();
@@ -561,7 +429,6 @@ bool Engine::Impl::compute_forces(const KickStep* kick_after) {
   phase_s[1] += t_pairs;
   phase_s[2] += t_walls;
   forces_valid = true;
-  if (kick_after && kick_after->open) vp_max = std::sqrt(vp2_max);
   return moved != 0;
 }
 
@@ -624,7 +491,7 @@ void Engine::step(std::uint64_t n) {
       }
       s.vp = s.v;
       s.wp = s.w;
-      s.update_vp_max();
+      s.update_vp_speed();
       s.compute_forces(nullptr);
     }
     if (!kicked) moved = s.kick(s.dt * 0.5, false, true);  // and drift

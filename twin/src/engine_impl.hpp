@@ -10,6 +10,7 @@
 #include <vector>
 
 #include "aosat/twin/engine.hpp"
+#include "pair_batch.hpp"
 
 namespace aosat::twin {
 
@@ -126,13 +127,15 @@ struct Engine::Impl {
   std::vector<std::uint32_t> wall_near;
   std::vector<WallSlot> wall_slots;
   std::vector<std::uint8_t> wall_used;  // per wall_near entry: slots in contact this step (bits)
-  // Largest predicted speed |vp| this step (m/s): bounds the half-step reach of every pair so
-  // far candidates are rejected without a square root.
-  double vp_max = 0.0;
+  // |vp| per grain (m/s; 0 unless active), kept with vp: bounds the half-step reach of a pair,
+  // 0.5 dt |vp_i - vp_j| <= 0.5 dt (|vp_i| + |vp_j|), so far candidates are rejected without a
+  // square root.
+  std::vector<double> vp_speed;
 
   // Neighbour list and per-pair outputs of the force pass.
   PairList list;
   std::vector<std::vector<PairSideJ>> pair_side_j;       // per thread, this step (pair_phase1)
+  std::vector<detail::PairBatch> pair_batch;             // per thread scratch (pair_phase1)
   std::vector<std::vector<std::uint32_t>> thread_pairs;  // neighbour build scratch, per thread
   std::vector<std::uint32_t> cell_start, cell_grains;    // neighbour build scratch
   std::vector<std::array<std::int32_t, 6>> cell_range;   // per grain: first and last cell
@@ -182,7 +185,7 @@ struct Engine::Impl {
   const WallSlot* slots_of(std::size_t i) const {
     return wall_block[i] < 0 ? nullptr : &wall_slots[std::size_t(wall_block[i]) * kWallSlots];
   }
-  void update_vp_max();
+  void update_vp_speed();  // after vp was set from v
   // First grain of thread t's block out of nt: contiguous blocks of about equal cost (grains
   // plus their candidate pairs), shared by the kick and pair passes so each thread keeps its
   // grains in its own cache. Depends only on the list, never on which thread asks.
@@ -191,6 +194,8 @@ struct Engine::Impl {
   // Forces now, then (kick_after) the half kicks; returns whether a grain left half the skin.
   bool compute_forces(const KickStep* kick_after);
   std::size_t pair_phase1(int tid, std::size_t i0, std::size_t i1);
+  void prepare_pair_batches(std::size_t count);  // per-thread scratch, constants filled
+  std::size_t pair_flush(detail::PairBatch& b, int nc, std::vector<PairSideJ>& side);
   void pair_phase2(int nt, std::size_t i0, std::size_t i1);
   WallStep wall_step_begin();
   std::size_t wall_near_begin(std::size_t grain) const;  // first wall_near entry >= grain
@@ -198,7 +203,7 @@ struct Engine::Impl {
   void jet_range(std::size_t i0, std::size_t i1);
   void reduce_wall_outputs();
   KickStep kick_step(double h, bool close, bool open) const;
-  void kick_range(const KickStep& k, std::size_t i0, std::size_t i1, int& moved, double& vp2_max);
+  void kick_range(const KickStep& k, std::size_t i0, std::size_t i1, int& moved);
   std::uint64_t def_fingerprint() const;
   bool kick(double h, bool close, bool open);
 

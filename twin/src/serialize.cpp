@@ -347,7 +347,7 @@ void Engine::deserialize(std::span<const std::uint8_t> bytes) {
     d.list_valid = false;
   }
   d.rebuilds = s.rebuilds;
-  d.update_vp_max();
+  d.update_vp_speed();
   impl_ = std::move(fresh);
 }
 

@@ -143,7 +143,7 @@ std::size_t Engine::Impl::wall_range(const WallStep& ws, std::size_t kk0, std::s
     const Vec3 xi = x[i];
     const double ri = r[i];
     // Contacts within half a step of their start or end still count (dashpot averaging).
-    const double slack = 0.5 * h * (vp[i].norm() + max_wall_speed);
+    const double slack = 0.5 * h * (vp_speed[i] + max_wall_speed);
     auto within = [&](double overlap, const Vec3& n_gw, const Vec3& v_wall) {
       if (overlap > 0.0) return true;
       const double closing = (vp[i] - v_wall).dot(n_gw);

@@ -1,0 +1,245 @@
+// Grain-grain forces of one step (engine_impl.hpp: pair_phase1, pair_phase2), the hot path of
+// the engine. The contact law itself is pair_batch.cpp; this file filters the Verlet candidates,
+// keeps the contact history and sums the forces in a fixed order.
+#include <cmath>
+#include <numbers>
+
+#include "engine_impl.hpp"
+#include "pair_batch.hpp"
+
+namespace aosat::twin {
+namespace {
+
+void set_pair_lane(detail::PairBatch& b, int lane, const PairRuntime& pr, bool cohesion) {
+  b.k_n[lane] = pr.p.k_n_n_per_m;
+  b.c_n_per_sqrt_m[lane] = pr.c_n_per_sqrt_m;
+  b.k_t[lane] = pr.k_t;
+  b.c_t_per_sqrt_m[lane] = pr.c_t_per_sqrt_m;
+  b.mu_s[lane] = pr.p.mu_s;
+  b.e_star[lane] = pr.p.e_star_pa;
+  b.hertz_alpha[lane] = pr.p.hertz_alpha;
+  b.k_ref[lane] = pr.k_ref;
+  b.c_ref_per_sqrt_m[lane] = pr.c_ref_per_sqrt_m;
+  b.beta[lane] = pr.p.beta;
+  b.mu_r[lane] = pr.p.mu_r;
+  b.mu_t[lane] = pr.p.mu_t;
+  // kernels::cohesion_force_n = 4 pi gamma r_star
+  b.cohesion_per_r_star[lane] =
+      cohesion && pr.cohesive ? 4.0 * std::numbers::pi * pr.p.surface_energy_j_m2 : 0.0;
+}
+
+}  // namespace
+
+void Engine::Impl::prepare_pair_batches(std::size_t count) {
+  if (pair_batch.size() >= count) return;
+  pair_batch.resize(count);
+  // One material: every contact has the same constants, set once here instead of per contact.
+  const bool uniform = n_materials == 1;
+  for (detail::PairBatch& b : pair_batch) {
+    b.uniform_pairs = uniform;
+    if (uniform)
+      for (int lane = 0; lane < detail::kPairBatch; ++lane)
+        set_pair_lane(b, lane, pairs[0], def.contact.cohesion);
+  }
+}
+
+// Pair forces in two phases, with a fixed summation order that does not depend on the thread
+// count (so 1 and N threads give bit-identical results). Each thread owns a contiguous block of
+// grains [i0, i1) holding about the same cost (block_begin):
+//  1. pair_phase1: it evaluates the pairs (i, j > i) of its grains in list order, adds the i side
+//     to f[i] in increasing j and appends the j side of every touching pair to its own buffer
+//     (so the buffers, in thread order, run in increasing k);
+//  2. after a barrier, pair_phase2: it adds, for the grains of its block, the j sides from every
+//     buffer in thread order, i.e. in increasing partner index i.
+// Only touching pairs reach phase 2 (a dilute scene has a few per cent of its candidates
+// touching), and no per-candidate force arrays are kept.
+//
+// Phase 1 runs in batches of detail::kPairBatch (pair_batch.hpp): a branch-free distance filter
+// over the candidates, then (pair_flush) the rare near-miss test, the history bookkeeping and the
+// gather of the touching pairs' data, the vectorised contact law, and the scatter of forces and
+// history in list order.
+std::size_t Engine::Impl::pair_phase1(int tid, std::size_t i0, std::size_t i1) {
+  const Vec3* const xs = x.data();
+  const double* const rs_ = r.data();
+  const double* const sps = vp_speed.data();
+  const std::uint32_t* const starts = list.start.data();
+  const std::uint32_t* const js = list.j.data();
+  std::uint8_t* const touching = list.touching.data();
+  Vec3* const fs = f.data();
+  Vec3* const taus = tau.data();
+  // Half-step reach of a grain's surface, 0.5 dt |vp|; the tiny relative margin keeps the bound
+  // conservative against the rounding of the exact test in pair_flush.
+  const double half_dt = 0.5 * dt * (1.0 + 1e-12);
+  detail::PairBatch& b = pair_batch[std::size_t(tid)];
+  // Filled as a local and moved back at the end: the threads' vector headers sit side by side in
+  // pair_side_j, and a push_back through them would bounce that cache line between the cores on
+  // every touching pair (measured on the jammed bed: 2 threads no faster than 1).
+  std::vector<PairSideJ> side = std::move(pair_side_j[std::size_t(tid)]);
+  side.clear();
+  for (std::size_t i = i0; i < i1; ++i) {
+    fs[i].setZero();
+    taus[i].setZero();
+  }
+  std::size_t touching_total = 0;
+  int nc = 0;
+  for (std::size_t i = i0; i < i1; ++i) {
+    const std::uint32_t k0 = starts[i], k1 = starts[i + 1];
+    if (k0 == k1) continue;
+    const Vec3 xi = xs[i];
+    const double reach_i = rs_[i] + half_dt * sps[i];
+    for (std::uint32_t k = k0; k < k1; ++k) {
+      const std::uint32_t j = js[k];
+      const double dx = xs[j].x() - xi.x(), dy = xs[j].y() - xi.y(), dz = xs[j].z() - xi.z();
+      const double dist2 = dx * dx + dy * dy + dz * dz;
+      // Beyond r_i + r_j + 0.5 dt (|vp_i| + |vp_j|) no pair can touch within the half step.
+      const double reach_max = reach_i + (rs_[j] + half_dt * sps[j]);
+      const bool in = dist2 < reach_max * reach_max;
+      // Written unconditionally, kept only if `in` (no branch to mispredict).
+      b.cand_k[nc] = k;
+      b.cand_i[nc] = std::uint32_t(i);
+      b.cand_dx[nc] = dx;
+      b.cand_dy[nc] = dy;
+      b.cand_dz[nc] = dz;
+      b.cand_dist2[nc] = dist2;
+      nc += in ? 1 : 0;
+      touching[k] = in ? touching[k] : std::uint8_t(0);
+      if (nc == detail::kPairBatch) {
+        touching_total += pair_flush(b, nc, side);
+        nc = 0;
+      }
+    }
+  }
+  if (nc > 0) touching_total += pair_flush(b, nc, side);
+  pair_side_j[std::size_t(tid)] = std::move(side);
+  return touching_total;
+}
+
+// The candidates in b.cand_*: near-miss test, history state, gather, contact law, scatter.
+// Returns the number of overlapping pairs.
+// Not inlined into pair_phase1: its filter loop then keeps its variables in registers.
+__attribute__((noinline)) std::size_t Engine::Impl::pair_flush(detail::PairBatch& b, int nc,
+                                                               std::vector<PairSideJ>& side) {
+  const double h = dt;
+  const Vec3* const vps = vp.data();
+  const Vec3* const wps = wp.data();
+  const double* const rs_ = r.data();
+  const double* const inv_ms = inv_m.data();
+  const MaterialId* const mats = mat.data();
+  const GrainState* const states = state.data();
+  const std::uint32_t* const js = list.j.data();
+  std::uint8_t* const touching = list.touching.data();
+  Vec3* const hist_s = list.s.data();
+  Vec3* const hist_r = list.theta_r.data();
+  double* const hist_t = list.theta_t.data();
+  const bool cohesion = def.contact.cohesion;
+  // History arrays a disabled law never reads or writes stay as they are (zero).
+  const bool tangential = def.contact.tangential;
+  const bool spin_resistance = def.contact.rolling || def.contact.twisting;
+  std::size_t overlapping = 0;
+  int n = 0;
+  for (int c = 0; c < nc; ++c) {
+    const std::uint32_t k = b.cand_k[c], i = b.cand_i[c], j = js[k];
+    const double ri = rs_[i], rj = rs_[j];
+    const double rs = ri + rj;
+    const double dist2 = b.cand_dist2[c];
+    bool near_only = false;
+    if (dist2 >= rs * rs) {
+      // Not overlapping: still in contact within the half step before or after? (dashpot
+      // averaging, contact_eval.hpp)
+      const Vec3 dv = vps[i] - vps[j];
+      const double reach = rs + 0.5 * h * dv.norm();
+      if (dist2 >= reach * reach) {
+        touching[k] = 0;
+        continue;
+      }
+      const double dist = std::sqrt(dist2);
+      const double closing =
+          (dv.x() * b.cand_dx[c] + dv.y() * b.cand_dy[c] + dv.z() * b.cand_dz[c]) / dist;
+      if (rs - dist + 0.5 * h * std::abs(closing) <= 0.0) {
+        touching[k] = 0;
+        continue;
+      }
+      near_only = true;
+    }
+    // History: live while the pair overlaps (state 1); a dashpot-only share (2) or a new contact
+    // starts from zero.
+    const bool fresh = near_only || touching[k] != 1;
+    touching[k] = near_only ? 2 : 1;
+    overlapping += near_only ? 0 : 1;
+    b.k[n] = k;
+    b.i[n] = i;
+    b.j[n] = j;
+    b.dx[n] = b.cand_dx[c];
+    b.dy[n] = b.cand_dy[c];
+    b.dz[n] = b.cand_dz[c];
+    b.dist2[n] = dist2;
+    b.r_i[n] = ri;
+    b.r_j[n] = rj;
+    // A frozen grain is infinitely heavy: m_red = the other's mass (both frozen: m_j).
+    const bool frozen_i = states[i] == GrainState::frozen;
+    const bool frozen_j = !frozen_i && states[j] == GrainState::frozen;
+    b.inv_m_sum[n] = (frozen_i ? 0.0 : inv_ms[i]) + (frozen_j ? 0.0 : inv_ms[j]);
+    const Vec3 dv = vps[i] - vps[j];
+    b.dvx[n] = dv.x();
+    b.dvy[n] = dv.y();
+    b.dvz[n] = dv.z();
+    const Vec3& wi = wps[i];
+    const Vec3& wj = wps[j];
+    b.wix[n] = wi.x();
+    b.wiy[n] = wi.y();
+    b.wiz[n] = wi.z();
+    b.wjx[n] = wj.x();
+    b.wjy[n] = wj.y();
+    b.wjz[n] = wj.z();
+    if (!b.uniform_pairs) set_pair_lane(b, n, pair(mats[i], mats[j]), cohesion);
+    if (tangential) {
+      const Vec3 s0 = fresh ? Vec3::Zero() : hist_s[k];
+      b.sx[n] = s0.x();
+      b.sy[n] = s0.y();
+      b.sz[n] = s0.z();
+    }
+    if (spin_resistance) {
+      const Vec3 r0 = fresh ? Vec3::Zero() : hist_r[k];
+      b.rx[n] = r0.x();
+      b.ry[n] = r0.y();
+      b.rz[n] = r0.z();
+      b.tt[n] = fresh ? 0.0 : hist_t[k];
+    }
+    ++n;
+  }
+  detail::evaluate_pair_batch(b, n, h,
+                              {def.contact.law == NormalLaw::hertz, def.contact.tangential,
+                               def.contact.rolling, def.contact.twisting});
+  Vec3* const fs = f.data();
+  Vec3* const taus = tau.data();
+  const std::size_t side0 = side.size();
+  side.resize(side0 + std::size_t(n));
+  PairSideJ* const sj = side.data() + side0;
+  for (int c = 0; c < n; ++c) {
+    const std::uint32_t k = b.k[c], i = b.i[c];
+    const Vec3 fi(b.fx[c], b.fy[c], b.fz[c]);
+    fs[i] += fi;
+    taus[i] += Vec3(b.tix[c], b.tiy[c], b.tiz[c]);
+    sj[c] = PairSideJ{b.j[c], -fi, Vec3(b.tjx[c], b.tjy[c], b.tjz[c])};
+    if (tangential) hist_s[k] = Vec3(b.sx[c], b.sy[c], b.sz[c]);
+    if (spin_resistance) {
+      hist_r[k] = Vec3(b.rx[c], b.ry[c], b.rz[c]);
+      hist_t[k] = b.tt[c];
+    }
+  }
+  return overlapping;
+}
+
+void Engine::Impl::pair_phase2(int nt, std::size_t i0, std::size_t i1) {
+  Vec3* const fs = f.data();
+  Vec3* const taus = tau.data();
+  for (int t2 = 0; t2 < nt; ++t2) {
+    for (const PairSideJ& c : pair_side_j[std::size_t(t2)]) {
+      if (c.j < i0 || c.j >= i1) continue;
+      fs[c.j] += c.force;
+      taus[c.j] += c.torque;
+    }
+  }
+}
+
+}  // namespace aosat::twin
