@@ -57,12 +57,14 @@ struct PairSideJ {
 // Half Verlet list (i < j) in CSR form with the contact history per pair.
 struct PairList {
   std::vector<std::uint32_t> start;  // size n + 1
+  std::vector<std::uint32_t> i;      // the first grain of pair k (start inverted): flat pair loops
   std::vector<std::uint32_t> j;
   std::vector<Vec3> s, theta_r;
   std::vector<double> theta_t;
   std::vector<std::uint8_t> touching;  // 1 while the pair overlaps (history is live)
   std::size_t size() const { return j.size(); }
   void resize_pairs(std::size_t m) {
+    i.resize(m);
     j.resize(m);
     s.assign(m, Vec3::Zero());
     theta_r.assign(m, Vec3::Zero());

@@ -172,6 +172,9 @@ void Engine::Impl::build_neighbour_list(const std::vector<Vec3>& pos, const Pair
                 list.j.begin() + std::ptrdiff_t(at));
       at += thread_pairs[std::size_t(t)].size();
     }
+    for (std::size_t i = 0; i < n; ++i)
+      std::fill(list.i.begin() + list.start[i], list.i.begin() + list.start[i + 1],
+                std::uint32_t(i));
   }
   // Carry the history of pairs that were in the old list (both sorted by j within i).
   if (old_in && old_in->size() > 0) {

@@ -82,31 +82,28 @@ std::size_t Engine::Impl::pair_phase1(int tid, std::size_t i0, std::size_t i1) {
   }
   std::size_t touching_total = 0;
   int nc = 0;
-  for (std::size_t i = i0; i < i1; ++i) {
-    const std::uint32_t k0 = starts[i], k1 = starts[i + 1];
-    if (k0 == k1) continue;
-    const Vec3 xi = xs[i];
-    const double reach_i = rs_[i] + half_dt * sps[i];
-    for (std::uint32_t k = k0; k < k1; ++k) {
-      const std::uint32_t j = js[k];
-      const double dx = xs[j].x() - xi.x(), dy = xs[j].y() - xi.y(), dz = xs[j].z() - xi.z();
-      const double dist2 = dx * dx + dy * dy + dz * dz;
-      // Beyond r_i + r_j + 0.5 dt (|vp_i| + |vp_j|) no pair can touch within the half step.
-      const double reach_max = reach_i + (rs_[j] + half_dt * sps[j]);
-      const bool in = dist2 < reach_max * reach_max;
-      // Written unconditionally, kept only if `in` (no branch to mispredict).
-      b.cand_k[nc] = k;
-      b.cand_i[nc] = std::uint32_t(i);
-      b.cand_dx[nc] = dx;
-      b.cand_dy[nc] = dy;
-      b.cand_dz[nc] = dz;
-      b.cand_dist2[nc] = dist2;
-      nc += in ? 1 : 0;
-      touching[k] = in ? touching[k] : std::uint8_t(0);
-      if (nc == detail::kPairBatch) {
-        touching_total += pair_flush(b, nc, side);
-        nc = 0;
-      }
+  // One flat loop over the block's pairs (list.i gives each pair's first grain): a loop per grain
+  // would run ~3 times and mispredict its exit every time.
+  const std::uint32_t* const is = list.i.data();
+  for (std::uint32_t k = starts[i0], k_end = starts[i1]; k < k_end; ++k) {
+    const std::uint32_t i = is[k], j = js[k];
+    const double dx = xs[j].x() - xs[i].x(), dy = xs[j].y() - xs[i].y(), dz = xs[j].z() - xs[i].z();
+    const double dist2 = dx * dx + dy * dy + dz * dz;
+    // Beyond r_i + r_j + 0.5 dt (|vp_i| + |vp_j|) no pair can touch within the half step.
+    const double reach_max = (rs_[i] + half_dt * sps[i]) + (rs_[j] + half_dt * sps[j]);
+    const bool in = dist2 < reach_max * reach_max;
+    // Written unconditionally, kept only if `in` (no branch to mispredict).
+    b.cand_k[nc] = k;
+    b.cand_i[nc] = i;
+    b.cand_dx[nc] = dx;
+    b.cand_dy[nc] = dy;
+    b.cand_dz[nc] = dz;
+    b.cand_dist2[nc] = dist2;
+    nc += in ? 1 : 0;
+    touching[k] &= std::uint8_t(-std::uint8_t(in));  // history ends for a pair out of reach
+    if (nc == detail::kPairBatch) {
+      touching_total += pair_flush(b, nc, side);
+      nc = 0;
     }
   }
   if (nc > 0) touching_total += pair_flush(b, nc, side);
