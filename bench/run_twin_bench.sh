@@ -38,43 +38,31 @@ elif [ ! -f "$JAM" ]; then
 fi
 [ -f "$JAM" ] && cp "$JAM" "$WORK/data/jammed20k.data"
 
-# best loop rate of REPEAT runs; prints "rate rss_kib"
+# One LAMMPS run; prints "rate rss_kib" ("0 0" if it failed).
 lmp_run() {  # np data model force steps
-  local np=$1 data=$2 model=$3 force=$4 steps=$5 best=0 rss=0
-  for _ in $(seq "$REPEAT"); do
-    local cmd=(lmp -in in.chamber -var data "data/$data.data" -var model "$model" -var force "$force"
-               -var nsteps "$steps" -log log.lmp -screen none)
-    if [ "$np" -gt 1 ]; then cmd=(mpirun -np "$np" --allow-run-as-root --oversubscribe "${cmd[@]}"); fi
-    (cd "$WORK" && /usr/bin/time -f "%M" -o time.txt "${cmd[@]}" > /dev/null 2>&1) || { echo "0 0"; return; }
-    local line
-    line=$(grep -m1 "^Loop time" "$WORK/log.lmp")
-    # "Loop time of T on P procs for N steps with A atoms"
-    local r
-    r=$(echo "$line" | awk '{print $12 * $9 / $4}')
-    rss=$(cat "$WORK/time.txt")
-    best=$(awk -v a="$best" -v b="$r" 'BEGIN{print (b > a) ? b : a}')
-  done
-  echo "$best $rss"
+  local np=$1 data=$2 model=$3 force=$4 steps=$5
+  local cmd=(lmp -in in.chamber -var data "data/$data.data" -var model "$model" -var force "$force"
+             -var nsteps "$steps" -log log.lmp -screen none)
+  if [ "$np" -gt 1 ]; then cmd=(mpirun -np "$np" --allow-run-as-root --oversubscribe "${cmd[@]}"); fi
+  (cd "$WORK" && /usr/bin/time -f "%M" -o time.txt "${cmd[@]}" > /dev/null 2>&1) || { echo "0 0"; return; }
+  # "Loop time of T on P procs for N steps with A atoms"
+  grep -m1 "^Loop time" "$WORK/log.lmp" | awk -v rss="$(cat "$WORK/time.txt")" '{print $12 * $9 / $4, rss}'
 }
 
+# One twin run; prints "rate rss_kib".
 twin_run() {  # threads data model force steps
-  local th=$1 data=$2 model=$3 force=$4 steps=$5 best=0 rss=0
-  for _ in $(seq "$REPEAT"); do
-    local line
-    line=$(OMP_NUM_THREADS=$th "$BENCH" --data "$WORK/data/$data.data" --model "$model" \
-      --force "$force" --steps "$steps" --threads "$th" | grep '^RESULT') || { echo "0 0"; return; }
-    local r
-    r=$(echo "$line" | sed -E 's/.*psteps_per_s=([^ ]+).*/\1/')
-    rss=$(echo "$line" | sed -E 's/.*rss_kib=([^ ]+).*/\1/')
-    best=$(awk -v a="$best" -v b="$r" 'BEGIN{print (b > a) ? b : a}')
-  done
-  echo "$best $rss"
+  local th=$1 data=$2 model=$3 force=$4 steps=$5 line
+  line=$(OMP_NUM_THREADS=$th "$BENCH" --data "$WORK/data/$data.data" --model "$model" \
+    --force "$force" --steps "$steps" --threads "$th" | grep '^RESULT') || { echo "0 0"; return; }
+  echo "$(echo "$line" | sed -E 's/.*psteps_per_s=([^ ]+).*/\1/') $(echo "$line" | sed -E 's/.*rss_kib=([^ ]+).*/\1/')"
 }
+
+max() { awk -v a="$1" -v b="$2" 'BEGIN{print (b > a) ? b : a}'; }
 
 {
   echo "# twin vs LAMMPS ($(lmp -h 2> /dev/null | grep -m1 -o 'LAMMPS ([^)]*)' || echo LAMMPS)), peer scene ../shared/bench/lammps"
   echo "# $(date -u '+%Y-%m-%d %H:%M UTC'), $(nproc) cores, load average at start: $(cut -d' ' -f1-3 /proc/loadavg)"
-  echo "# particle-steps/s (best of $REPEAT); steps: 20k grains $STEPS20K, 100k grains $STEPS100K"
+  echo "# particle-steps/s (best of $REPEAT, LAMMPS and twin runs interleaved); steps: 20k grains $STEPS20K, 100k grains $STEPS100K"
   echo "# 'uniform' = LAMMPS fix gravity, twin EngineDef::uniform_acceleration_B_m_s2; 'rotframe' = spin about x, floor 0.30 m from the axis"
   echo "# twin grains Z-ordered once at load (GrainSample::sort_spatially; LAMMPS sorts atoms by default, atom_modify sort)"
   echo "# goals: twin/LAMMPS >= 1.5 per core on every row, twin 2-thread speed-up >= 1.8, memory/grain <= LAMMPS"
@@ -88,10 +76,15 @@ for data in $SCENES; do
   if [ "$data" = dense100k ]; then steps=$STEPS100K; n=100000; fi
   for model in hooke hertz; do
     for force in gravity rotframe; do
-      read -r l1 lrss < <(lmp_run 1 "$data" "$model" "$force" "$steps")
-      read -r l2 _ < <(lmp_run 2 "$data" "$model" "$force" "$steps")
-      read -r t1 trss < <(twin_run 1 "$data" "$model" "$force" "$steps")
-      read -r t2 _ < <(twin_run 2 "$data" "$model" "$force" "$steps")
+      # Best of REPEAT, the two codes interleaved run by run so that both see the same spells of
+      # load on this shared machine.
+      l1=0 l2=0 t1=0 t2=0 lrss=0 trss=0
+      for _ in $(seq "$REPEAT"); do
+        read -r r rss < <(lmp_run 1 "$data" "$model" "$force" "$steps"); l1=$(max "$l1" "$r"); lrss=$rss
+        read -r r rss < <(twin_run 1 "$data" "$model" "$force" "$steps"); t1=$(max "$t1" "$r"); trss=$rss
+        read -r r _ < <(lmp_run 2 "$data" "$model" "$force" "$steps"); l2=$(max "$l2" "$r")
+        read -r r _ < <(twin_run 2 "$data" "$model" "$force" "$steps"); t2=$(max "$t2" "$r")
+      done
       field=$force
       [ "$force" = gravity ] && field=uniform
       awk -v s="$data" -v m="$model" -v f="$field" -v l1="$l1" -v l2="$l2" -v t1="$t1" -v t2="$t2" \

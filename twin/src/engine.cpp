@@ -395,6 +395,7 @@ bool Engine::Impl::compute_forces(const KickStep* kick_after) {
   const bool jets = !def.gas_jets.empty();
   const int want = std::int64_t(n) >= kParallelMin ? std::max(1, threads) : 1;
   if (int(pair_side_j.size()) < want) pair_side_j.resize(std::size_t(want));
+  if (int(pair_cross_j.size()) < want) pair_cross_j.resize(std::size_t(want));
   prepare_pair_batches(std::size_t(want));
   std::size_t touching_total = 0, contacts = 0;
   int moved = 0;
@@ -407,7 +408,7 @@ bool Engine::Impl::compute_forces(const KickStep* kick_after) {
     const std::size_t i0 = block_begin(tid, nt), i1 = block_begin(tid + 1, nt);
     touching_total += pair_phase1(tid, i0, i1);
 #pragma omp barrier
-    pair_phase2(nt, i0, i1);
+    pair_phase2(tid, i0, i1);
     const auto t1 = Clock::now();
     contacts += wall_range(ws, wall_near_begin(i0), wall_near_begin(i1));
     if (jets) jet_range(i0, i1);

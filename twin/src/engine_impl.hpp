@@ -136,7 +136,9 @@ struct Engine::Impl {
 
   // Neighbour list and per-pair outputs of the force pass.
   PairList list;
-  std::vector<std::vector<PairSideJ>> pair_side_j;       // per thread, this step (pair_phase1)
+  // Per thread, this step (pair_phase1): j sides whose grain j is in the thread's own block, and
+  // those that cross into a later block (few: blocks are compact regions of Z-ordered grains).
+  std::vector<std::vector<PairSideJ>> pair_side_j, pair_cross_j;
   std::vector<detail::PairBatch> pair_batch;             // per thread scratch (pair_phase1)
   std::vector<std::vector<std::uint32_t>> thread_pairs;  // neighbour build scratch, per thread
   std::vector<std::uint32_t> cell_start, cell_grains;    // neighbour build scratch
@@ -197,8 +199,9 @@ struct Engine::Impl {
   bool compute_forces(const KickStep* kick_after);
   std::size_t pair_phase1(int tid, std::size_t i0, std::size_t i1);
   void prepare_pair_batches(std::size_t count);  // per-thread scratch, constants filled
-  std::size_t pair_flush(detail::PairBatch& b, int nc, std::vector<PairSideJ>& side);
-  void pair_phase2(int nt, std::size_t i0, std::size_t i1);
+  std::size_t pair_flush(detail::PairBatch& b, int nc, std::size_t own_end,
+                         std::vector<PairSideJ>& own, std::vector<PairSideJ>& cross);
+  void pair_phase2(int tid, std::size_t i0, std::size_t i1);
   WallStep wall_step_begin();
   std::size_t wall_near_begin(std::size_t grain) const;  // first wall_near entry >= grain
   std::size_t wall_range(const WallStep& ws, std::size_t kk0, std::size_t kk1);

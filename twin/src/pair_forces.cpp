@@ -50,7 +50,9 @@ void Engine::Impl::prepare_pair_batches(std::size_t count) {
 //     to f[i] in increasing j and appends the j side of every touching pair to its own buffer
 //     (so the buffers, in thread order, run in increasing k);
 //  2. after a barrier, pair_phase2: it adds, for the grains of its block, the j sides from every
-//     buffer in thread order, i.e. in increasing partner index i.
+//     buffer in thread order, i.e. in increasing partner index i: first those that earlier
+//     threads' pairs send across into this block, then its own (each thread keeps the two apart,
+//     so it reads only its own entries and the few crossing ones).
 // Only touching pairs reach phase 2 (a dilute scene has a few per cent of its candidates
 // touching), and no per-candidate force arrays are kept.
 //
@@ -75,7 +77,9 @@ std::size_t Engine::Impl::pair_phase1(int tid, std::size_t i0, std::size_t i1) {
   // pair_side_j, and a push_back through them would bounce that cache line between the cores on
   // every touching pair (measured on the jammed bed: 2 threads no faster than 1).
   std::vector<PairSideJ> side = std::move(pair_side_j[std::size_t(tid)]);
+  std::vector<PairSideJ> cross = std::move(pair_cross_j[std::size_t(tid)]);
   side.clear();
+  cross.clear();
   for (std::size_t i = i0; i < i1; ++i) {
     fs[i].setZero();
     taus[i].setZero();
@@ -102,20 +106,24 @@ std::size_t Engine::Impl::pair_phase1(int tid, std::size_t i0, std::size_t i1) {
     nc += in ? 1 : 0;
     touching[k] &= std::uint8_t(-std::uint8_t(in));  // history ends for a pair out of reach
     if (nc == detail::kPairBatch) {
-      touching_total += pair_flush(b, nc, side);
+      touching_total += pair_flush(b, nc, i1, side, cross);
       nc = 0;
     }
   }
-  if (nc > 0) touching_total += pair_flush(b, nc, side);
+  if (nc > 0) touching_total += pair_flush(b, nc, i1, side, cross);
   pair_side_j[std::size_t(tid)] = std::move(side);
+  pair_cross_j[std::size_t(tid)] = std::move(cross);
   return touching_total;
 }
 
 // The candidates in b.cand_*: near-miss test, history state, gather, contact law, scatter.
 // Returns the number of overlapping pairs.
 // Not inlined into pair_phase1: its filter loop then keeps its variables in registers.
+// The j sides go to `own` (j < own_end, the end of the thread's block) or `cross`.
 __attribute__((noinline)) std::size_t Engine::Impl::pair_flush(detail::PairBatch& b, int nc,
-                                                               std::vector<PairSideJ>& side) {
+                                                               std::size_t own_end,
+                                                               std::vector<PairSideJ>& own,
+                                                               std::vector<PairSideJ>& cross) {
   const double h = dt;
   const Vec3* const vps = vp.data();
   const Vec3* const wps = wp.data();
@@ -209,33 +217,43 @@ __attribute__((noinline)) std::size_t Engine::Impl::pair_flush(detail::PairBatch
                                def.contact.rolling, def.contact.twisting});
   Vec3* const fs = f.data();
   Vec3* const taus = tau.data();
-  const std::size_t side0 = side.size();
-  side.resize(side0 + std::size_t(n));
-  PairSideJ* const sj = side.data() + side0;
+  const std::size_t own0 = own.size();
+  own.resize(own0 + std::size_t(n));
+  PairSideJ* const sj = own.data() + own0;
+  std::size_t n_own = 0;
   for (int c = 0; c < n; ++c) {
     const std::uint32_t k = b.k[c], i = b.i[c];
     const Vec3 fi(b.fx[c], b.fy[c], b.fz[c]);
     fs[i] += fi;
     taus[i] += Vec3(b.tix[c], b.tiy[c], b.tiz[c]);
-    sj[c] = PairSideJ{b.j[c], -fi, Vec3(b.tjx[c], b.tjy[c], b.tjz[c])};
+    const PairSideJ side_j{b.j[c], -fi, Vec3(b.tjx[c], b.tjy[c], b.tjz[c])};
+    if (side_j.j < own_end)
+      sj[n_own++] = side_j;
+    else
+      cross.push_back(side_j);
     if (tangential) hist_s[k] = Vec3(b.sx[c], b.sy[c], b.sz[c]);
     if (spin_resistance) {
       hist_r[k] = Vec3(b.rx[c], b.ry[c], b.rz[c]);
       hist_t[k] = b.tt[c];
     }
   }
+  own.resize(own0 + n_own);
   return overlapping;
 }
 
-void Engine::Impl::pair_phase2(int nt, std::size_t i0, std::size_t i1) {
+void Engine::Impl::pair_phase2(int tid, std::size_t i0, std::size_t i1) {
   Vec3* const fs = f.data();
   Vec3* const taus = tau.data();
-  for (int t2 = 0; t2 < nt; ++t2) {
-    for (const PairSideJ& c : pair_side_j[std::size_t(t2)]) {
+  for (int t2 = 0; t2 < tid; ++t2) {
+    for (const PairSideJ& c : pair_cross_j[std::size_t(t2)]) {
       if (c.j < i0 || c.j >= i1) continue;
       fs[c.j] += c.force;
       taus[c.j] += c.torque;
     }
+  }
+  for (const PairSideJ& c : pair_side_j[std::size_t(tid)]) {
+    fs[c.j] += c.force;
+    taus[c.j] += c.torque;
   }
 }
 
