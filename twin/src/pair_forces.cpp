@@ -95,7 +95,10 @@ std::size_t Engine::Impl::pair_phase1(int tid, std::size_t i0, std::size_t i1) {
     const double dist2 = dx * dx + dy * dy + dz * dz;
     // Beyond r_i + r_j + 0.5 dt (|vp_i| + |vp_j|) no pair can touch within the half step.
     const double reach_max = (rs_[i] + half_dt * sps[i]) + (rs_[j] + half_dt * sps[j]);
-    const bool in = dist2 < reach_max * reach_max;
+    // 0 or 1, used as a number (a bool here let the compiler turn the two updates below back
+    // into a branch, mispredicted about one candidate in three on the jammed bed)
+    const std::uint32_t in =
+        __builtin_expect_with_probability(dist2 < reach_max * reach_max, 1, 0.5);
     // Written unconditionally, kept only if `in` (no branch to mispredict).
     b.cand_k[nc] = k;
     b.cand_i[nc] = i;
@@ -103,8 +106,8 @@ std::size_t Engine::Impl::pair_phase1(int tid, std::size_t i0, std::size_t i1) {
     b.cand_dy[nc] = dy;
     b.cand_dz[nc] = dz;
     b.cand_dist2[nc] = dist2;
-    nc += in ? 1 : 0;
-    touching[k] &= std::uint8_t(-std::uint8_t(in));  // history ends for a pair out of reach
+    nc += int(in);
+    touching[k] = std::uint8_t(touching[k] * in);  // history ends for a pair out of reach
     if (nc == detail::kPairBatch) {
       touching_total += pair_flush(b, nc, i1, side, cross);
       nc = 0;
