@@ -13,7 +13,6 @@
 #include <stdexcept>
 
 #include "aosat/twin/contact_kernels.hpp"
-#include "contact_eval.hpp"
 #include "engine_impl.hpp"
 #include "rotating_frame.hpp"
 

@@ -128,6 +128,8 @@ struct Engine::Impl {
   std::vector<std::int32_t> wall_block;
   std::vector<std::uint32_t> wall_near;
   std::vector<WallSlot> wall_slots;
+  std::vector<WallSlot> wall_slots_old;      // build_wall_candidates scratch
+  std::vector<std::uint8_t> wall_near_flag;  // build_wall_candidates scratch
   std::vector<std::uint8_t> wall_used;  // per wall_near entry: slots in contact this step (bits)
   // |vp| per grain (m/s; 0 unless active), kept with vp: bounds the half-step reach of a pair,
   // 0.5 dt |vp_i - vp_j| <= 0.5 dt (|vp_i| + |vp_j|), so far candidates are rejected without a

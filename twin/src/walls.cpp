@@ -67,34 +67,47 @@ void Engine::Impl::build_wall_candidates(const std::vector<Vec3>& pos) {
     for (const VibratorCommand& c : vb.commands)
       max_amplitude = std::max(max_amplitude, c.amplitude_m);
   const double margin = skin_m + max_amplitude;
-  std::vector<std::int32_t> old_block(n, -1);
-  old_block.swap(wall_block);
-  std::vector<WallSlot> old_slots;
-  old_slots.swap(wall_slots);
-  wall_near.clear();
-  for (std::size_t i = 0; i < n; ++i) {
+  // The previous slots stay in wall_slots_old (both buffers keep their capacity: no allocation
+  // per rebuild once the near set has stopped growing).
+  wall_slots_old.swap(wall_slots);
+  const std::vector<std::int32_t>& old_block = wall_block;
+  std::vector<std::uint8_t>& near = wall_near_flag;
+  near.assign(n, 0);
+  const std::int64_t nn = std::int64_t(n);
+#pragma omp parallel for num_threads(threads) schedule(static) if (nn >= kParallelMin)
+  for (std::int64_t ii = 0; ii < nn; ++ii) {
+    const std::size_t i = std::size_t(ii);
     const WallSlot* old =
-        old_block[i] < 0 ? nullptr : &old_slots[std::size_t(old_block[i]) * kWallSlots];
-    bool live = false;  // never drop a history
+        old_block[i] < 0 ? nullptr : &wall_slots_old[std::size_t(old_block[i]) * kWallSlots];
+    bool is_near = false;  // never drop a history
     if (old)
-      for (int q = 0; q < kWallSlots; ++q) live = live || old[q].wall >= 0;
-    bool near = live || (def.plate.enabled && state[i] == GrainState::active);
-    if (!near && state[i] == GrainState::active) {
+      for (int q = 0; q < kWallSlots; ++q) is_near = is_near || old[q].wall >= 0;
+    is_near = is_near || (def.plate.enabled && state[i] == GrainState::active);
+    if (!is_near && state[i] == GrainState::active) {
       for (const PlaneWallDef& pw : def.planes) {
         if (pw.normal_B.dot(pos[i] - pw.point_B) < r[i] + margin) {
-          near = true;
+          is_near = true;
           break;
         }
       }
     }
-    if (!near) continue;
-    wall_block[i] = std::int32_t(wall_near.size());
-    wall_near.push_back(std::uint32_t(i));
-    if (old)
-      wall_slots.insert(wall_slots.end(), old, old + kWallSlots);
-    else
-      wall_slots.resize(wall_slots.size() + kWallSlots);
+    near[i] = is_near ? 1 : 0;
   }
+  wall_near.clear();
+  for (std::size_t i = 0; i < n; ++i)
+    if (near[i]) wall_near.push_back(std::uint32_t(i));
+  wall_slots.assign(wall_near.size() * kWallSlots, WallSlot{});
+  const std::int64_t n_near = std::int64_t(wall_near.size());
+#pragma omp parallel for num_threads(threads) schedule(static) if (n_near >= kParallelMin)
+  for (std::int64_t kk = 0; kk < n_near; ++kk) {
+    const std::size_t i = wall_near[std::size_t(kk)];
+    if (old_block[i] >= 0)
+      std::copy_n(&wall_slots_old[std::size_t(old_block[i]) * kWallSlots], kWallSlots,
+                  &wall_slots[std::size_t(kk) * kWallSlots]);
+  }
+  wall_block.assign(n, -1);
+  for (std::size_t kk = 0; kk < wall_near.size(); ++kk)
+    wall_block[wall_near[kk]] = std::int32_t(kk);
 }
 
 WallStep Engine::Impl::wall_step_begin() {
