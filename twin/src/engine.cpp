@@ -395,7 +395,9 @@ bool Engine::Impl::compute_forces(const KickStep* kick_after) {
   const int want = std::int64_t(n) >= kParallelMin ? std::max(1, threads) : 1;
   if (int(pair_side_j.size()) < want) pair_side_j.resize(std::size_t(want));
   if (int(pair_cross_j.size()) < want) pair_cross_j.resize(std::size_t(want));
+  if (int(pair_lower_j.size()) < want) pair_lower_j.resize(std::size_t(want));
   prepare_pair_batches(std::size_t(want));
+  prepare_splits(want);
   std::size_t touching_total = 0, contacts = 0;
   int moved = 0;
   double t_pairs = 0.0, t_walls = 0.0, t_kick = 0.0;  // the master thread's, for EngineStats
@@ -404,20 +406,31 @@ bool Engine::Impl::compute_forces(const KickStep* kick_after) {
     using Clock = std::chrono::steady_clock;
     const auto t0 = Clock::now();
     const int nt = omp_get_num_threads(), tid = omp_get_thread_num();
-    const std::size_t i0 = block_begin(tid, nt), i1 = block_begin(tid + 1, nt);
-    touching_total += pair_phase1(tid, i0, i1);
+    const std::size_t i0 = split_pairs[std::size_t(tid)], i1 = split_pairs[std::size_t(tid) + 1];
+    const std::size_t g0 = split_grains[std::size_t(tid)];
+    const std::size_t g1 = split_grains[std::size_t(tid) + 1];
+    touching_total += pair_phase1(tid, i0, i1, g0, g1);
+    const auto t_arrive = Clock::now();
 #pragma omp barrier
-    pair_phase2(tid, i0, i1);
+    const auto t_leave = Clock::now();
+    pair_phase2(tid, nt, g0, g1);
     const auto t1 = Clock::now();
-    contacts += wall_range(ws, wall_near_begin(i0), wall_near_begin(i1));
-    if (jets) jet_range(i0, i1);
+    contacts += wall_range(ws, wall_near_begin(g0), wall_near_begin(g1));
+    if (jets) jet_range(g0, g1);
     const auto t2 = Clock::now();
-    if (kick_after) kick_range(*kick_after, i0, i1, moved);
+    if (kick_after) kick_range(*kick_after, g0, g1, moved);
+    const auto t3 = Clock::now();
+    thread_pairs_s[std::size_t(tid)] = std::chrono::duration<double>(t_arrive - t0).count();
+    thread_rest_s[std::size_t(tid)] = std::chrono::duration<double>(t3 - t_leave).count();
     if (tid == 0) {
       t_pairs = std::chrono::duration<double>(t1 - t0).count();
       t_walls = std::chrono::duration<double>(t2 - t1).count();
-      t_kick = std::chrono::duration<double>(Clock::now() - t2).count();
+      t_kick = std::chrono::duration<double>(t3 - t2).count();
     }
+  }
+  if (want > 1) {
+    rebalance_split(split_pairs, thread_pairs_s);
+    rebalance_split(split_grains, thread_rest_s);
   }
   touching_count = touching_total;
   wall_contacts = contacts;

@@ -138,9 +138,16 @@ struct Engine::Impl {
 
   // Neighbour list and per-pair outputs of the force pass.
   PairList list;
-  // Per thread, this step (pair_phase1): j sides whose grain j is in the thread's own block, and
-  // those that cross into a later block (few: blocks are compact regions of Z-ordered grains).
-  std::vector<std::vector<PairSideJ>> pair_side_j, pair_cross_j;
+  // Per thread, this step (pair_phase1): j sides whose grain j is in the thread's own grain
+  // block, and those that go to an earlier or a later block (few: blocks are compact regions of
+  // Z-ordered grains).
+  std::vector<std::vector<PairSideJ>> pair_side_j, pair_lower_j, pair_cross_j;
+  // The threads' blocks of grains, nt + 1 boundaries each: split_pairs for the pair pass up to its
+  // barrier, split_grains for what follows (j sides, walls, jets, kicks). No result depends on
+  // them (every sum has a fixed order), so they follow the threads' measured times
+  // (rebalance_split), starting from block_begin's cost model.
+  std::vector<std::size_t> split_pairs, split_grains;
+  std::vector<double> thread_pairs_s, thread_rest_s;     // per thread, the last step's times
   std::vector<detail::PairBatch> pair_batch;             // per thread scratch (pair_phase1)
   std::vector<std::vector<std::uint32_t>> thread_pairs;  // neighbour build scratch, per thread
   std::vector<std::uint32_t> cell_start, cell_grains;    // neighbour build scratch
@@ -199,11 +206,17 @@ struct Engine::Impl {
   bool needs_rebuild() const;
   // Forces now, then (kick_after) the half kicks; returns whether a grain left half the skin.
   bool compute_forces(const KickStep* kick_after);
-  std::size_t pair_phase1(int tid, std::size_t i0, std::size_t i1);
+  // Pairs of grains [i0, i1); their j sides sorted by the grain block [g0, g1) of this thread.
+  std::size_t pair_phase1(int tid, std::size_t i0, std::size_t i1, std::size_t g0, std::size_t g1);
   void prepare_pair_batches(std::size_t count);  // per-thread scratch, constants filled
-  std::size_t pair_flush(detail::PairBatch& b, int nc, std::size_t own_end,
-                         std::vector<PairSideJ>& own, std::vector<PairSideJ>& cross);
-  void pair_phase2(int tid, std::size_t i0, std::size_t i1);
+  struct SideLists {
+    std::vector<PairSideJ>&own, &lower, &higher;
+    std::size_t g0, g1;
+  };
+  std::size_t pair_flush(detail::PairBatch& b, int nc, SideLists& sides);
+  void pair_phase2(int tid, int nt, std::size_t g0, std::size_t g1);
+  void prepare_splits(int nt);
+  static void rebalance_split(std::vector<std::size_t>& split, const std::vector<double>& t_s);
   WallStep wall_step_begin();
   std::size_t wall_near_begin(std::size_t grain) const;  // first wall_near entry >= grain
   std::size_t wall_range(const WallStep& ws, std::size_t kk0, std::size_t kk1);

@@ -60,7 +60,8 @@ void Engine::Impl::prepare_pair_batches(std::size_t count) {
 // over the candidates, then (pair_flush) the rare near-miss test, the history bookkeeping and the
 // gather of the touching pairs' data, the vectorised contact law, and the scatter of forces and
 // history in list order.
-std::size_t Engine::Impl::pair_phase1(int tid, std::size_t i0, std::size_t i1) {
+std::size_t Engine::Impl::pair_phase1(int tid, std::size_t i0, std::size_t i1, std::size_t g0,
+                                      std::size_t g1) {
   const Vec3* const xs = x.data();
   const double* const rs_ = r.data();
   const double* const sps = vp_speed.data();
@@ -77,9 +78,12 @@ std::size_t Engine::Impl::pair_phase1(int tid, std::size_t i0, std::size_t i1) {
   // pair_side_j, and a push_back through them would bounce that cache line between the cores on
   // every touching pair (measured on the jammed bed: 2 threads no faster than 1).
   std::vector<PairSideJ> side = std::move(pair_side_j[std::size_t(tid)]);
+  std::vector<PairSideJ> lower = std::move(pair_lower_j[std::size_t(tid)]);
   std::vector<PairSideJ> cross = std::move(pair_cross_j[std::size_t(tid)]);
   side.clear();
+  lower.clear();
   cross.clear();
+  SideLists sides{side, lower, cross, g0, g1};
   for (std::size_t i = i0; i < i1; ++i) {
     fs[i].setZero();
     taus[i].setZero();
@@ -109,12 +113,13 @@ std::size_t Engine::Impl::pair_phase1(int tid, std::size_t i0, std::size_t i1) {
     nc += int(in);
     touching[k] = std::uint8_t(touching[k] * in);  // history ends for a pair out of reach
     if (nc == detail::kPairBatch) {
-      touching_total += pair_flush(b, nc, i1, side, cross);
+      touching_total += pair_flush(b, nc, sides);
       nc = 0;
     }
   }
-  if (nc > 0) touching_total += pair_flush(b, nc, i1, side, cross);
+  if (nc > 0) touching_total += pair_flush(b, nc, sides);
   pair_side_j[std::size_t(tid)] = std::move(side);
+  pair_lower_j[std::size_t(tid)] = std::move(lower);
   pair_cross_j[std::size_t(tid)] = std::move(cross);
   return touching_total;
 }
@@ -122,11 +127,10 @@ std::size_t Engine::Impl::pair_phase1(int tid, std::size_t i0, std::size_t i1) {
 // The candidates in b.cand_*: near-miss test, history state, gather, contact law, scatter.
 // Returns the number of overlapping pairs.
 // Not inlined into pair_phase1: its filter loop then keeps its variables in registers.
-// The j sides go to `own` (j < own_end, the end of the thread's block) or `cross`.
+// The j sides go to sides.own (j in the thread's grain block [g0, g1)), sides.lower (j < g0) or
+// sides.higher (j >= g1).
 __attribute__((noinline)) std::size_t Engine::Impl::pair_flush(detail::PairBatch& b, int nc,
-                                                               std::size_t own_end,
-                                                               std::vector<PairSideJ>& own,
-                                                               std::vector<PairSideJ>& cross) {
+                                                               SideLists& sides) {
   const double h = dt;
   const Vec3* const vps = vp.data();
   const Vec3* const wps = wp.data();
@@ -220,6 +224,7 @@ __attribute__((noinline)) std::size_t Engine::Impl::pair_flush(detail::PairBatch
                                def.contact.rolling, def.contact.twisting});
   Vec3* const fs = f.data();
   Vec3* const taus = tau.data();
+  std::vector<PairSideJ>& own = sides.own;
   const std::size_t own0 = own.size();
   own.resize(own0 + std::size_t(n));
   PairSideJ* const sj = own.data() + own0;
@@ -230,10 +235,12 @@ __attribute__((noinline)) std::size_t Engine::Impl::pair_flush(detail::PairBatch
     fs[i] += fi;
     taus[i] += Vec3(b.tix[c], b.tiy[c], b.tiz[c]);
     const PairSideJ side_j{b.j[c], -fi, Vec3(b.tjx[c], b.tjy[c], b.tjz[c])};
-    if (side_j.j < own_end)
+    if (side_j.j >= sides.g0 && side_j.j < sides.g1)
       sj[n_own++] = side_j;
+    else if (side_j.j < sides.g0)
+      sides.lower.push_back(side_j);
     else
-      cross.push_back(side_j);
+      sides.higher.push_back(side_j);
     if (tangential) hist_s[k] = Vec3(b.sx[c], b.sy[c], b.sz[c]);
     if (spin_resistance) {
       hist_r[k] = Vec3(b.rx[c], b.ry[c], b.rz[c]);
@@ -244,20 +251,60 @@ __attribute__((noinline)) std::size_t Engine::Impl::pair_flush(detail::PairBatch
   return overlapping;
 }
 
-void Engine::Impl::pair_phase2(int tid, std::size_t i0, std::size_t i1) {
+// The j sides for grains [g0, g1), thread tid's grain block, in increasing partner index: the
+// pair blocks of threads 0 .. nt-1 hold increasing i, so their lists are read in thread order.
+void Engine::Impl::pair_phase2(int tid, int nt, std::size_t g0, std::size_t g1) {
   Vec3* const fs = f.data();
   Vec3* const taus = tau.data();
-  for (int t2 = 0; t2 < tid; ++t2) {
-    for (const PairSideJ& c : pair_cross_j[std::size_t(t2)]) {
-      if (c.j < i0 || c.j >= i1) continue;
+  for (int t2 = 0; t2 < nt; ++t2) {
+    if (t2 == tid) {
+      for (const PairSideJ& c : pair_side_j[std::size_t(tid)]) {
+        fs[c.j] += c.force;
+        taus[c.j] += c.torque;
+      }
+      continue;
+    }
+    const auto& from = t2 < tid ? pair_cross_j[std::size_t(t2)] : pair_lower_j[std::size_t(t2)];
+    for (const PairSideJ& c : from) {
+      if (c.j < g0 || c.j >= g1) continue;
       fs[c.j] += c.force;
       taus[c.j] += c.torque;
     }
   }
-  for (const PairSideJ& c : pair_side_j[std::size_t(tid)]) {
-    fs[c.j] += c.force;
-    taus[c.j] += c.torque;
+}
+
+void Engine::Impl::prepare_splits(int nt) {
+  const std::size_t n = x.size();
+  if (split_pairs.size() == std::size_t(nt) + 1 && split_pairs.back() == n) return;
+  split_pairs.resize(std::size_t(nt) + 1);
+  for (int t = 0; t <= nt; ++t) split_pairs[std::size_t(t)] = block_begin(t, nt);
+  split_grains = split_pairs;
+  thread_pairs_s.assign(std::size_t(nt), 0.0);
+  thread_rest_s.assign(std::size_t(nt), 0.0);
+}
+
+// Moves the boundaries towards equal predicted time: each block's cost taken uniform over its
+// grains at the rate just measured, each boundary moved a third of the way to where the
+// predicted cost splits evenly (damped: one step's timings are noisy on a shared machine).
+void Engine::Impl::rebalance_split(std::vector<std::size_t>& split,
+                                   const std::vector<double>& t_s) {
+  const std::size_t nt = t_s.size();
+  double total = 0.0;
+  for (double t : t_s) total += t;
+  if (nt < 2 || !(total > 0.0)) return;
+  std::vector<std::size_t> next(split);
+  std::size_t b = 0;
+  double before = 0.0;  // predicted cost of blocks [0, b)
+  for (std::size_t k = 1; k < nt; ++k) {
+    const double target = total * double(k) / double(nt);
+    while (b + 1 < nt && before + t_s[b] < target) before += t_s[b++];
+    const std::size_t len = split[b + 1] - split[b];
+    const double frac = t_s[b] > 0.0 ? std::clamp((target - before) / t_s[b], 0.0, 1.0) : 0.5;
+    const double ideal = double(split[b]) + frac * double(len);
+    const double moved = double(split[k]) + (ideal - double(split[k])) / 3.0;
+    next[k] = std::clamp(std::size_t(std::llround(moved)), next[k - 1], split.back());
   }
+  split = next;
 }
 
 }  // namespace aosat::twin
