@@ -31,17 +31,22 @@ Engine make_bed(int threads, bool deterministic, std::size_t n = 2500) {
 
 }  // namespace
 
-TEST_CASE("same state hash on 1 and 2 threads, static and dynamic schedule",
+TEST_CASE("same state hash on 1, 2 and 3 threads, static and dynamic schedule",
           "[twin][determinism]") {
   Engine a = make_bed(1, true);
   Engine b = make_bed(2, true);
   Engine c = make_bed(2, false);
+  // 3 threads: a middle block sends j sides both to an earlier and to a later block (the thread
+  // blocks also move with the measured times, which must not change a bit)
+  Engine d = make_bed(3, true);
   a.step(100);
   b.step(100);
   c.step(100);
+  d.step(100);
   CHECK(a.stats().touching_pairs > 100u);
   CHECK(a.state_hash() == b.state_hash());
   CHECK(a.state_hash() == c.state_hash());
+  CHECK(a.state_hash() == d.state_hash());
   CHECK(a.energy().total_j() == b.energy().total_j());
 }
 
