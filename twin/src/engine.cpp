@@ -319,7 +319,10 @@ KickStep Engine::Impl::kick_step(double h, bool close, bool open) const {
 }
 
 // Kicks grains [i0, i1); moved |= a grain left half the skin.
-void Engine::Impl::kick_range(const KickStep& k, std::size_t i0, std::size_t i1, int& moved) {
+void Engine::Impl::kick_range(const KickStep& k_in, std::size_t i0, std::size_t i1, int& moved) {
+  // A local copy: through the reference, every store to a grain array could alias the rotation
+  // matrices, and the compiler reloaded all 18 entries for every grain.
+  const KickStep k = k_in;
   const double h = k.h, hh = 0.5 * k.h;
   Vec3* const xs = x.data();
   Vec3* const vs = v.data();
