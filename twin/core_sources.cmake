@@ -18,6 +18,11 @@ set(AOSAT_TWIN_CORE_SOURCES
 if(NOT AOSAT_SANITIZE AND NOT AOSAT_FUZZ)
   set_source_files_properties(${AOSAT_TWIN_CORE_SOURCES} PROPERTIES COMPILE_OPTIONS
     "$<$<NOT:$<CONFIG:Debug>>:-O3>;$<$<NOT:$<CONFIG:Debug>>:-fno-math-errno>")
+else()
+  # The sanitizer build is Debug: at -O0 the batched contact loops (pair_batch.cpp) are so slow
+  # under ASan that the settling tests ran past their 600 s limit. -O1 keeps every sanitizer
+  # check and usable stack traces.
+  set_source_files_properties(${AOSAT_TWIN_CORE_SOURCES} PROPERTIES COMPILE_OPTIONS "-O1")
 endif()
 # The batched contact law (pair_batch.hpp) without FMA contraction, in every build: vector and
 # scalar lanes then round alike, so a contact's forces do not depend on its place in a batch.

@@ -44,15 +44,17 @@ void Engine::Impl::prepare_pair_batches(std::size_t count) {
 }
 
 // Pair forces in two phases, with a fixed summation order that does not depend on the thread
-// count (so 1 and N threads give bit-identical results). Each thread owns a contiguous block of
-// grains [i0, i1) holding about the same cost (block_begin):
-//  1. pair_phase1: it evaluates the pairs (i, j > i) of its grains in list order, adds the i side
-//     to f[i] in increasing j and appends the j side of every touching pair to its own buffer
-//     (so the buffers, in thread order, run in increasing k);
-//  2. after a barrier, pair_phase2: it adds, for the grains of its block, the j sides from every
-//     buffer in thread order, i.e. in increasing partner index i: first those that earlier
-//     threads' pairs send across into this block, then its own (each thread keeps the two apart,
-//     so it reads only its own entries and the few crossing ones).
+// count or on how the grains are split between threads (so 1 and N threads give bit-identical
+// results). Thread t owns a contiguous pair block of grains [i0, i1) (split_pairs) and a grain
+// block [g0, g1) (split_grains), both balanced on measured times (rebalance_split):
+//  1. pair_phase1: it evaluates the pairs (i, j > i) of its pair block in list order, adds the
+//     i side to f[i] in increasing j and appends the j side of every touching pair to one of its
+//     three lists: j in its own grain block, in an earlier one or in a later one (each list in
+//     increasing k);
+//  2. after a barrier, pair_phase2: it adds, for the grains of its grain block, the j sides from
+//     every thread in thread order, i.e. in increasing partner index i (earlier threads' "later"
+//     lists, its own list, later threads' "earlier" lists), so it reads only its own entries and
+//     the few crossing ones.
 // Only touching pairs reach phase 2 (a dilute scene has a few per cent of its candidates
 // touching), and no per-candidate force arrays are kept.
 //
