@@ -14,6 +14,44 @@
 namespace aosat::twin::detail {
 namespace {
 
+// A spring-dashpot-slider in the contact plane, shared by the tangential spring
+// (kernels::tangential_force) and the rolling spring (kernels::rolling_torque): the history h0 is
+// turned into the plane normal to n keeping its length, stretched by rate dt; the output is
+// -k h - c rate, capped at |out| <= limit, the spring then reset to carry exactly the cap. Not
+// touching (dashpot share only): output 0, history unchanged. Selects only, no branches.
+struct PlaneSpring {
+  double out_x, out_y, out_z;     // force (N) or torque (N m) on i
+  double hist_x, hist_y, hist_z;  // updated history
+};
+inline __attribute__((always_inline)) PlaneSpring plane_spring(
+    double h0x, double h0y, double h0z, double nx, double ny, double nz, double rate_x,
+    double rate_y, double rate_z, double dt, double k, double c, double limit, bool touching) {
+  const double len2 = h0x * h0x + h0y * h0y + h0z * h0z;
+  const double hn = h0x * nx + h0y * ny + h0z * nz;
+  double hx = h0x - hn * nx, hy = h0y - hn * ny, hz = h0z - hn * nz;
+  const double new2 = hx * hx + hy * hy + hz * hz;
+  const double restore = (len2 > 0.0 && new2 > 0.0) ? std::sqrt(len2 / new2) : 1.0;
+  hx = hx * restore + rate_x * dt;
+  hy = hy * restore + rate_y * dt;
+  hz = hz * restore + rate_z * dt;
+  double ox = -k * hx - c * rate_x, oy = -k * hy - c * rate_y, oz = -k * hz - c * rate_z;
+  const double o2 = ox * ox + oy * oy + oz * oz;
+  const bool slide = o2 > limit * limit;
+  const double scale = touching ? ((slide && o2 > 0.0) ? limit / std::sqrt(o2) : 1.0) : 0.0;
+  ox *= scale;
+  oy *= scale;
+  oz *= scale;
+  const double inv_k = k > 0.0 ? 1.0 / k : 0.0;
+  PlaneSpring r;
+  r.out_x = ox;
+  r.out_y = oy;
+  r.out_z = oz;
+  r.hist_x = touching ? (slide ? -ox * inv_k : hx) : h0x;
+  r.hist_y = touching ? (slide ? -oy * inv_k : hy) : h0y;
+  r.hist_z = touching ? (slide ? -oz * inv_k : hz) : h0z;
+  return r;
+}
+
 // always_inline: compiled inside each target clone of evaluate_pair_batch.
 template <bool kHertz, bool kTangential, bool kRolling, bool kTwisting>
 inline __attribute__((always_inline)) void evaluate(PairBatch& b, int n, double dt) {
@@ -78,34 +116,16 @@ inline __attribute__((always_inline)) void evaluate(PairBatch& b, int n, double 
     const double load = f_n > 0.0 ? f_n : 0.0;
 
     if constexpr (kTangential) {
-      // tangential_force: rotate the spring into the contact plane, stretch, Coulomb slider.
+      // tangential_force: Coulomb slider mu_s f_n
       const double vtx = vx - v_n * nx, vty = vy - v_n * ny, vtz = vz - v_n * nz;
       const double c_t = b.c_t_per_sqrt_m[c] * sqrt_m_red;
       const double k_t = b.k_t[c];
-      const double len2 = s0x * s0x + s0y * s0y + s0z * s0z;
-      const double sn = s0x * nx + s0y * ny + s0z * nz;
-      double sx = s0x - sn * nx, sy = s0y - sn * ny, sz = s0z - sn * nz;
-      const double new2 = sx * sx + sy * sy + sz * sz;
-      const double restore = (len2 > 0.0 && new2 > 0.0) ? std::sqrt(len2 / new2) : 1.0;
-      sx = sx * restore + vtx * dt;
-      sy = sy * restore + vty * dt;
-      sz = sz * restore + vtz * dt;
-      double ftx = -k_t * sx - c_t * vtx, fty = -k_t * sy - c_t * vty, ftz = -k_t * sz - c_t * vtz;
-      const double limit = b.mu_s[c] * load;
-      const double f2 = ftx * ftx + fty * fty + ftz * ftz;
-      const bool slide = f2 > limit * limit;
-      // Not overlapping (dashpot share only): no friction, history kept as it was.
-      const double scale = touching ? ((slide && f2 > 0.0) ? limit / std::sqrt(f2) : 1.0) : 0.0;
-      ftx *= scale;
-      fty *= scale;
-      ftz *= scale;
-      const double inv_k_t = k_t > 0.0 ? 1.0 / k_t : 0.0;  // slider resets the spring
-      const double nsx = slide ? -ftx * inv_k_t : sx;
-      const double nsy = slide ? -fty * inv_k_t : sy;
-      const double nsz = slide ? -ftz * inv_k_t : sz;
-      out_sx = touching ? nsx : s0x;
-      out_sy = touching ? nsy : s0y;
-      out_sz = touching ? nsz : s0z;
+      const PlaneSpring t = plane_spring(s0x, s0y, s0z, nx, ny, nz, vtx, vty, vtz, dt, k_t, c_t,
+                                         b.mu_s[c] * load, touching);
+      const double ftx = t.out_x, fty = t.out_y, ftz = t.out_z;
+      out_sx = t.hist_x;
+      out_sy = t.hist_y;
+      out_sz = t.hist_z;
       fx += ftx;
       fy += fty;
       fz += ftz;
@@ -123,32 +143,14 @@ inline __attribute__((always_inline)) void evaluate(PairBatch& b, int n, double 
         // rolling_torque
         const double k_r = 0.25 * k_n * a * a;
         const double c_r = 0.25 * c_n * a * a;
-        const double len2 = th0x * th0x + th0y * th0y + th0z * th0z;
-        const double tn = th0x * nx + th0y * ny + th0z * nz;
-        double thx = th0x - tn * nx, thy = th0y - tn * ny, thz = th0z - tn * nz;
-        const double new2 = thx * thx + thy * thy + thz * thz;
-        const double restore = (len2 > 0.0 && new2 > 0.0) ? std::sqrt(len2 / new2) : 1.0;
         const double wn = wrx * nx + wry * ny + wrz * nz;
         const double wtx = wrx - wn * nx, wty = wry - wn * ny, wtz = wrz - wn * nz;
-        thx = thx * restore + wtx * dt;
-        thy = thy * restore + wty * dt;
-        thz = thz * restore + wtz * dt;
-        double mx = -k_r * thx - c_r * wtx, my = -k_r * thy - c_r * wty,
-               mz = -k_r * thz - c_r * wtz;
-        const double m_max = b.mu_r[c] * a * load;
-        const double m2 = mx * mx + my * my + mz * mz;
-        const bool slide = m2 > m_max * m_max;
-        const double scale = touching ? (slide ? m_max / std::sqrt(m2) : 1.0) : 0.0;
-        mx *= scale;
-        my *= scale;
-        mz *= scale;
-        const double inv_k_r = k_r > 0.0 ? 1.0 / k_r : 0.0;
-        const double nrx = slide ? -mx * inv_k_r : thx;
-        const double nry = slide ? -my * inv_k_r : thy;
-        const double nrz = slide ? -mz * inv_k_r : thz;
-        out_rx = touching ? nrx : th0x;
-        out_ry = touching ? nry : th0y;
-        out_rz = touching ? nrz : th0z;
+        const PlaneSpring m = plane_spring(th0x, th0y, th0z, nx, ny, nz, wtx, wty, wtz, dt, k_r,
+                                           c_r, b.mu_r[c] * a * load, touching);
+        const double mx = m.out_x, my = m.out_y, mz = m.out_z;
+        out_rx = m.hist_x;
+        out_ry = m.hist_y;
+        out_rz = m.hist_z;
         tix += mx;
         tiy += my;
         tiz += mz;
