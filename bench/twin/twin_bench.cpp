@@ -223,10 +223,11 @@ int main(int argc, char** argv) {
     std::printf(
         "RESULT grains=%zu steps=%ld threads=%d loop_s=%.4f psteps_per_s=%.4e rss_kib=%ld "
         "contacts=%zu candidates=%zu rebuilds=%llu kick_s=%.3f pair_s=%.3f wall_s=%.3f "
-        "neighbour_s=%.3f\n",
+        "neighbour_s=%.3f state_hash=%016llx\n",
         g.size(), a.steps, a.threads, loop_s, ps, peak_rss_kib(), e.stats().touching_pairs,
         e.stats().candidate_pairs, static_cast<unsigned long long>(e.stats().neighbour_rebuilds),
-        e.stats().kick_drift_s, e.stats().pair_s, e.stats().wall_s, e.stats().neighbour_s);
+        e.stats().kick_drift_s, e.stats().pair_s, e.stats().wall_s, e.stats().neighbour_s,
+        static_cast<unsigned long long>(e.state_hash()));
     return 0;
   } catch (const std::exception& ex) {
     std::fprintf(stderr, "twin_bench: %s\n", ex.what());

@@ -399,6 +399,8 @@ bool Engine::Impl::compute_forces(const KickStep* kick_after) {
   if (int(pair_side_j.size()) < want) pair_side_j.resize(std::size_t(want));
   if (int(pair_cross_j.size()) < want) pair_cross_j.resize(std::size_t(want));
   if (int(pair_lower_j.size()) < want) pair_lower_j.resize(std::size_t(want));
+  if (int(wall_hits.size()) < want) wall_hits.resize(std::size_t(want));
+  wall_hits_used = std::size_t(want);
   prepare_pair_batches(std::size_t(want));
   prepare_splits(want);
   std::size_t touching_total = 0, contacts = 0;
@@ -418,7 +420,13 @@ bool Engine::Impl::compute_forces(const KickStep* kick_after) {
     const auto t_leave = Clock::now();
     pair_phase2(tid, nt, g0, g1);
     const auto t1 = Clock::now();
-    contacts += wall_range(ws, wall_near_begin(g0), wall_near_begin(g1));
+    {
+      // A local while filled (the threads' vector headers share a cache line).
+      std::vector<std::uint32_t> hits = std::move(wall_hits[std::size_t(tid)]);
+      hits.clear();
+      contacts += wall_range(ws, wall_near_begin(g0), wall_near_begin(g1), hits);
+      wall_hits[std::size_t(tid)] = std::move(hits);
+    }
     if (jets) jet_range(g0, g1);
     const auto t2 = Clock::now();
     if (kick_after) kick_range(*kick_after, g0, g1, moved);

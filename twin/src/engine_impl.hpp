@@ -131,6 +131,9 @@ struct Engine::Impl {
   std::vector<WallSlot> wall_slots_old;      // build_wall_candidates scratch
   std::vector<std::uint8_t> wall_near_flag;  // build_wall_candidates scratch
   std::vector<std::uint8_t> wall_used;  // per wall_near entry: slots in contact this step (bits)
+  // Per thread, this step: the wall_near entries in contact (wall_range), for the reduction.
+  std::vector<std::vector<std::uint32_t>> wall_hits;
+  std::size_t wall_hits_used = 0;  // threads of the last force pass
   // |vp| per grain (m/s; 0 unless active), kept with vp: bounds the half-step reach of a pair,
   // 0.5 dt |vp_i - vp_j| <= 0.5 dt (|vp_i| + |vp_j|), so far candidates are rejected without a
   // square root.
@@ -138,6 +141,7 @@ struct Engine::Impl {
 
   // Neighbour list and per-pair outputs of the force pass.
   PairList list;
+  PairList list_spare;  // the list before last: its buffers are reused by the next build
   // Per thread, this step (pair_phase1): j sides whose grain j is in the thread's own grain
   // block, and those that go to an earlier or a later block (few: blocks are compact regions of
   // Z-ordered grains).
@@ -147,12 +151,13 @@ struct Engine::Impl {
   // them (every sum has a fixed order), so they follow the threads' measured times
   // (rebalance_split), starting from block_begin's cost model.
   std::vector<std::size_t> split_pairs, split_grains;
-  std::vector<double> thread_pairs_s, thread_rest_s;     // per thread, the last step's times
-  std::vector<detail::PairBatch> pair_batch;             // per thread scratch (pair_phase1)
-  std::vector<std::vector<std::uint32_t>> thread_pairs;  // neighbour build scratch, per thread
-  std::vector<std::uint32_t> cell_start, cell_grains;    // neighbour build scratch
-  std::vector<std::array<std::int32_t, 6>> cell_range;   // per grain: first and last cell
-  std::vector<double> vib_u, vib_ud;                     // vibrator state this step
+  std::vector<double> thread_pairs_s, thread_rest_s;          // per thread, the last step's times
+  std::vector<detail::PairBatch> pair_batch;                  // per thread scratch (pair_phase1)
+  std::vector<std::vector<std::uint32_t>> thread_pairs;       // neighbour build scratch, per thread
+  std::vector<std::vector<std::uint32_t>> thread_cell_count;  // per thread: entries per cell
+  std::vector<std::uint32_t> cell_start, cell_grains;         // neighbour build scratch
+  std::vector<std::array<std::int32_t, 6>> cell_range;        // per grain: first and last cell
+  std::vector<double> vib_u, vib_ud;                          // vibrator state this step
   bool list_valid = false;
   double skin_m = 0.0;
   std::uint64_t rebuilds = 0;
@@ -219,7 +224,8 @@ struct Engine::Impl {
   static void rebalance_split(std::vector<std::size_t>& split, const std::vector<double>& t_s);
   WallStep wall_step_begin();
   std::size_t wall_near_begin(std::size_t grain) const;  // first wall_near entry >= grain
-  std::size_t wall_range(const WallStep& ws, std::size_t kk0, std::size_t kk1);
+  std::size_t wall_range(const WallStep& ws, std::size_t kk0, std::size_t kk1,
+                         std::vector<std::uint32_t>& hits);
   void jet_range(std::size_t i0, std::size_t i1);
   void reduce_wall_outputs();
   KickStep kick_step(double h, bool close, bool open) const;

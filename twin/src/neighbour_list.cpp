@@ -31,191 +31,266 @@ bool Engine::Impl::needs_rebuild() const {
 void Engine::Impl::build_neighbour_list(const std::vector<Vec3>& pos, const PairList* old_in) {
   const PhaseTimer timer(phase_s[3]);
   const std::size_t n = pos.size();
-  // The old list is moved aside so its history can be merged into the new one.
-  PairList old;
+  // The current list becomes the history source; the new one is written into the buffers of the
+  // list before it (list_spare), which keep their capacity: no allocation and no serial zeroing
+  // of fresh pages per rebuild once the list has stopped growing.
   if (old_in == &list) {
-    old = std::move(list);
-    old_in = &old;
+    std::swap(list, list_spare);
+    old_in = &list_spare;
   }
-  list = PairList{};
-  list.start.assign(n + 1, 0);
-  x_ref = pos;
+  list.start.resize(n + 1);
+  list.start[0] = 0;
+  x_ref.resize(n);
   list_valid = true;
   ++rebuilds;
 
-  double r_min = std::numeric_limits<double>::infinity(), r_sum = 0.0;
-  std::size_t count = 0;
-  Vec3 lo = Vec3::Constant(std::numeric_limits<double>::infinity());
-  Vec3 hi = -lo;
-  for (std::size_t i = 0; i < n; ++i) {
-    if (state[i] == GrainState::removed) continue;
-    r_min = std::min(r_min, r[i]);
-    r_sum += r[i];
-    ++count;
-  }
-  if (count == 0) {
-    skin_m = 0.0;
-    build_wall_candidates(pos);
-    return;
-  }
-  skin_m = def.skin_over_min_radius * r_min;
-  const double half = 0.5 * skin_m;
-  for (std::size_t i = 0; i < n; ++i) {
-    if (state[i] == GrainState::removed) continue;
-    lo = lo.cwiseMin(pos[i] - Vec3::Constant(r[i] + half));
-    hi = hi.cwiseMax(pos[i] + Vec3::Constant(r[i] + half));
-  }
-  // Two mean diameters plus the skin: smaller cells (one diameter) made every grain visit
-  // twice as many cells (and a big grain hundreds) for the same candidates; measured 40 % less
-  // build time on the peer's bed20k and dense100k scenes, 5 or more diameters no better.
-  double cell = 4.0 * (r_sum / double(count)) + skin_m;
-  Eigen::Array3i dims;
-  const double max_cells = 4.0 * double(count) + 64.0;
-  for (;;) {
-    for (int a = 0; a < 3; ++a) dims[a] = std::max(1, int(std::ceil((hi[a] - lo[a]) / cell)));
-    if (double(dims[0]) * dims[1] * dims[2] <= max_cells) break;
-    cell *= 1.26;  // a grain far away (escaped) must not blow up the grid
-  }
-  const double inv_cell = 1.0 / cell;
-  auto cell_of = [&](double c, int a) {
-    return std::clamp(int(std::floor((c - lo[a]) * inv_cell)), 0, dims[a] - 1);
+  // Every pass below runs in one parallel region, each thread on the same contiguous block of
+  // grains, so the build scales with the threads instead of leaving its serial parts (extent,
+  // counting sort, prefix sums, list copy) to one core: they had been a third of the build time
+  // at 2 threads on the peer's bed20k scene. The list itself does not depend on the thread
+  // count: it holds every pair within r_i + r_j + skin, sorted by (i, j); only the cell size
+  // (from a sum of radii whose rounding follows the thread count) may differ, and no pair depends
+  // on the grid.
+  const int nt_want = std::int64_t(n) >= kParallelMin ? std::max(1, threads) : 1;
+  thread_pairs.resize(std::size_t(nt_want));
+  thread_cell_count.resize(std::size_t(nt_want));
+  struct Extent {
+    double r_min = std::numeric_limits<double>::infinity(), r_sum = 0.0;
+    std::size_t count = 0, pairs = 0, cell_entries = 0;
+    Vec3 lo = Vec3::Constant(std::numeric_limits<double>::infinity());
+    Vec3 hi = -Vec3::Constant(std::numeric_limits<double>::infinity());
   };
-  // Each grain's cell range, computed once per build (the candidate loop needs its partner's
-  // range for the first-shared-cell test).
-  cell_range.resize(n);
-  for (std::size_t i = 0; i < n; ++i) {
-    if (state[i] == GrainState::removed) continue;
-    for (int a = 0; a < 3; ++a) {
-      cell_range[i][a] = cell_of(pos[i][a] - r[i] - half, a);
-      cell_range[i][3 + a] = cell_of(pos[i][a] + r[i] + half, a);
-    }
-  }
-  auto range = [&](std::size_t i, Eigen::Array3i& c0, Eigen::Array3i& c1) {
-    const auto& cr = cell_range[i];
-    c0 = Eigen::Array3i(cr[0], cr[1], cr[2]);
-    c1 = Eigen::Array3i(cr[3], cr[4], cr[5]);
-  };
-  const std::size_t n_cells = std::size_t(dims[0]) * dims[1] * dims[2];
-  auto cell_index = [&](int cx, int cy, int cz) {
-    return (std::size_t(cz) * dims[1] + cy) * dims[0] + cx;
-  };
-
-  // Counting sort of (cell, grain); grains enter each cell in increasing index.
-  cell_start.assign(n_cells + 1, 0);
-  for (std::size_t i = 0; i < n; ++i) {
-    if (state[i] == GrainState::removed) continue;
-    Eigen::Array3i c0, c1;
-    range(i, c0, c1);
-    for (int cz = c0[2]; cz <= c1[2]; ++cz)
-      for (int cy = c0[1]; cy <= c1[1]; ++cy)
-        for (int cx = c0[0]; cx <= c1[0]; ++cx) ++cell_start[cell_index(cx, cy, cz) + 1];
-  }
-  for (std::size_t c = 0; c < n_cells; ++c) cell_start[c + 1] += cell_start[c];
-  cell_grains.resize(cell_start[n_cells]);
-  {
-    std::vector<std::uint32_t> fill(cell_start.begin(), cell_start.end() - 1);
-    for (std::size_t i = 0; i < n; ++i) {
-      if (state[i] == GrainState::removed) continue;
-      Eigen::Array3i c0, c1;
-      range(i, c0, c1);
-      for (int cz = c0[2]; cz <= c1[2]; ++cz)
-        for (int cy = c0[1]; cy <= c1[1]; ++cy)
-          for (int cx = c0[0]; cx <= c1[0]; ++cx)
-            cell_grains[fill[cell_index(cx, cy, cz)]++] = std::uint32_t(i);
-    }
-  }
-
-  // Candidate pairs per grain, each thread on a contiguous block of i (so concatenating the
-  // thread buffers in thread order gives the list sorted by i whatever the thread count).
-  const int n_threads = std::max(1, threads);
-  thread_pairs.resize(std::size_t(n_threads));
-  for (auto& b : thread_pairs) b.clear();
-  std::vector<std::uint32_t>& counts = list.start;  // counts[i + 1], prefix-summed below
-#pragma omp parallel num_threads(n_threads) if (n >= std::size_t(kParallelMin))
+  std::vector<Extent> part(static_cast<std::size_t>(nt_want));
+  // Shared results of the passes, written by one thread between barriers.
+  double cell = 0.0, inv_cell = 0.0;
+  Eigen::Array3i dims(1, 1, 1);
+  Vec3 lo = Vec3::Zero();
+  std::size_t n_cells = 0, count = 0;
+  bool empty = false;
+#pragma omp parallel num_threads(nt_want)
   {
     const int tid = omp_get_thread_num();
     const int nt = omp_get_num_threads();
     const std::size_t b0 = n * std::size_t(tid) / std::size_t(nt);
     const std::size_t b1 = n * std::size_t(tid + 1) / std::size_t(nt);
-    std::vector<std::uint32_t>& buf = thread_pairs[std::size_t(tid)];
-    std::size_t used = 0;  // buf[0, used) holds this thread's candidates; the rest is room
+    Extent& mine = part[std::size_t(tid)];
     for (std::size_t i = b0; i < b1; ++i) {
+      x_ref[i] = pos[i];
       if (state[i] == GrainState::removed) continue;
-      const bool frozen_i = state[i] == GrainState::frozen;
-      Eigen::Array3i c0, c1;
-      range(i, c0, c1);
-      const Vec3 pi = pos[i];
-      const double cut_i = r[i] + skin_m;
-      const std::size_t first = used;
-      for (int cz = c0[2]; cz <= c1[2]; ++cz)
-        for (int cy = c0[1]; cy <= c1[1]; ++cy)
-          for (int cx = c0[0]; cx <= c1[0]; ++cx) {
-            const std::size_t c = cell_index(cx, cy, cz);
-            const std::uint32_t* const cell_end = cell_grains.data() + cell_start[c + 1];
-            // Grains enter a cell in increasing index: those after i start here.
-            const std::uint32_t* q = std::upper_bound(
-                static_cast<const std::uint32_t*>(cell_grains.data()) + cell_start[c], cell_end,
-                std::uint32_t(i));
-            if (buf.size() < used + std::size_t(cell_end - q))
-              buf.resize(std::max(2 * buf.size(), used + std::size_t(cell_end - q)));
-            std::uint32_t* const out = buf.data();
-            // Branch-free: every test is evaluated and the candidate kept or overwritten (the
-            // tests' outcomes are close to random, so branches would mispredict).
-            for (; q < cell_end; ++q) {
-              const std::uint32_t j = *q;
-              const auto& dj = cell_range[j];
-              const double dx = pos[j].x() - pi.x(), dy = pos[j].y() - pi.y(),
-                           dz = pos[j].z() - pi.z();
-              const double cut = cut_i + r[j];
-              // Only in the first cell both boxes share (no duplicates); two frozen grains
-              // never interact.
-              const bool keep = (dx * dx + dy * dy + dz * dz < cut * cut) &
-                                (std::max(c0[0], dj[0]) == cx) & (std::max(c0[1], dj[1]) == cy) &
-                                (std::max(c0[2], dj[2]) == cz) &
-                                !(frozen_i & (state[j] == GrainState::frozen));
-              out[used] = j;
-              used += keep ? 1 : 0;
+      mine.r_min = std::min(mine.r_min, r[i]);
+      mine.r_sum += r[i];
+      ++mine.count;
+      // r[i] only here; the skin's half is added below, once the smallest radius is known.
+      mine.lo = mine.lo.cwiseMin(pos[i] - Vec3::Constant(r[i]));
+      mine.hi = mine.hi.cwiseMax(pos[i] + Vec3::Constant(r[i]));
+    }
+#pragma omp barrier
+#pragma omp single
+    {
+      Extent all;
+      for (const Extent& e : part) {  // in thread order
+        all.r_min = std::min(all.r_min, e.r_min);
+        all.r_sum += e.r_sum;
+        all.count += e.count;
+        all.lo = all.lo.cwiseMin(e.lo);
+        all.hi = all.hi.cwiseMax(e.hi);
+      }
+      count = all.count;
+      empty = count == 0;
+      skin_m = empty ? 0.0 : def.skin_over_min_radius * all.r_min;
+      if (!empty) {
+        const double half = 0.5 * skin_m;
+        lo = all.lo - Vec3::Constant(half);
+        const Vec3 hi = all.hi + Vec3::Constant(half);
+        // Two mean diameters plus the skin: smaller cells (one diameter) made every grain
+        // visit twice as many cells (and a big grain hundreds) for the same candidates;
+        // measured 40 % less build time on the peer's bed20k and dense100k scenes, 5 or more
+        // diameters no better.
+        cell = 4.0 * (all.r_sum / double(count)) + skin_m;
+        const double max_cells = 4.0 * double(count) + 64.0;
+        for (;;) {
+          for (int a = 0; a < 3; ++a) dims[a] = std::max(1, int(std::ceil((hi[a] - lo[a]) / cell)));
+          if (double(dims[0]) * dims[1] * dims[2] <= max_cells) break;
+          cell *= 1.26;  // a grain far away (escaped) must not blow up the grid
+        }
+        inv_cell = 1.0 / cell;
+        n_cells = std::size_t(dims[0]) * dims[1] * dims[2];
+        cell_range.resize(n);
+        cell_start.resize(n_cells + 1);
+      }
+    }  // implicit barrier
+    if (!empty) {
+      const double half = 0.5 * skin_m;
+      auto cell_of = [&](double c, int a) {
+        return std::clamp(int(std::floor((c - lo[a]) * inv_cell)), 0, dims[a] - 1);
+      };
+      auto cell_index = [&](int cx, int cy, int cz) {
+        return (std::size_t(cz) * dims[1] + cy) * dims[0] + cx;
+      };
+      // Each grain's cell range, computed once per build (the candidate loop needs its
+      // partner's range for the first-shared-cell test), and the thread's count per cell.
+      std::vector<std::uint32_t>& cnt = thread_cell_count[std::size_t(tid)];
+      cnt.assign(n_cells, 0);
+      for (std::size_t i = b0; i < b1; ++i) {
+        if (state[i] == GrainState::removed) continue;
+        auto& cr = cell_range[i];
+        for (int a = 0; a < 3; ++a) {
+          cr[a] = cell_of(pos[i][a] - r[i] - half, a);
+          cr[3 + a] = cell_of(pos[i][a] + r[i] + half, a);
+        }
+        for (int cz = cr[2]; cz <= cr[5]; ++cz)
+          for (int cy = cr[1]; cy <= cr[4]; ++cy)
+            for (int cx = cr[0]; cx <= cr[3]; ++cx) ++cnt[cell_index(cx, cy, cz)];
+      }
+#pragma omp barrier
+      // Counting sort of (cell, grain), the prefix over cells split between the threads: within
+      // a cell, thread t's entries follow those of the threads before it, so grains enter each
+      // cell in increasing index. cnt[c] becomes the thread's next slot in cell c.
+      const std::size_t c0 = n_cells * std::size_t(tid) / std::size_t(nt);
+      const std::size_t c1 = n_cells * std::size_t(tid + 1) / std::size_t(nt);
+      std::size_t in_range = 0;
+      for (std::size_t c = c0; c < c1; ++c)
+        for (int t = 0; t < nt; ++t) in_range += thread_cell_count[std::size_t(t)][c];
+      mine.cell_entries = in_range;
+#pragma omp barrier
+      std::size_t at = 0;
+      for (int t = 0; t < tid; ++t) at += part[std::size_t(t)].cell_entries;
+      for (std::size_t c = c0; c < c1; ++c) {
+        cell_start[c] = std::uint32_t(at);
+        for (int t = 0; t < nt; ++t) {
+          std::uint32_t& k = thread_cell_count[std::size_t(t)][c];
+          const std::uint32_t here = k;
+          k = std::uint32_t(at);
+          at += here;
+        }
+      }
+      if (tid == nt - 1) cell_start[n_cells] = std::uint32_t(at);
+#pragma omp barrier
+#pragma omp single
+      cell_grains.resize(cell_start[n_cells]);
+      for (std::size_t i = b0; i < b1; ++i) {
+        if (state[i] == GrainState::removed) continue;
+        const auto& cr = cell_range[i];
+        for (int cz = cr[2]; cz <= cr[5]; ++cz)
+          for (int cy = cr[1]; cy <= cr[4]; ++cy)
+            for (int cx = cr[0]; cx <= cr[3]; ++cx)
+              cell_grains[cnt[cell_index(cx, cy, cz)]++] = std::uint32_t(i);
+      }
+#pragma omp barrier
+
+      // Candidate pairs per grain of the block, into the thread's buffer (so concatenating the
+      // buffers in thread order gives the list sorted by i whatever the thread count).
+      std::vector<std::uint32_t>& buf = thread_pairs[std::size_t(tid)];
+      std::uint32_t* const counts = list.start.data();  // counts[i + 1], prefix-summed below
+      std::size_t used = 0;  // buf[0, used) holds this thread's candidates; the rest is room
+      for (std::size_t i = b0; i < b1; ++i) {
+        counts[i + 1] = 0;
+        if (state[i] == GrainState::removed) continue;
+        const bool frozen_i = state[i] == GrainState::frozen;
+        const auto& cr = cell_range[i];
+        const Vec3 pi = pos[i];
+        const double cut_i = r[i] + skin_m;
+        const std::size_t first = used;
+        for (int cz = cr[2]; cz <= cr[5]; ++cz)
+          for (int cy = cr[1]; cy <= cr[4]; ++cy)
+            for (int cx = cr[0]; cx <= cr[3]; ++cx) {
+              const std::size_t c = cell_index(cx, cy, cz);
+              const std::uint32_t* const cell_end = cell_grains.data() + cell_start[c + 1];
+              // Grains enter a cell in increasing index: those after i start here.
+              const std::uint32_t* q = std::upper_bound(
+                  static_cast<const std::uint32_t*>(cell_grains.data()) + cell_start[c], cell_end,
+                  std::uint32_t(i));
+              if (buf.size() < used + std::size_t(cell_end - q))
+                buf.resize(std::max(2 * buf.size(), used + std::size_t(cell_end - q)));
+              std::uint32_t* const out = buf.data();
+              // Branch-free: every test is evaluated and the candidate kept or overwritten
+              // (the tests' outcomes are close to random, so branches would mispredict).
+              for (; q < cell_end; ++q) {
+                const std::uint32_t j = *q;
+                const auto& dj = cell_range[j];
+                const double dx = pos[j].x() - pi.x(), dy = pos[j].y() - pi.y(),
+                             dz = pos[j].z() - pi.z();
+                const double cut = cut_i + r[j];
+                // Only in the first cell both boxes share (no duplicates); two frozen grains
+                // never interact.
+                const bool keep = (dx * dx + dy * dy + dz * dz < cut * cut) &
+                                  (std::max(cr[0], dj[0]) == cx) & (std::max(cr[1], dj[1]) == cy) &
+                                  (std::max(cr[2], dj[2]) == cz) &
+                                  !(frozen_i & (state[j] == GrainState::frozen));
+                out[used] = j;
+                used += keep ? 1 : 0;
+              }
+            }
+        std::sort(buf.begin() + std::ptrdiff_t(first), buf.begin() + std::ptrdiff_t(used));
+        counts[i + 1] = std::uint32_t(used - first);
+      }
+      mine.pairs = used;
+      // The block's prefix sum, offset by the pairs of the blocks before it.
+#pragma omp barrier
+      std::size_t offset = 0;
+      for (int t = 0; t < tid; ++t) offset += part[std::size_t(t)].pairs;
+      {
+        std::uint32_t run = std::uint32_t(offset);
+        for (std::size_t i = b0; i < b1; ++i) {
+          run += counts[i + 1];
+          counts[i + 1] = run;
+        }
+      }
+#pragma omp single
+      {
+        std::size_t m_pairs = 0;
+        for (const Extent& e : part) m_pairs += e.pairs;
+        // Only growth is initialised here; every entry is written below.
+        list.i.resize(m_pairs);
+        list.j.resize(m_pairs);
+        list.s.resize(m_pairs);
+        list.theta_r.resize(m_pairs);
+        list.theta_t.resize(m_pairs);
+        list.touching.resize(m_pairs);
+      }  // implicit barrier (and list.start complete)
+      const std::size_t k0 = offset, k1 = offset + used;
+      std::copy(buf.begin(), buf.begin() + std::ptrdiff_t(used),
+                list.j.begin() + std::ptrdiff_t(k0));
+      std::fill(list.s.begin() + std::ptrdiff_t(k0), list.s.begin() + std::ptrdiff_t(k1),
+                Vec3::Zero());
+      std::fill(list.theta_r.begin() + std::ptrdiff_t(k0),
+                list.theta_r.begin() + std::ptrdiff_t(k1), Vec3::Zero());
+      std::fill(list.theta_t.begin() + std::ptrdiff_t(k0),
+                list.theta_t.begin() + std::ptrdiff_t(k1), 0.0);
+      std::fill(list.touching.begin() + std::ptrdiff_t(k0),
+                list.touching.begin() + std::ptrdiff_t(k1), std::uint8_t(0));
+      for (std::size_t i = b0; i < b1; ++i)
+        std::fill(list.i.begin() + list.start[i], list.i.begin() + list.start[i + 1],
+                  std::uint32_t(i));
+      // Carry the history of the block's pairs that were in the old list (both sorted by j
+      // within i).
+      if (old_in && old_in->size() > 0) {
+        const PairList& o = *old_in;
+        const std::size_t n_old = o.start.size() - 1;
+        for (std::size_t i = b0; i < std::min(b1, n_old); ++i) {
+          std::uint32_t a = o.start[i];
+          const std::uint32_t a1 = o.start[i + 1];
+          for (std::uint32_t k = list.start[i]; k < list.start[i + 1] && a < a1; ++k) {
+            while (a < a1 && o.j[a] < list.j[k]) ++a;
+            if (a < a1 && o.j[a] == list.j[k]) {
+              list.s[k] = o.s[a];
+              list.theta_r[k] = o.theta_r[a];
+              list.theta_t[k] = o.theta_t[a];
+              list.touching[k] = o.touching[a];
             }
           }
-      std::sort(buf.begin() + std::ptrdiff_t(first), buf.begin() + std::ptrdiff_t(used));
-      counts[i + 1] = std::uint32_t(used - first);
-    }
-    buf.resize(used);
-  }
-  for (std::size_t i = 0; i < n; ++i) list.start[i + 1] += list.start[i];
-  const std::size_t m_pairs = list.start[n];
-  list.resize_pairs(m_pairs);
-  {
-    std::size_t at = 0;
-    for (int t = 0; t < n_threads; ++t) {
-      std::copy(thread_pairs[std::size_t(t)].begin(), thread_pairs[std::size_t(t)].end(),
-                list.j.begin() + std::ptrdiff_t(at));
-      at += thread_pairs[std::size_t(t)].size();
-    }
-    for (std::size_t i = 0; i < n; ++i)
-      std::fill(list.i.begin() + list.start[i], list.i.begin() + list.start[i + 1],
-                std::uint32_t(i));
-  }
-  // Carry the history of pairs that were in the old list (both sorted by j within i).
-  if (old_in && old_in->size() > 0) {
-    const PairList& o = *old_in;
-    const std::size_t n_old = o.start.size() - 1;
-    const std::int64_t nn = std::int64_t(std::min(n, n_old));
-#pragma omp parallel for num_threads(n_threads) schedule(static) if (nn >= kParallelMin)
-    for (std::int64_t ii = 0; ii < nn; ++ii) {
-      const std::size_t i = std::size_t(ii);
-      std::uint32_t a = o.start[i];
-      const std::uint32_t a1 = o.start[i + 1];
-      for (std::uint32_t k = list.start[i]; k < list.start[i + 1] && a < a1; ++k) {
-        while (a < a1 && o.j[a] < list.j[k]) ++a;
-        if (a < a1 && o.j[a] == list.j[k]) {
-          list.s[k] = o.s[a];
-          list.theta_r[k] = o.theta_r[a];
-          list.theta_t[k] = o.theta_t[a];
-          list.touching[k] = o.touching[a];
         }
       }
     }
+  }
+  if (empty) {
+    std::fill(list.start.begin(), list.start.end(), 0u);
+    list.i.clear();
+    list.j.clear();
+    list.s.clear();
+    list.theta_r.clear();
+    list.theta_t.clear();
+    list.touching.clear();
   }
   build_wall_candidates(pos);
 }

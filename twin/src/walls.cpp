@@ -70,44 +70,66 @@ void Engine::Impl::build_wall_candidates(const std::vector<Vec3>& pos) {
   // The previous slots stay in wall_slots_old (both buffers keep their capacity: no allocation
   // per rebuild once the near set has stopped growing).
   wall_slots_old.swap(wall_slots);
-  const std::vector<std::int32_t>& old_block = wall_block;
-  std::vector<std::uint8_t>& near = wall_near_flag;
-  near.assign(n, 0);
-  const std::int64_t nn = std::int64_t(n);
-#pragma omp parallel for num_threads(threads) schedule(static) if (nn >= kParallelMin)
-  for (std::int64_t ii = 0; ii < nn; ++ii) {
-    const std::size_t i = std::size_t(ii);
-    const WallSlot* old =
-        old_block[i] < 0 ? nullptr : &wall_slots_old[std::size_t(old_block[i]) * kWallSlots];
-    bool is_near = false;  // never drop a history
-    if (old)
-      for (int q = 0; q < kWallSlots; ++q) is_near = is_near || old[q].wall >= 0;
-    is_near = is_near || (def.plate.enabled && state[i] == GrainState::active);
-    if (!is_near && state[i] == GrainState::active) {
-      for (const PlaneWallDef& pw : def.planes) {
-        if (pw.normal_B.dot(pos[i] - pw.point_B) < r[i] + margin) {
-          is_near = true;
-          break;
+  // One parallel region, each thread on a contiguous block of grains: flags, then its share of
+  // wall_near (the blocks' counts prefix-summed, so wall_near stays in increasing grain order),
+  // slots and wall_block. The serial compaction and slot fill had been as slow as the flag pass
+  // at 2 threads.
+  const int nt_want = std::int64_t(n) >= kParallelMin ? std::max(1, threads) : 1;
+  std::vector<std::size_t> near_count(std::size_t(nt_want) + 1, 0);
+  wall_near_flag.resize(n);
+  std::vector<std::int32_t>& block = wall_block;  // read as the old blocks, then overwritten
+  block.resize(n, -1);
+#pragma omp parallel num_threads(nt_want)
+  {
+    const int tid = omp_get_thread_num();
+    const int nt = omp_get_num_threads();
+    const std::size_t b0 = n * std::size_t(tid) / std::size_t(nt);
+    const std::size_t b1 = n * std::size_t(tid + 1) / std::size_t(nt);
+    std::size_t mine = 0;
+    for (std::size_t i = b0; i < b1; ++i) {
+      const WallSlot* old =
+          block[i] < 0 ? nullptr : &wall_slots_old[std::size_t(block[i]) * kWallSlots];
+      bool is_near = false;  // never drop a history
+      if (old)
+        for (int q = 0; q < kWallSlots; ++q) is_near = is_near || old[q].wall >= 0;
+      is_near = is_near || (def.plate.enabled && state[i] == GrainState::active);
+      if (!is_near && state[i] == GrainState::active) {
+        for (const PlaneWallDef& pw : def.planes) {
+          if (pw.normal_B.dot(pos[i] - pw.point_B) < r[i] + margin) {
+            is_near = true;
+            break;
+          }
         }
       }
+      wall_near_flag[i] = is_near ? 1 : 0;
+      mine += is_near ? 1 : 0;
     }
-    near[i] = is_near ? 1 : 0;
+    near_count[std::size_t(tid) + 1] = mine;
+#pragma omp barrier
+#pragma omp single
+    {
+      for (int t = 0; t < nt; ++t) near_count[std::size_t(t) + 1] += near_count[std::size_t(t)];
+      wall_near.resize(near_count[std::size_t(nt)]);
+      // Only growth is initialised here; every slot is written below.
+      wall_slots.resize(wall_near.size() * kWallSlots);
+    }  // implicit barrier
+    std::size_t kk = near_count[std::size_t(tid)];
+    for (std::size_t i = b0; i < b1; ++i) {
+      const std::int32_t old_kk = block[i];
+      if (!wall_near_flag[i]) {
+        block[i] = -1;
+        continue;
+      }
+      wall_near[kk] = std::uint32_t(i);
+      WallSlot* const slots = &wall_slots[kk * kWallSlots];
+      if (old_kk >= 0)
+        std::copy_n(&wall_slots_old[std::size_t(old_kk) * kWallSlots], kWallSlots, slots);
+      else
+        std::fill_n(slots, kWallSlots, WallSlot{});
+      block[i] = std::int32_t(kk);
+      ++kk;
+    }
   }
-  wall_near.clear();
-  for (std::size_t i = 0; i < n; ++i)
-    if (near[i]) wall_near.push_back(std::uint32_t(i));
-  wall_slots.assign(wall_near.size() * kWallSlots, WallSlot{});
-  const std::int64_t n_near = std::int64_t(wall_near.size());
-#pragma omp parallel for num_threads(threads) schedule(static) if (n_near >= kParallelMin)
-  for (std::int64_t kk = 0; kk < n_near; ++kk) {
-    const std::size_t i = wall_near[std::size_t(kk)];
-    if (old_block[i] >= 0)
-      std::copy_n(&wall_slots_old[std::size_t(old_block[i]) * kWallSlots], kWallSlots,
-                  &wall_slots[std::size_t(kk) * kWallSlots]);
-  }
-  wall_block.assign(n, -1);
-  for (std::size_t kk = 0; kk < wall_near.size(); ++kk)
-    wall_block[wall_near[kk]] = std::int32_t(kk);
 }
 
 WallStep Engine::Impl::wall_step_begin() {
@@ -134,8 +156,10 @@ std::size_t Engine::Impl::wall_near_begin(std::size_t grain) const {
 }
 
 // The wall contacts of wall_near entries [kk0, kk1): each entry is one grain, whose forces and
-// slots only this call touches. Returns the number of contacts.
-std::size_t Engine::Impl::wall_range(const WallStep& ws, std::size_t kk0, std::size_t kk1) {
+// slots only this call touches. Returns the number of contacts; appends the entries in contact
+// to hits (in increasing kk).
+std::size_t Engine::Impl::wall_range(const WallStep& ws, std::size_t kk0, std::size_t kk1,
+                                     std::vector<std::uint32_t>& hits) {
   const std::size_t n_planes = def.planes.size();
   const detail::ContactFlags fl{def.contact.law == NormalLaw::hertz, def.contact.tangential,
                                 def.contact.rolling, def.contact.twisting, def.contact.cohesion};
@@ -243,6 +267,7 @@ std::size_t Engine::Impl::wall_range(const WallStep& ws, std::size_t kk0, std::s
       if (used[q]) mask |= std::uint8_t(1u << q);
     }
     wall_used[kk] = mask;
+    if (mask) hits.push_back(std::uint32_t(kk));
   }
   return contacts;
 }
@@ -271,35 +296,33 @@ void Engine::Impl::reduce_wall_outputs() {
   plate_force.setZero();
   const std::size_t n_planes = def.planes.size();
   const bool any_taxels = !def.taxels.empty();
-  // Serial and in grain order (wall_near is sorted): wall sums are bit-identical for any thread
-  // count.
-  // wall_used says which slots hold a contact, so the slots of grains touching nothing are not
-  // read at all.
-  for (std::size_t q = 0; q < wall_slots.size(); ++q) {
-    if (q % kWallSlots == 0 && wall_used[q / kWallSlots] == 0) {
-      q += kWallSlots - 1;
-      continue;
-    }
-    if (!(wall_used[q / kWallSlots] & (1u << (q % kWallSlots)))) continue;
-    const WallSlot& sl = wall_slots[q];
-    if (sl.wall < 0) continue;
-    const Vec3 on_wall = -sl.force_B;
-    if (std::size_t(sl.wall) == n_planes) {
-      plate_force += on_wall;
-      continue;
-    }
-    plane_force[std::size_t(sl.wall)] += on_wall;
-    if (!any_taxels) continue;
-    for (int k : taxels_of_plane[std::size_t(sl.wall)]) {
-      const TaxelDef& tx = def.taxels[std::size_t(k)];
-      if (!in_square(sl.point_B - tx.centre_B, tx.normal_B, tx.size_m)) continue;
-      TaxelForce& tf = taxel_force[std::size_t(k)];
-      tf.fn_n += -on_wall.dot(tx.normal_B);  // compression: the wall is pushed outwards
-      tf.fs1_n += on_wall.dot(tx.shear1_B);
-      tf.fs2_n += on_wall.dot(tx.shear2_B);
-      break;
-    }
-  }
+  // Serial and in grain order (wall_near is sorted, and the threads' hit lists cover increasing
+  // ranges of it): wall sums are bit-identical for any thread count. Only the entries in contact
+  // are visited (a scan of wall_used over every near grain had been 3 % of a 2-thread step).
+  for (std::size_t t = 0; t < wall_hits_used; ++t)
+    for (const std::uint32_t kk : wall_hits[t])
+      for (int qq = 0; qq < kWallSlots; ++qq) {
+        if (!(wall_used[kk] & (1u << qq))) continue;
+        const std::size_t q = std::size_t(kk) * kWallSlots + std::size_t(qq);
+        const WallSlot& sl = wall_slots[q];
+        if (sl.wall < 0) continue;
+        const Vec3 on_wall = -sl.force_B;
+        if (std::size_t(sl.wall) == n_planes) {
+          plate_force += on_wall;
+          continue;
+        }
+        plane_force[std::size_t(sl.wall)] += on_wall;
+        if (!any_taxels) continue;
+        for (int k : taxels_of_plane[std::size_t(sl.wall)]) {
+          const TaxelDef& tx = def.taxels[std::size_t(k)];
+          if (!in_square(sl.point_B - tx.centre_B, tx.normal_B, tx.size_m)) continue;
+          TaxelForce& tf = taxel_force[std::size_t(k)];
+          tf.fn_n += -on_wall.dot(tx.normal_B);  // compression: the wall is pushed outwards
+          tf.fs1_n += on_wall.dot(tx.shear1_B);
+          tf.fs2_n += on_wall.dot(tx.shear2_B);
+          break;
+        }
+      }
 }
 
 }  // namespace aosat::twin
