@@ -49,10 +49,13 @@ lmp_run() {  # np data model force steps
   grep -m1 "^Loop time" "$WORK/log.lmp" | awk -v rss="$(cat "$WORK/time.txt")" '{print $12 * $9 / $4, rss}'
 }
 
-# One twin run; prints "rate rss_kib".
+# One twin run; prints "rate rss_kib". With 2 threads they are bound one per core, as mpirun
+# binds LAMMPS's ranks (Open MPI's default for 2 ranks, --report-bindings shows it); 1-thread runs
+# are left unbound like the serial LAMMPS run.
 twin_run() {  # threads data model force steps
-  local th=$1 data=$2 model=$3 force=$4 steps=$5 line
-  line=$(OMP_NUM_THREADS=$th "$BENCH" --data "$WORK/data/$data.data" --model "$model" \
+  local th=$1 data=$2 model=$3 force=$4 steps=$5 line bind=()
+  [ "$th" -gt 1 ] && bind=(env OMP_PROC_BIND=true OMP_PLACES=cores)
+  line=$(OMP_NUM_THREADS=$th "${bind[@]}" "$BENCH" --data "$WORK/data/$data.data" --model "$model" \
     --force "$force" --steps "$steps" --threads "$th" | grep '^RESULT') || { echo "0 0"; return; }
   echo "$(echo "$line" | sed -E 's/.*psteps_per_s=([^ ]+).*/\1/') $(echo "$line" | sed -E 's/.*rss_kib=([^ ]+).*/\1/')"
 }

@@ -71,8 +71,14 @@ void Engine::Impl::build_neighbour_list(const std::vector<Vec3>& pos, const Pair
   {
     const int tid = omp_get_thread_num();
     const int nt = omp_get_num_threads();
-    const std::size_t b0 = n * std::size_t(tid) / std::size_t(nt);
-    const std::size_t b1 = n * std::size_t(tid + 1) / std::size_t(nt);
+    // The blocks of the pair pass when they fit (its cost, like the build's, follows the
+    // candidate pairs), so a thread builds the part of the list it will read every step and the
+    // list's cache lines start out on its core.
+    const bool follow = split_pairs.size() == std::size_t(nt) + 1 && split_pairs.back() == n;
+    const std::size_t b0 =
+        follow ? split_pairs[std::size_t(tid)] : n * std::size_t(tid) / std::size_t(nt);
+    const std::size_t b1 =
+        follow ? split_pairs[std::size_t(tid) + 1] : n * std::size_t(tid + 1) / std::size_t(nt);
     Extent& mine = part[std::size_t(tid)];
     for (std::size_t i = b0; i < b1; ++i) {
       x_ref[i] = pos[i];
