@@ -6,6 +6,7 @@ set(AOSAT_TWIN_CORE_SOURCES
   ${CMAKE_CURRENT_LIST_DIR}/src/contact_kernels.cpp
   ${CMAKE_CURRENT_LIST_DIR}/src/chamber.cpp
   ${CMAKE_CURRENT_LIST_DIR}/src/engine.cpp
+  ${CMAKE_CURRENT_LIST_DIR}/src/kick.cpp
   ${CMAKE_CURRENT_LIST_DIR}/src/pair_forces.cpp
   ${CMAKE_CURRENT_LIST_DIR}/src/pair_batch.cpp
   ${CMAKE_CURRENT_LIST_DIR}/src/neighbour_list.cpp
@@ -24,7 +25,7 @@ else()
   # check and usable stack traces.
   set_source_files_properties(${AOSAT_TWIN_CORE_SOURCES} PROPERTIES COMPILE_OPTIONS "-O1")
 endif()
-# The batched contact law (pair_batch.hpp) without FMA contraction, in every build: vector and
+# The batched contact law (pair_batch.hpp) and the kick (kick.hpp) without FMA contraction, in every build: vector and
 # scalar lanes then round alike, so a contact's forces do not depend on its place in a batch.
-set_property(SOURCE ${CMAKE_CURRENT_LIST_DIR}/src/pair_batch.cpp APPEND PROPERTY COMPILE_OPTIONS
-  "-ffp-contract=off;-fno-trapping-math")
+set_property(SOURCE ${CMAKE_CURRENT_LIST_DIR}/src/pair_batch.cpp ${CMAKE_CURRENT_LIST_DIR}/src/kick.cpp
+  APPEND PROPERTY COMPILE_OPTIONS "-ffp-contract=off;-fno-trapping-math")

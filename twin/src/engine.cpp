@@ -14,6 +14,7 @@
 
 #include "aosat/twin/contact_kernels.hpp"
 #include "engine_impl.hpp"
+#include "kick.hpp"
 #include "rotating_frame.hpp"
 
 namespace aosat::twin {
@@ -318,60 +319,33 @@ KickStep Engine::Impl::kick_step(double h, bool close, bool open) const {
   return k;
 }
 
-// Kicks grains [i0, i1); moved |= a grain left half the skin.
-void Engine::Impl::kick_range(const KickStep& k_in, std::size_t i0, std::size_t i1, int& moved) {
-  // A local copy: through the reference, every store to a grain array could alias the rotation
-  // matrices, and the compiler reloaded all 18 entries for every grain.
-  const KickStep k = k_in;
-  const double h = k.h, hh = 0.5 * k.h;
-  Vec3* const xs = x.data();
-  Vec3* const vs = v.data();
-  Vec3* const ws = w.data();
-  Vec3* const vps = vp.data();
-  Vec3* const wps = wp.data();
-  double* const vp_speeds = vp_speed.data();
-  const Vec3* const fs = f.data();
-  const Vec3* const taus = tau.data();
-  const Vec3* const xrefs = x_ref.data();
-  const double* const inv_ms = inv_m.data();
-  const double* const inv_is = inv_i.data();
-  const GrainState* const states = state.data();
-  for (std::size_t i = i0; i < i1; ++i) {
-    if (states[i] != GrainState::active) continue;
-    Vec3 vi = vs[i], wi = ws[i];
-    const Vec3 xi = xs[i];
-    Vec3 a = fs[i] * inv_ms[i];
-    Vec3 alpha = taus[i] * inv_is[i];
-    if (k.uniform) a += k.g_uniform;
-    if (k.spinning) {
-      a += detail::frame_acceleration(k.om, k.omd, xi);
-      alpha -= k.omd;
+// Kicks grains [i0, i1); moved |= a grain left half the skin. The arithmetic is kick.cpp's
+// (vectorised across grains).
+void Engine::Impl::kick_range(const KickStep& k, std::size_t i0, std::size_t i1, int& moved) {
+  static_assert(sizeof(Vec3) == 3 * sizeof(double) && sizeof(GrainState) == 1);
+  if (i0 >= i1) return;
+  detail::KickConstants c;
+  for (int q = 0; q < 3; ++q) {
+    c.om[q] = k.om[q];
+    c.omd[q] = k.omd[q];
+    c.g[q] = k.g_uniform[q];
+    for (int col = 0; col < 3; ++col) {
+      c.rot_v[3 * q + col] = k.rot_v(q, col);
+      c.rot_w[3 * q + col] = k.rot_w(q, col);
     }
-    // Strang split when spinning: half kick, exact rotation (Coriolis / frame spin), half kick.
-    const auto half_kick = [&]() __attribute__((always_inline)) {
-      if (k.spinning) {
-        vi = k.rot_v * (vi + hh * a) + hh * a;
-        wi = k.rot_w * (wi + hh * alpha) + hh * alpha;
-      } else {
-        vi += h * a;
-        wi += h * alpha;
-      }
-    };
-    if (k.close) half_kick();
-    if (k.open) {
-      const Vec3 v0 = vi, w0 = wi;
-      half_kick();
-      const Vec3 vpi = 2.0 * vi - v0;
-      vps[i] = vpi;
-      wps[i] = 2.0 * wi - w0;
-      const Vec3 xn = xi + (2.0 * h) * vi;
-      xs[i] = xn;
-      if ((xn - xrefs[i]).squaredNorm() > k.lim2) moved = 1;
-      vp_speeds[i] = vpi.norm();
-    }
-    vs[i] = vi;
-    ws[i] = wi;
   }
+  c.h = k.h;
+  c.lim2 = k.lim2;
+  c.spinning = k.spinning;
+  c.uniform = k.uniform;
+  c.close = k.close;
+  c.open = k.open;
+  const detail::KickArrays arrays{
+      x.data()->data(),  v.data()->data(),   w.data()->data(),
+      vp.data()->data(), wp.data()->data(),  vp_speed.data(),
+      f.data()->data(),  tau.data()->data(), x_ref.data()->data(),
+      inv_m.data(),      inv_i.data(),       reinterpret_cast<const std::uint8_t*>(state.data())};
+  moved |= detail::kick_grains(arrays, c, i0, i1);
 }
 
 bool Engine::Impl::kick(double h, bool close, bool open) {
