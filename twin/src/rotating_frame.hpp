@@ -6,7 +6,8 @@
 // The velocity-dependent terms (-2 omega x v, -omega x w) are rotations: they are applied as
 // exact rotations of v and w (angle 2|omega|h and |omega|h), so they do no work, and the
 // position-dependent terms as kicks, in a symmetric (Strang) split that keeps the leapfrog
-// second order (docs/twin_physics.md, "Rotating frame").
+// second order (docs/twin_physics.md, "Rotating frame"). The position-dependent kick itself is
+// written per component in kick.cpp (vectorised across grains).
 #pragma once
 
 #include <Eigen/Core>
@@ -14,13 +15,6 @@
 #include <cmath>
 
 namespace aosat::twin::detail {
-
-// Centrifugal plus Euler acceleration at r_B.
-inline Eigen::Vector3d frame_acceleration(const Eigen::Vector3d& omega,
-                                          const Eigen::Vector3d& omega_dot,
-                                          const Eigen::Vector3d& r_B) {
-  return -omega.cross(omega.cross(r_B)) - omega_dot.cross(r_B);
-}
 
 // The solution operator of dv/dt = -k omega x v over h: rotation of v about omega by -k|omega|h.
 inline Eigen::Matrix3d frame_rotation(const Eigen::Vector3d& omega, double k_times_h) {
