@@ -49,6 +49,11 @@ constexpr std::uint64_t kBlockGrainWeight = 2;
 
 // The j side of one touching pair (i, j), kept until the grains' own sums are done.
 struct PairSideJ {
+  // Constructors instead of an aggregate: value-initialising resize() zeroed every new entry
+  // (a memset per batch, 7 % of the instructions on the jammed bed) before it was overwritten.
+  PairSideJ() {}  // NOLINT: leaves the members uninitialised on purpose
+  PairSideJ(std::uint32_t j_in, const Vec3& force_in, const Vec3& torque_in)
+      : j(j_in), force(force_in), torque(torque_in) {}
   std::uint32_t j;
   Vec3 force;   // on j
   Vec3 torque;  // on j
