@@ -67,6 +67,7 @@ max() { awk -v a="$1" -v b="$2" 'BEGIN{print (b > a) ? b : a}'; }
   echo "# $(date -u '+%Y-%m-%d %H:%M UTC'), $(nproc) cores, load average at start: $(cut -d' ' -f1-3 /proc/loadavg)"
   echo "# particle-steps/s (best of $REPEAT, LAMMPS and twin runs interleaved); steps: 20k grains $STEPS20K, 100k grains $STEPS100K"
   echo "# 'uniform' = LAMMPS fix gravity, twin EngineDef::uniform_acceleration_B_m_s2; 'rotframe' = spin about x, floor 0.30 m from the axis"
+  echo "# 2-thread twin runs bound one thread per core (OMP_PROC_BIND=true OMP_PLACES=cores), as mpirun binds LAMMPS's 2 ranks"
   echo "# twin grains Z-ordered once at load (GrainSample::sort_spatially; LAMMPS sorts atoms by default, atom_modify sort)"
   echo "# goals: twin/LAMMPS >= 1.5 per core on every row, twin 2-thread speed-up >= 1.8, memory/grain <= LAMMPS"
   printf "%-10s %-6s %-8s | %9s %9s %6s | %9s %9s %6s | %7s | %8s %8s\n" scene model field \
