@@ -80,15 +80,20 @@ void Engine::Impl::build_neighbour_list(const std::vector<Vec3>& pos, const Pair
     const std::size_t b1 =
         follow ? split_pairs[std::size_t(tid) + 1] : n * std::size_t(tid + 1) / std::size_t(nt);
     Extent& mine = part[std::size_t(tid)];
-    for (std::size_t i = b0; i < b1; ++i) {
-      x_ref[i] = pos[i];
-      if (state[i] == GrainState::removed) continue;
-      mine.r_min = std::min(mine.r_min, r[i]);
-      mine.r_sum += r[i];
-      ++mine.count;
-      // r[i] only here; the skin's half is added below, once the smallest radius is known.
-      mine.lo = mine.lo.cwiseMin(pos[i] - Vec3::Constant(r[i]));
-      mine.hi = mine.hi.cwiseMax(pos[i] + Vec3::Constant(r[i]));
+    {
+      // Summed in a local: the threads' entries of `part` share cache lines.
+      Extent e;
+      for (std::size_t i = b0; i < b1; ++i) {
+        x_ref[i] = pos[i];
+        if (state[i] == GrainState::removed) continue;
+        e.r_min = std::min(e.r_min, r[i]);
+        e.r_sum += r[i];
+        ++e.count;
+        // r[i] only here; the skin's half is added below, once the smallest radius is known.
+        e.lo = e.lo.cwiseMin(pos[i] - Vec3::Constant(r[i]));
+        e.hi = e.hi.cwiseMax(pos[i] + Vec3::Constant(r[i]));
+      }
+      mine = e;
     }
 #pragma omp barrier
 #pragma omp single
