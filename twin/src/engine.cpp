@@ -14,7 +14,6 @@
 
 #include "aosat/twin/contact_kernels.hpp"
 #include "engine_impl.hpp"
-#include "kick.hpp"
 #include "rotating_frame.hpp"
 
 namespace aosat::twin {
@@ -305,13 +304,22 @@ void Engine::Impl::update_vp_speed() {
 KickStep Engine::Impl::kick_step(double h, bool close, bool open) const {
   KickStep k;
   const SpinSample spin = def.spin.at(t);
-  k.om = spin.omega_BN_B_rad_s;
-  k.omd = spin.omega_dot_BN_B_rad_s2;
-  k.rot_v = def.coriolis ? detail::frame_rotation(k.om, 2.0 * h) : Eigen::Matrix3d::Identity();
-  k.rot_w = detail::frame_rotation(k.om, h);
-  k.spinning = k.om.squaredNorm() > 0.0 || k.omd.squaredNorm() > 0.0;
-  k.g_uniform = def.uniform_acceleration_B_m_s2;
-  k.uniform = k.g_uniform.squaredNorm() > 0.0;
+  const Vec3 om = spin.omega_BN_B_rad_s, omd = spin.omega_dot_BN_B_rad_s2;
+  const Vec3 g = def.uniform_acceleration_B_m_s2;
+  const Eigen::Matrix3d rot_v =
+      def.coriolis ? detail::frame_rotation(om, 2.0 * h) : Eigen::Matrix3d::Identity();
+  const Eigen::Matrix3d rot_w = detail::frame_rotation(om, h);
+  for (int q = 0; q < 3; ++q) {
+    k.om[q] = om[q];
+    k.omd[q] = omd[q];
+    k.g[q] = g[q];
+    for (int col = 0; col < 3; ++col) {  // row-major
+      k.rot_v[3 * q + col] = rot_v(q, col);
+      k.rot_w[3 * q + col] = rot_w(q, col);
+    }
+  }
+  k.spinning = om.squaredNorm() > 0.0 || omd.squaredNorm() > 0.0;
+  k.uniform = g.squaredNorm() > 0.0;
   k.h = h;
   k.lim2 = 0.25 * skin_m * skin_m;
   k.close = close;
@@ -324,28 +332,12 @@ KickStep Engine::Impl::kick_step(double h, bool close, bool open) const {
 void Engine::Impl::kick_range(const KickStep& k, std::size_t i0, std::size_t i1, int& moved) {
   static_assert(sizeof(Vec3) == 3 * sizeof(double) && sizeof(GrainState) == 1);
   if (i0 >= i1) return;
-  detail::KickConstants c;
-  for (int q = 0; q < 3; ++q) {
-    c.om[q] = k.om[q];
-    c.omd[q] = k.omd[q];
-    c.g[q] = k.g_uniform[q];
-    for (int col = 0; col < 3; ++col) {
-      c.rot_v[3 * q + col] = k.rot_v(q, col);
-      c.rot_w[3 * q + col] = k.rot_w(q, col);
-    }
-  }
-  c.h = k.h;
-  c.lim2 = k.lim2;
-  c.spinning = k.spinning;
-  c.uniform = k.uniform;
-  c.close = k.close;
-  c.open = k.open;
   const detail::KickArrays arrays{
       x.data()->data(),  v.data()->data(),   w.data()->data(),
       vp.data()->data(), wp.data()->data(),  vp_speed.data(),
       f.data()->data(),  tau.data()->data(), x_ref.data()->data(),
       inv_m.data(),      inv_i.data(),       reinterpret_cast<const std::uint8_t*>(state.data())};
-  moved |= detail::kick_grains(arrays, c, i0, i1);
+  moved |= detail::kick_grains(arrays, k, i0, i1);
 }
 
 bool Engine::Impl::kick(double h, bool close, bool open) {

@@ -10,6 +10,7 @@
 #include <vector>
 
 #include "aosat/twin/engine.hpp"
+#include "kick.hpp"
 #include "pair_batch.hpp"
 
 namespace aosat::twin {
@@ -46,6 +47,14 @@ constexpr int kWallSlots = 4;  // a corner (3 planes) plus the plate
 constexpr std::int64_t kParallelMin = 2048;
 // Cost of integrating one grain, in units of one candidate pair's distance check (block_begin).
 constexpr std::uint64_t kBlockGrainWeight = 2;
+// Thread tid's block [first, second) of n grains out of nt: split's when it was made for nt
+// threads and n grains, else an even split (a parallel region may run before the splits exist).
+inline std::pair<std::size_t, std::size_t> thread_block(const std::vector<std::size_t>& split,
+                                                        std::size_t n, int tid, int nt) {
+  const std::size_t t = std::size_t(tid);
+  if (split.size() == std::size_t(nt) + 1 && split.back() == n) return {split[t], split[t + 1]};
+  return {n * t / std::size_t(nt), n * (t + 1) / std::size_t(nt)};
+}
 
 // The j side of one touching pair (i, j), kept until the grains' own sums are done.
 struct PairSideJ {
@@ -68,6 +77,16 @@ struct PairList {
   std::vector<double> theta_t;
   std::vector<std::uint8_t> touching;  // 1 while the pair overlaps (history is live)
   std::size_t size() const { return j.size(); }
+  // m pairs whose every entry the caller writes: only growth is initialised (the neighbour
+  // build fills the entries in parallel).
+  void resize_for_overwrite(std::size_t m) {
+    i.resize(m);
+    j.resize(m);
+    s.resize(m);
+    theta_r.resize(m);
+    theta_t.resize(m);
+    touching.resize(m);
+  }
   void resize_pairs(std::size_t m) {
     i.resize(m);
     j.resize(m);
@@ -78,13 +97,8 @@ struct PairList {
   }
 };
 
-// What the kick of one step needs, computed once (Engine::Impl::kick_step).
-struct KickStep {
-  Vec3 om, omd, g_uniform;  // spin, its derivative (B), uniform field
-  Eigen::Matrix3d rot_v, rot_w;
-  bool spinning = false, uniform = false, close = false, open = false;
-  double h = 0.0, lim2 = 0.0;  // half step; (skin / 2)^2
-};
+// What the kick of one step needs, computed once (Engine::Impl::kick_step): kick.hpp's constants.
+using KickStep = detail::KickConstants;
 
 // The walls' state this step (Engine::Impl::wall_step_begin).
 struct WallStep {

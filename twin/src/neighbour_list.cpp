@@ -65,7 +65,7 @@ void Engine::Impl::build_neighbour_list(const std::vector<Vec3>& pos, const Pair
   double cell = 0.0, inv_cell = 0.0;
   Eigen::Array3i dims(1, 1, 1);
   Vec3 lo = Vec3::Zero();
-  std::size_t n_cells = 0, count = 0;
+  std::size_t n_cells = 0;
   bool empty = false;
 #pragma omp parallel num_threads(nt_want)
   {
@@ -74,11 +74,7 @@ void Engine::Impl::build_neighbour_list(const std::vector<Vec3>& pos, const Pair
     // The blocks of the pair pass when they fit (its cost, like the build's, follows the
     // candidate pairs), so a thread builds the part of the list it will read every step and the
     // list's cache lines start out on its core.
-    const bool follow = split_pairs.size() == std::size_t(nt) + 1 && split_pairs.back() == n;
-    const std::size_t b0 =
-        follow ? split_pairs[std::size_t(tid)] : n * std::size_t(tid) / std::size_t(nt);
-    const std::size_t b1 =
-        follow ? split_pairs[std::size_t(tid) + 1] : n * std::size_t(tid + 1) / std::size_t(nt);
+    const auto [b0, b1] = thread_block(split_pairs, n, tid, nt);
     Extent& mine = part[std::size_t(tid)];
     {
       // Summed in a local: the threads' entries of `part` share cache lines.
@@ -106,7 +102,7 @@ void Engine::Impl::build_neighbour_list(const std::vector<Vec3>& pos, const Pair
         all.lo = all.lo.cwiseMin(e.lo);
         all.hi = all.hi.cwiseMax(e.hi);
       }
-      count = all.count;
+      const std::size_t count = all.count;
       empty = count == 0;
       skin_m = empty ? 0.0 : def.skin_over_min_radius * all.r_min;
       if (!empty) {
@@ -251,13 +247,7 @@ void Engine::Impl::build_neighbour_list(const std::vector<Vec3>& pos, const Pair
       {
         std::size_t m_pairs = 0;
         for (const Extent& e : part) m_pairs += e.pairs;
-        // Only growth is initialised here; every entry is written below.
-        list.i.resize(m_pairs);
-        list.j.resize(m_pairs);
-        list.s.resize(m_pairs);
-        list.theta_r.resize(m_pairs);
-        list.theta_t.resize(m_pairs);
-        list.touching.resize(m_pairs);
+        list.resize_for_overwrite(m_pairs);
       }  // implicit barrier (and list.start complete)
       const std::size_t k0 = offset, k1 = offset + used;
       std::copy(buf.begin(), buf.begin() + std::ptrdiff_t(used),
@@ -296,12 +286,7 @@ void Engine::Impl::build_neighbour_list(const std::vector<Vec3>& pos, const Pair
   }
   if (empty) {
     std::fill(list.start.begin(), list.start.end(), 0u);
-    list.i.clear();
-    list.j.clear();
-    list.s.clear();
-    list.theta_r.clear();
-    list.theta_t.clear();
-    list.touching.clear();
+    list.resize_for_overwrite(0);
   }
   build_wall_candidates(pos);
 }

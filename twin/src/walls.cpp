@@ -84,11 +84,7 @@ void Engine::Impl::build_wall_candidates(const std::vector<Vec3>& pos) {
     const int tid = omp_get_thread_num();
     const int nt = omp_get_num_threads();
     // The blocks of the wall pass when they fit (each thread's slots start out on its core).
-    const bool follow = split_grains.size() == std::size_t(nt) + 1 && split_grains.back() == n;
-    const std::size_t b0 =
-        follow ? split_grains[std::size_t(tid)] : n * std::size_t(tid) / std::size_t(nt);
-    const std::size_t b1 =
-        follow ? split_grains[std::size_t(tid) + 1] : n * std::size_t(tid + 1) / std::size_t(nt);
+    const auto [b0, b1] = thread_block(split_grains, n, tid, nt);
     std::size_t mine = 0;
     for (std::size_t i = b0; i < b1; ++i) {
       const WallSlot* old =
