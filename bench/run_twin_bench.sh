@@ -60,6 +60,22 @@ twin_run() {  # threads data model force steps
   echo "$(echo "$line" | sed -E 's/.*psteps_per_s=([^ ]+).*/\1/') $(echo "$line" | sed -E 's/.*rss_kib=([^ ]+).*/\1/')"
 }
 
+# Two 1-thread twin runs of the same row at once, one pinned to each core; prints their summed
+# rate. Divided by the 1-thread rate it is what this machine gives two independent copies of the
+# work (caches, memory and whatever else the host runs beside them): the reference for the
+# 2-thread speed-up, measured in the same spell as the runs it is compared with.
+twin_pair_run() {  # data model force steps
+  local data=$1 model=$2 force=$3 steps=$4 a b
+  local args=(--data "$WORK/data/$data.data" --model "$model" --force "$force" --steps "$steps" --threads 1)
+  OMP_NUM_THREADS=1 taskset -c 0 "$BENCH" "${args[@]}" | grep '^RESULT' > "$WORK/pair0.txt" &
+  a=$(OMP_NUM_THREADS=1 taskset -c 1 "$BENCH" "${args[@]}" | grep '^RESULT') || a=""
+  wait || { echo 0; return; }
+  b=$(cat "$WORK/pair0.txt")
+  [ -n "$a" ] && [ -n "$b" ] || { echo 0; return; }
+  awk -v a="$a" -v b="$b" 'BEGIN{ sub(/.*psteps_per_s=/, "", a); sub(/ .*/, "", a);
+    sub(/.*psteps_per_s=/, "", b); sub(/ .*/, "", b); print a + b }'
+}
+
 max() { awk -v a="$1" -v b="$2" 'BEGIN{print (b > a) ? b : a}'; }
 
 {
@@ -70,8 +86,10 @@ max() { awk -v a="$1" -v b="$2" 'BEGIN{print (b > a) ? b : a}'; }
   echo "# 2-thread twin runs bound one thread per core (OMP_PROC_BIND=true OMP_PLACES=cores), as mpirun binds LAMMPS's 2 ranks"
   echo "# twin grains Z-ordered once at load (GrainSample::sort_spatially; LAMMPS sorts atoms by default, atom_modify sort)"
   echo "# goals: twin/LAMMPS >= 1.5 per core on every row, twin 2-thread speed-up >= 1.8, memory/grain <= LAMMPS"
-  printf "%-10s %-6s %-8s | %9s %9s %6s | %9s %9s %6s | %7s | %8s %8s\n" scene model field \
-    "lmp 1c" "twin 1t" ratio "lmp 2r" "twin 2t" ratio "twin x2" "lmp B/gr" "twin B/gr"
+  echo "# twin x2 = twin 2t / twin 1t; lmp x2 = lmp 2r / lmp 1c; 2 x 1t = two 1-thread twin runs at once (one per core), summed, / twin 1t:"
+  echo "#   what the machine gives two independent copies of the work in the same spell (the reference for twin x2)"
+  printf "%-10s %-6s %-8s | %9s %9s %6s | %9s %9s %6s | %7s %7s %7s | %8s %8s\n" scene model field \
+    "lmp 1c" "twin 1t" ratio "lmp 2r" "twin 2t" ratio "twin x2" "lmp x2" "2 x 1t" "lmp B/gr" "twin B/gr"
 } > "$OUT.tmp"
 
 for data in $SCENES; do
@@ -82,20 +100,22 @@ for data in $SCENES; do
     for force in gravity rotframe; do
       # Best of REPEAT, the two codes interleaved run by run so that both see the same spells of
       # load on this shared machine.
-      l1=0 l2=0 t1=0 t2=0 lrss=0 trss=0
+      l1=0 l2=0 t1=0 t2=0 tp=0 lrss=0 trss=0
       for _ in $(seq "$REPEAT"); do
         read -r r rss < <(lmp_run 1 "$data" "$model" "$force" "$steps"); l1=$(max "$l1" "$r"); lrss=$rss
-        read -r r rss < <(twin_run 1 "$data" "$model" "$force" "$steps"); t1=$(max "$t1" "$r"); trss=$rss
         read -r r _ < <(lmp_run 2 "$data" "$model" "$force" "$steps"); l2=$(max "$l2" "$r")
+        read -r r rss < <(twin_run 1 "$data" "$model" "$force" "$steps"); t1=$(max "$t1" "$r"); trss=$rss
         read -r r _ < <(twin_run 2 "$data" "$model" "$force" "$steps"); t2=$(max "$t2" "$r")
+        tp=$(max "$tp" "$(twin_pair_run "$data" "$model" "$force" "$steps")")
       done
       field=$force
       [ "$force" = gravity ] && field=uniform
       awk -v s="$data" -v m="$model" -v f="$field" -v l1="$l1" -v l2="$l2" -v t1="$t1" -v t2="$t2" \
-          -v lr="$lrss" -v tr="$trss" -v n="$n" 'BEGIN{
+          -v tp="$tp" -v lr="$lrss" -v tr="$trss" -v n="$n" 'BEGIN{
         r1 = (l1 > 0) ? t1 / l1 : 0; r2 = (l2 > 0) ? t2 / l2 : 0; sp = (t1 > 0) ? t2 / t1 : 0;
-        printf "%-10s %-6s %-8s | %9.3e %9.3e %6.2f | %9.3e %9.3e %6.2f | %7.2f | %8.0f %8.0f\n",
-          s, m, f, l1, t1, r1, l2, t2, r2, sp, lr * 1024 / n, tr * 1024 / n }' | tee -a "$OUT.tmp"
+        ls = (l1 > 0) ? l2 / l1 : 0; ms = (t1 > 0) ? tp / t1 : 0;
+        printf "%-10s %-6s %-8s | %9.3e %9.3e %6.2f | %9.3e %9.3e %6.2f | %7.2f %7.2f %7.2f | %8.0f %8.0f\n",
+          s, m, f, l1, t1, r1, l2, t2, r2, sp, ls, ms, lr * 1024 / n, tr * 1024 / n }' | tee -a "$OUT.tmp"
     done
   done
 done
