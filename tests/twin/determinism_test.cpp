@@ -1,6 +1,9 @@
 // Determinism: forces are gathered per grain in a fixed order, so a run gives the same state hash
-// on 1 and 2 threads and with static or dynamic scheduling; and serialize / deserialize restarts
+// on 1, 2 and 3 threads, with static or dynamic scheduling and when the OpenMP runtime grants
+// fewer threads than asked; and serialize / deserialize restarts
 // bit-identically (contact history included). Corrupt state bytes are refused with a message.
+#include <omp.h>
+
 #include <catch2/catch.hpp>
 
 #include "aosat/geometry/geometry.hpp"
@@ -48,6 +51,37 @@ TEST_CASE("same state hash on 1, 2 and 3 threads, static and dynamic schedule",
   CHECK(a.state_hash() == c.state_hash());
   CHECK(a.state_hash() == d.state_hash());
   CHECK(a.energy().total_j() == b.energy().total_j());
+}
+
+TEST_CASE("an engine granted fewer threads than it asks for (inside a parallel region) gives "
+          "the same state hash",
+          "[twin][determinism]") {
+  Engine a = make_bed(1, true);
+  a.step(100);
+  // A caller's own parallel region (say two scenes replayed side by side): nested regions get one
+  // thread, so the engine's regions run with 1 of the 3 threads it asks for.
+  Engine b = make_bed(3, true);
+  const int levels = omp_get_max_active_levels();
+  omp_set_max_active_levels(1);
+  int outer_threads = 0, inner_threads = 0;
+#pragma omp parallel num_threads(2)
+  {
+#pragma omp single
+    {
+      outer_threads = omp_get_num_threads();
+#pragma omp parallel num_threads(3)
+      {
+#pragma omp single
+        inner_threads = omp_get_num_threads();
+      }
+      b.step(100);
+    }
+  }
+  omp_set_max_active_levels(levels);
+  REQUIRE(outer_threads == 2);
+  REQUIRE(inner_threads == 1);
+  CHECK(b.stats().touching_pairs == a.stats().touching_pairs);
+  CHECK(a.state_hash() == b.state_hash());
 }
 
 TEST_CASE("serialize and deserialize restart bit-identically", "[twin][determinism][restart]") {

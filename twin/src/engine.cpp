@@ -366,20 +366,22 @@ bool Engine::Impl::compute_forces(const KickStep* kick_after) {
   if (int(pair_cross_j.size()) < want) pair_cross_j.resize(std::size_t(want));
   if (int(pair_lower_j.size()) < want) pair_lower_j.resize(std::size_t(want));
   if (int(wall_hits.size()) < want) wall_hits.resize(std::size_t(want));
-  wall_hits_used = std::size_t(want);
   prepare_pair_batches(std::size_t(want));
   prepare_splits(want);
   std::size_t touching_total = 0, contacts = 0;
   int moved = 0;
+  int granted = want;  // threads the runtime gave the region (fewer inside a parallel region)
   double t_pairs = 0.0, t_walls = 0.0, t_kick = 0.0;  // the master thread's, for EngineStats
 #pragma omp parallel num_threads(want) reduction(+ : touching_total, contacts) reduction(| : moved)
   {
     using Clock = std::chrono::steady_clock;
     const auto t0 = Clock::now();
     const int nt = omp_get_num_threads(), tid = omp_get_thread_num();
-    const std::size_t i0 = split_pairs[std::size_t(tid)], i1 = split_pairs[std::size_t(tid) + 1];
-    const std::size_t g0 = split_grains[std::size_t(tid)];
-    const std::size_t g1 = split_grains[std::size_t(tid) + 1];
+    // The splits were made for `want` threads; with fewer, thread_block splits evenly, so every
+    // grain still has a thread (the j-side lists and wall hits are those of the nt threads).
+    const auto [i0, i1] = thread_block(split_pairs, n, tid, nt);
+    const auto [g0, g1] = thread_block(split_grains, n, tid, nt);
+    if (tid == 0) granted = nt;
     touching_total += pair_phase1(tid, i0, i1, g0, g1);
     const auto t_arrive = Clock::now();
 #pragma omp barrier
@@ -405,7 +407,8 @@ bool Engine::Impl::compute_forces(const KickStep* kick_after) {
       t_kick = std::chrono::duration<double>(t3 - t2).count();
     }
   }
-  if (want > 1) {
+  wall_hits_used = std::size_t(granted);
+  if (want > 1 && granted == want) {
     rebalance_split(split_pairs, thread_pairs_s);
     rebalance_split(split_grains, thread_rest_s);
   }
