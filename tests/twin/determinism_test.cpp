@@ -53,9 +53,10 @@ TEST_CASE("same state hash on 1, 2 and 3 threads, static and dynamic schedule",
   CHECK(a.energy().total_j() == b.energy().total_j());
 }
 
-TEST_CASE("an engine granted fewer threads than it asks for (inside a parallel region) gives "
-          "the same state hash",
-          "[twin][determinism]") {
+TEST_CASE(
+    "an engine granted fewer threads than it asks for (inside a parallel region) gives "
+    "the same state hash",
+    "[twin][determinism]") {
   Engine a = make_bed(1, true);
   a.step(100);
   // A caller's own parallel region (say two scenes replayed side by side): nested regions get one
