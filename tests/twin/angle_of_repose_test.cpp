@@ -94,7 +94,9 @@ double heap_angle(double mu_r) {
   c.speed_factor = 1e-3;
   c.max_speed_factor = 1e-2;
   c.hold_s = 0.5;
-  c.max_time_s = 40.0;
+  // mu_r = 0 takes longest: without rolling resistance the heap creeps out for ~30 s, and when it
+  // settles depends on round-off (33 s and over 40 s seen for two summation orders).
+  c.max_time_s = 80.0;
   c.check_every_s = 0.25;
   const auto rep = settle_bed(e, s.box_min_B_m, s.box_max_B_m, c);
   const double angle = repose_angle_deg(e, s.box_min_B_m.z());

@@ -354,9 +354,13 @@ bool Engine::Impl::kick(double h, bool close, bool open) {
 }
 
 // Forces at the current positions and, if kick is given, the half kicks that follow them, in one
-// parallel region: each thread sums the pair, wall and jet forces of its block of grains and
-// kicks them while they are still in its cache. After the barrier of the pair pass a thread reads
-// and writes only its own grains, so it need not wait for the others before kicking.
+// parallel region with no barrier: each thread zeroes, sums and kicks its own block of grains
+// while they are still in its cache. The only data a thread needs from another are the j sides
+// of the pairs (i, j) whose i lies in an earlier block: it adds them after waiting for the
+// earlier threads' pair passes (pair_forces.cpp: the summation order). The first thread runs its
+// pair pass first and its wall contacts after it, the others the other way round, so that what
+// they wait for is ready early; wall forces are summed into the grains only after the pairs
+// (wall_add), which keeps the order of every sum the same for any thread count.
 bool Engine::Impl::compute_forces(const KickStep* kick_after) {
   const std::size_t n = x.size();
   const WallStep ws = wall_step_begin();
@@ -364,10 +368,11 @@ bool Engine::Impl::compute_forces(const KickStep* kick_after) {
   const int want = std::int64_t(n) >= kParallelMin ? std::max(1, threads) : 1;
   if (int(pair_side_j.size()) < want) pair_side_j.resize(std::size_t(want));
   if (int(pair_cross_j.size()) < want) pair_cross_j.resize(std::size_t(want));
-  if (int(pair_lower_j.size()) < want) pair_lower_j.resize(std::size_t(want));
   if (int(wall_hits.size()) < want) wall_hits.resize(std::size_t(want));
+  if (int(pairs_done.size()) < want) pairs_done = std::vector<ThreadFlag>(std::size_t(want));
   prepare_pair_batches(std::size_t(want));
   prepare_splits(want);
+  const std::uint64_t epoch = ++force_epoch;
   std::size_t touching_total = 0, contacts = 0;
   int moved = 0;
   int granted = want;  // threads the runtime gave the region (fewer inside a parallel region)
@@ -377,41 +382,48 @@ bool Engine::Impl::compute_forces(const KickStep* kick_after) {
     using Clock = std::chrono::steady_clock;
     const auto t0 = Clock::now();
     const int nt = omp_get_num_threads(), tid = omp_get_thread_num();
-    // The splits were made for `want` threads; with fewer, thread_block splits evenly, so every
+    // The split was made for `want` threads; with fewer, thread_block splits evenly, so every
     // grain still has a thread (the j-side lists and wall hits are those of the nt threads).
-    const auto [i0, i1] = thread_block(split_pairs, n, tid, nt);
     const auto [g0, g1] = thread_block(split_grains, n, tid, nt);
     if (tid == 0) granted = nt;
-    touching_total += pair_phase1(tid, i0, i1, g0, g1);
-    const auto t_arrive = Clock::now();
-#pragma omp barrier
-    const auto t_leave = Clock::now();
-    pair_phase2(tid, nt, g0, g1);
-    const auto t1 = Clock::now();
-    {
-      // A local while filled (the threads' vector headers share a cache line).
-      std::vector<std::uint32_t> hits = std::move(wall_hits[std::size_t(tid)]);
-      hits.clear();
-      contacts += wall_range(ws, wall_near_begin(g0), wall_near_begin(g1), hits);
-      wall_hits[std::size_t(tid)] = std::move(hits);
+    for (std::size_t i = g0; i < g1; ++i) {
+      f[i].setZero();
+      tau[i].setZero();
     }
+    // A local while filled (the threads' vector headers share a cache line).
+    std::vector<std::uint32_t> hits = std::move(wall_hits[std::size_t(tid)]);
+    hits.clear();
+    double walls_s = 0.0;
+    const auto walls = [&] {
+      const auto w0 = Clock::now();
+      contacts += wall_range(ws, wall_near_begin(g0), wall_near_begin(g1), hits);
+      walls_s = std::chrono::duration<double>(Clock::now() - w0).count();
+    };
+    if (tid > 0) walls();
+    touching_total += pair_phase1(tid, g0, g1);
+    pairs_done[std::size_t(tid)].epoch.store(epoch, std::memory_order_release);
+    pair_add_own(tid);
+    if (tid == 0) walls();
+    const auto t_arrive = Clock::now();
+    for (int t2 = 0; t2 < tid; ++t2) wait_for(pairs_done[std::size_t(t2)], epoch);
+    const auto t_leave = Clock::now();
+    pair_add_earlier(tid, g0, g1);
+    wall_add(hits);
+    wall_hits[std::size_t(tid)] = std::move(hits);
     if (jets) jet_range(g0, g1);
     const auto t2 = Clock::now();
     if (kick_after) kick_range(*kick_after, g0, g1, moved);
     const auto t3 = Clock::now();
-    thread_pairs_s[std::size_t(tid)] = std::chrono::duration<double>(t_arrive - t0).count();
-    thread_rest_s[std::size_t(tid)] = std::chrono::duration<double>(t3 - t_leave).count();
+    thread_busy_s[std::size_t(tid)] =
+        std::chrono::duration<double>((t3 - t0) - (t_leave - t_arrive)).count();
     if (tid == 0) {
-      t_pairs = std::chrono::duration<double>(t1 - t0).count();
-      t_walls = std::chrono::duration<double>(t2 - t1).count();
+      t_walls = walls_s;
+      t_pairs = std::chrono::duration<double>(t2 - t0).count() - walls_s;
       t_kick = std::chrono::duration<double>(t3 - t2).count();
     }
   }
   wall_hits_used = std::size_t(granted);
-  if (want > 1 && granted == want) {
-    rebalance_split(split_pairs, thread_pairs_s);
-    rebalance_split(split_grains, thread_rest_s);
-  }
+  if (want > 1 && granted == want) rebalance_split(split_grains, thread_busy_s);
   touching_count = touching_total;
   wall_contacts = contacts;
   {

@@ -5,6 +5,7 @@
 #include <Eigen/Core>
 #include <Eigen/Geometry>
 #include <array>
+#include <atomic>
 #include <chrono>
 #include <cstdint>
 #include <vector>
@@ -37,8 +38,9 @@ struct WallSlot {
   Vec3 s = Vec3::Zero();
   Vec3 theta_r = Vec3::Zero();
   double theta_t = 0.0;
-  Vec3 force_B = Vec3::Zero();  // on the grain
-  Vec3 point_B = Vec3::Zero();  // contact point on the wall
+  Vec3 force_B = Vec3::Zero();   // on the grain
+  Vec3 torque_B = Vec3::Zero();  // on the grain, this force pass only (not saved)
+  Vec3 point_B = Vec3::Zero();   // contact point on the wall
   double overlap_m = 0.0;
 };
 constexpr int kWallSlots = 4;  // a corner (3 planes) plus the plate
@@ -95,6 +97,11 @@ struct PairList {
     theta_t.assign(m, 0.0);
     touching.assign(m, 0);
   }
+};
+
+// A per-thread progress flag on its own cache line (compute_forces).
+struct alignas(64) ThreadFlag {
+  std::atomic<std::uint64_t> epoch{0};
 };
 
 // What the kick of one step needs, computed once (Engine::Impl::kick_step): kick.hpp's constants.
@@ -161,17 +168,20 @@ struct Engine::Impl {
   // Neighbour list and per-pair outputs of the force pass.
   PairList list;
   PairList list_spare;  // the list before last: its buffers are reused by the next build
-  // Per thread, this step (pair_phase1): j sides whose grain j is in the thread's own grain
-  // block, and those that go to an earlier or a later block (few: blocks are compact regions of
-  // Z-ordered grains).
-  std::vector<std::vector<PairSideJ>> pair_side_j, pair_lower_j, pair_cross_j;
-  // The threads' blocks of grains, nt + 1 boundaries each: split_pairs for the pair pass up to its
-  // barrier, split_grains for what follows (j sides, walls, jets, kicks). No result depends on
-  // them (every sum has a fixed order), so they follow the threads' measured times
-  // (rebalance_split), starting from block_begin's cost model.
-  std::vector<std::size_t> split_pairs, split_grains;
-  std::vector<double> thread_pairs_s, thread_rest_s;          // per thread, the last step's times
-  std::vector<detail::PairBatch> pair_batch;                  // per thread scratch (pair_phase1)
+  // Per thread, this step (pair_phase1): j sides whose grain j is in the thread's own block, and
+  // those that go to a later block (few: blocks are compact regions of Z-ordered grains).
+  std::vector<std::vector<PairSideJ>> pair_side_j, pair_cross_j;
+  // Per thread: the force pass (compute_forces) whose pair part it has finished, so that the
+  // later threads may read its pair_cross_j. One cache line each.
+  std::vector<ThreadFlag> pairs_done;
+  std::uint64_t force_epoch = 0;  // force passes so far
+  // The threads' blocks of grains, nt + 1 boundaries: every pass of a step (walls, pairs, kick,
+  // and the neighbour and wall-candidate builds) gives thread t the grains [split_grains[t],
+  // split_grains[t + 1]). No result depends on them (every sum has a fixed order), so they
+  // follow the threads' measured times (rebalance_split), starting from block_begin's cost model.
+  std::vector<std::size_t> split_grains;
+  std::vector<double> thread_busy_s;          // per thread, the last force pass less its waiting
+  std::vector<detail::PairBatch> pair_batch;  // per thread scratch (pair_phase1)
   std::vector<std::vector<std::uint32_t>> thread_pairs;       // neighbour build scratch, per thread
   std::vector<std::vector<std::uint32_t>> thread_cell_count;  // per thread: entries per cell
   std::vector<std::uint32_t> cell_start, cell_grains;         // neighbour build scratch
@@ -230,21 +240,24 @@ struct Engine::Impl {
   bool needs_rebuild() const;
   // Forces now, then (kick_after) the half kicks; returns whether a grain left half the skin.
   bool compute_forces(const KickStep* kick_after);
-  // Pairs of grains [i0, i1); their j sides sorted by the grain block [g0, g1) of this thread.
-  std::size_t pair_phase1(int tid, std::size_t i0, std::size_t i1, std::size_t g0, std::size_t g1);
+  // The pairs of thread tid's block [g0, g1) (pair_forces.cpp has the summation order).
+  std::size_t pair_phase1(int tid, std::size_t g0, std::size_t g1);
   void prepare_pair_batches(std::size_t count);  // per-thread scratch, constants filled
   struct SideLists {
-    std::vector<PairSideJ>&own, &lower, &higher;
-    std::size_t g0, g1;
+    std::vector<PairSideJ>&own, &later;
+    std::size_t g1;
   };
   std::size_t pair_flush(detail::PairBatch& b, int nc, SideLists& sides);
-  void pair_phase2(int tid, int nt, std::size_t g0, std::size_t g1);
+  void pair_add_own(int tid);
+  void pair_add_earlier(int tid, std::size_t g0, std::size_t g1);
+  static void wait_for(const ThreadFlag& flag, std::uint64_t epoch);
   void prepare_splits(int nt);
   static void rebalance_split(std::vector<std::size_t>& split, const std::vector<double>& t_s);
   WallStep wall_step_begin();
   std::size_t wall_near_begin(std::size_t grain) const;  // first wall_near entry >= grain
   std::size_t wall_range(const WallStep& ws, std::size_t kk0, std::size_t kk1,
                          std::vector<std::uint32_t>& hits);
+  void wall_add(const std::vector<std::uint32_t>& hits);  // the slots' forces into f and tau
   void jet_range(std::size_t i0, std::size_t i1);
   void reduce_wall_outputs();
   KickStep kick_step(double h, bool close, bool open) const;

@@ -71,10 +71,9 @@ void Engine::Impl::build_neighbour_list(const std::vector<Vec3>& pos, const Pair
   {
     const int tid = omp_get_thread_num();
     const int nt = omp_get_num_threads();
-    // The blocks of the pair pass when they fit (its cost, like the build's, follows the
-    // candidate pairs), so a thread builds the part of the list it will read every step and the
-    // list's cache lines start out on its core.
-    const auto [b0, b1] = thread_block(split_pairs, n, tid, nt);
+    // The blocks of the force pass when they fit, so a thread builds the part of the list it
+    // will read every step and the list's cache lines start out on its core.
+    const auto [b0, b1] = thread_block(split_grains, n, tid, nt);
     Extent& mine = part[std::size_t(tid)];
     {
       // Summed in a local: the threads' entries of `part` share cache lines.

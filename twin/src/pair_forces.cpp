@@ -1,8 +1,9 @@
-// Grain-grain forces of one step (engine_impl.hpp: pair_phase1, pair_phase2), the hot path of
-// the engine. The contact law itself is pair_batch.cpp; this file filters the Verlet candidates,
-// keeps the contact history and sums the forces in a fixed order.
+// Grain-grain forces of one step (engine_impl.hpp: pair_phase1, pair_add_own, pair_add_earlier),
+// the hot path of the engine. The contact law itself is pair_batch.cpp; this file filters the
+// Verlet candidates, keeps the contact history and sums the forces in a fixed order.
 #include <cmath>
 #include <numbers>
+#include <thread>
 
 #include "engine_impl.hpp"
 #include "pair_batch.hpp"
@@ -43,35 +44,35 @@ void Engine::Impl::prepare_pair_batches(std::size_t count) {
   }
 }
 
-// Pair forces in two phases, with a fixed summation order that does not depend on the thread
-// count or on how the grains are split between threads (so 1 and N threads give bit-identical
-// results). Thread t owns a contiguous pair block of grains [i0, i1) (split_pairs) and a grain
-// block [g0, g1) (split_grains), both balanced on measured times (rebalance_split):
-//  1. pair_phase1: it evaluates the pairs (i, j > i) of its pair block in list order, adds the
-//     i side to f[i] in increasing j and appends the j side of every touching pair to one of its
-//     three lists: j in its own grain block, in an earlier one or in a later one (each list in
-//     increasing k);
-//  2. after a barrier, pair_phase2: it adds, for the grains of its grain block, the j sides from
-//     every thread in thread order, i.e. in increasing partner index i (earlier threads' "later"
-//     lists, its own list, later threads' "earlier" lists), so it reads only its own entries and
-//     the few crossing ones.
-// Only touching pairs reach phase 2 (a dilute scene has a few per cent of its candidates
-// touching), and no per-candidate force arrays are kept.
+// Pair forces with a fixed summation order that does not depend on the thread count or on how
+// the grains are split between threads (so 1 and N threads give bit-identical results). Thread t
+// owns a contiguous block of grains [g0, g1) (split_grains, balanced on measured times by
+// rebalance_split) for everything: walls, pairs and kick. Per grain the order is: wall and jet
+// forces (compute_forces), then the i sides of its pairs (i, j > i) in increasing j, then the j
+// sides of its pairs (i < j, i) in decreasing i. Each thread
+//  1. pair_phase1: evaluates the pairs (i, j > i) of its block in list order, adds the i side to
+//     f[i] in increasing j and appends the j side of every touching pair to one of two lists:
+//     j in its own block, or in a later one (j > i, so never an earlier one); each list in
+//     increasing pair index;
+//  2. pair_add_own: adds its own list backwards (decreasing i within each grain);
+//  3. once the earlier threads are past step 1 (compute_forces waits on their flags),
+//     pair_add_earlier: adds the later-block lists of threads tid-1 down to 0, each backwards:
+//     their i are all smaller than those of step 2, and decrease from list to list.
+// The order is that of one thread's list read backwards, whatever the split. Only touching pairs
+// reach the lists (a dilute scene has a few per cent of its candidates touching), and no
+// per-candidate force arrays are kept.
 //
 // Phase 1 runs in batches of detail::kPairBatch (pair_batch.hpp): a branch-free distance filter
 // over the candidates, then (pair_flush) the rare near-miss test, the history bookkeeping and the
 // gather of the touching pairs' data, the vectorised contact law, and the scatter of forces and
 // history in list order.
-std::size_t Engine::Impl::pair_phase1(int tid, std::size_t i0, std::size_t i1, std::size_t g0,
-                                      std::size_t g1) {
+std::size_t Engine::Impl::pair_phase1(int tid, std::size_t g0, std::size_t g1) {
   const Vec3* const xs = x.data();
   const double* const rs_ = r.data();
   const double* const sps = vp_speed.data();
   const std::uint32_t* const starts = list.start.data();
   const std::uint32_t* const js = list.j.data();
   std::uint8_t* const touching = list.touching.data();
-  Vec3* const fs = f.data();
-  Vec3* const taus = tau.data();
   // Half-step reach of a grain's surface, 0.5 dt |vp|; the tiny relative margin keeps the bound
   // conservative against the rounding of the exact test in pair_flush.
   const double half_dt = 0.5 * dt * (1.0 + 1e-12);
@@ -80,22 +81,16 @@ std::size_t Engine::Impl::pair_phase1(int tid, std::size_t i0, std::size_t i1, s
   // pair_side_j, and a push_back through them would bounce that cache line between the cores on
   // every touching pair (measured on the jammed bed: 2 threads no faster than 1).
   std::vector<PairSideJ> side = std::move(pair_side_j[std::size_t(tid)]);
-  std::vector<PairSideJ> lower = std::move(pair_lower_j[std::size_t(tid)]);
   std::vector<PairSideJ> cross = std::move(pair_cross_j[std::size_t(tid)]);
   side.clear();
-  lower.clear();
   cross.clear();
-  SideLists sides{side, lower, cross, g0, g1};
-  for (std::size_t i = i0; i < i1; ++i) {
-    fs[i].setZero();
-    taus[i].setZero();
-  }
+  SideLists sides{side, cross, g1};
   std::size_t touching_total = 0;
   int nc = 0;
   // One flat loop over the block's pairs (list.i gives each pair's first grain): a loop per grain
   // would run ~3 times and mispredict its exit every time.
   const std::uint32_t* const is = list.i.data();
-  for (std::uint32_t k = starts[i0], k_end = starts[i1]; k < k_end; ++k) {
+  for (std::uint32_t k = starts[g0], k_end = starts[g1]; k < k_end; ++k) {
     const std::uint32_t i = is[k], j = js[k];
     const double dx = xs[j].x() - xs[i].x(), dy = xs[j].y() - xs[i].y(), dz = xs[j].z() - xs[i].z();
     const double dist2 = dx * dx + dy * dy + dz * dz;
@@ -121,7 +116,6 @@ std::size_t Engine::Impl::pair_phase1(int tid, std::size_t i0, std::size_t i1, s
   }
   if (nc > 0) touching_total += pair_flush(b, nc, sides);
   pair_side_j[std::size_t(tid)] = std::move(side);
-  pair_lower_j[std::size_t(tid)] = std::move(lower);
   pair_cross_j[std::size_t(tid)] = std::move(cross);
   return touching_total;
 }
@@ -129,8 +123,7 @@ std::size_t Engine::Impl::pair_phase1(int tid, std::size_t i0, std::size_t i1, s
 // The candidates in b.cand_*: near-miss test, history state, gather, contact law, scatter.
 // Returns the number of overlapping pairs.
 // Not inlined into pair_phase1: its filter loop then keeps its variables in registers.
-// The j sides go to sides.own (j in the thread's grain block [g0, g1)), sides.lower (j < g0) or
-// sides.higher (j >= g1).
+// The j sides go to sides.own (j in the thread's block) or sides.later (j >= g1, a later block).
 __attribute__((noinline)) std::size_t Engine::Impl::pair_flush(detail::PairBatch& b, int nc,
                                                                SideLists& sides) {
   const double h = dt;
@@ -237,12 +230,10 @@ __attribute__((noinline)) std::size_t Engine::Impl::pair_flush(detail::PairBatch
     fs[i] += fi;
     taus[i] += Vec3(b.tix[c], b.tiy[c], b.tiz[c]);
     const PairSideJ side_j{b.j[c], -fi, Vec3(b.tjx[c], b.tjy[c], b.tjz[c])};
-    if (side_j.j >= sides.g0 && side_j.j < sides.g1)
+    if (side_j.j < sides.g1)
       sj[n_own++] = side_j;
-    else if (side_j.j < sides.g0)
-      sides.lower.push_back(side_j);
     else
-      sides.higher.push_back(side_j);
+      sides.later.push_back(side_j);
     if (tangential) hist_s[k] = Vec3(b.sx[c], b.sy[c], b.sz[c]);
     if (spin_resistance) {
       hist_r[k] = Vec3(b.rx[c], b.ry[c], b.rz[c]);
@@ -253,21 +244,27 @@ __attribute__((noinline)) std::size_t Engine::Impl::pair_flush(detail::PairBatch
   return overlapping;
 }
 
-// The j sides for grains [g0, g1), thread tid's grain block, in increasing partner index: the
-// pair blocks of threads 0 .. nt-1 hold increasing i, so their lists are read in thread order.
-void Engine::Impl::pair_phase2(int tid, int nt, std::size_t g0, std::size_t g1) {
+// Step 2: the thread's own j sides, backwards (decreasing i for each grain j).
+void Engine::Impl::pair_add_own(int tid) {
   Vec3* const fs = f.data();
   Vec3* const taus = tau.data();
-  for (int t2 = 0; t2 < nt; ++t2) {
-    if (t2 == tid) {
-      for (const PairSideJ& c : pair_side_j[std::size_t(tid)]) {
-        fs[c.j] += c.force;
-        taus[c.j] += c.torque;
-      }
-      continue;
-    }
-    const auto& from = t2 < tid ? pair_cross_j[std::size_t(t2)] : pair_lower_j[std::size_t(t2)];
-    for (const PairSideJ& c : from) {
+  const std::vector<PairSideJ>& own = pair_side_j[std::size_t(tid)];
+  for (std::size_t e = own.size(); e-- > 0;) {
+    const PairSideJ& c = own[e];
+    fs[c.j] += c.force;
+    taus[c.j] += c.torque;
+  }
+}
+
+// Step 3: the j sides that earlier threads sent to grains [g0, g1), thread tid - 1's list first,
+// each backwards (decreasing i). Only after those threads' pair passes (compute_forces).
+void Engine::Impl::pair_add_earlier(int tid, std::size_t g0, std::size_t g1) {
+  Vec3* const fs = f.data();
+  Vec3* const taus = tau.data();
+  for (int t2 = tid - 1; t2 >= 0; --t2) {
+    const std::vector<PairSideJ>& from = pair_cross_j[std::size_t(t2)];
+    for (std::size_t e = from.size(); e-- > 0;) {
+      const PairSideJ& c = from[e];
       if (c.j < g0 || c.j >= g1) continue;
       fs[c.j] += c.force;
       taus[c.j] += c.torque;
@@ -275,14 +272,26 @@ void Engine::Impl::pair_phase2(int tid, int nt, std::size_t g0, std::size_t g1) 
   }
 }
 
+// Spins (with a pause, then yielding the core) until thread flag reaches epoch. A barrier would
+// hold every thread; this holds only the threads that need the flagged one's j sides.
+void Engine::Impl::wait_for(const ThreadFlag& flag, std::uint64_t epoch) {
+  for (int spins = 0; flag.epoch.load(std::memory_order_acquire) < epoch; ++spins) {
+    if (spins < 20000) {
+#if defined(__x86_64__) || defined(__i386__)
+      __builtin_ia32_pause();
+#endif
+    } else {
+      std::this_thread::yield();  // oversubscribed (more threads than cores): let it run
+    }
+  }
+}
+
 void Engine::Impl::prepare_splits(int nt) {
   const std::size_t n = x.size();
-  if (split_pairs.size() == std::size_t(nt) + 1 && split_pairs.back() == n) return;
-  split_pairs.resize(std::size_t(nt) + 1);
-  for (int t = 0; t <= nt; ++t) split_pairs[std::size_t(t)] = block_begin(t, nt);
-  split_grains = split_pairs;
-  thread_pairs_s.assign(std::size_t(nt), 0.0);
-  thread_rest_s.assign(std::size_t(nt), 0.0);
+  if (split_grains.size() == std::size_t(nt) + 1 && split_grains.back() == n) return;
+  split_grains.resize(std::size_t(nt) + 1);
+  for (int t = 0; t <= nt; ++t) split_grains[std::size_t(t)] = block_begin(t, nt);
+  thread_busy_s.assign(std::size_t(nt), 0.0);
 }
 
 // Moves the boundaries towards equal predicted time: each block's cost taken uniform over its

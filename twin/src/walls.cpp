@@ -155,9 +155,10 @@ std::size_t Engine::Impl::wall_near_begin(std::size_t grain) const {
                      wall_near.begin());
 }
 
-// The wall contacts of wall_near entries [kk0, kk1): each entry is one grain, whose forces and
-// slots only this call touches. Returns the number of contacts; appends the entries in contact
-// to hits (in increasing kk).
+// The wall contacts of wall_near entries [kk0, kk1): each entry is one grain, whose slots only
+// this call touches. The forces and torques stay in the slots (wall_add sums them into the
+// grain's, after its pairs: compute_forces may run this before or after the pair pass). Returns
+// the number of contacts; appends the entries in contact to hits (in increasing kk).
 std::size_t Engine::Impl::wall_range(const WallStep& ws, std::size_t kk0, std::size_t kk1,
                                      std::vector<std::uint32_t>& hits) {
   const std::size_t n_planes = def.planes.size();
@@ -220,10 +221,9 @@ std::size_t Engine::Impl::wall_range(const WallStep& ws, std::size_t kk0, std::s
       const detail::ContactOutput out =
           detail::evaluate_contact(pair(mat[i], wall_mat), fl, in, h, sl.s, sl.theta_r, sl.theta_t);
       sl.force_B = out.force_i;
+      sl.torque_B = out.torque_i;
       sl.point_B = point;
       sl.overlap_m = overlap;
-      f[i] += out.force_i;
-      tau[i] += out.torque_i;
       ++contacts;
     };
     for (std::size_t p = 0; p < n_planes; ++p) {
@@ -270,6 +270,20 @@ std::size_t Engine::Impl::wall_range(const WallStep& ws, std::size_t kk0, std::s
     if (mask) hits.push_back(std::uint32_t(kk));
   }
   return contacts;
+}
+
+// Adds the wall forces and torques of the entries in hits (wall_range's) to their grains, slot by
+// slot: a fixed order per grain, whatever the thread.
+void Engine::Impl::wall_add(const std::vector<std::uint32_t>& hits) {
+  for (const std::uint32_t kk : hits) {
+    const std::size_t i = wall_near[kk];
+    const WallSlot* const slots = &wall_slots[std::size_t(kk) * kWallSlots];
+    for (int q = 0; q < kWallSlots; ++q) {
+      if (!(wall_used[kk] & (1u << q))) continue;
+      f[i] += slots[q].force_B;
+      tau[i] += slots[q].torque_B;
+    }
+  }
 }
 
 // Gas-jet forcing of grains [i0, i1) (docs/twin_physics.md, "Gas jet").
