@@ -369,6 +369,7 @@ bool Engine::Impl::compute_forces(const KickStep* kick_after) {
   if (int(pair_side_j.size()) < want) pair_side_j.resize(std::size_t(want));
   if (int(pair_cross_j.size()) < want) pair_cross_j.resize(std::size_t(want));
   if (int(wall_hits.size()) < want) wall_hits.resize(std::size_t(want));
+  if (int(wall_out.size()) < want) wall_out.resize(std::size_t(want));
   if (int(pairs_done.size()) < want) pairs_done = std::vector<ThreadFlag>(std::size_t(want));
   prepare_pair_batches(std::size_t(want));
   prepare_splits(want);
@@ -408,7 +409,11 @@ bool Engine::Impl::compute_forces(const KickStep* kick_after) {
     for (int t2 = 0; t2 < tid; ++t2) wait_for(pairs_done[std::size_t(t2)], epoch);
     const auto t_leave = Clock::now();
     pair_add_earlier(tid, g0, g1);
-    wall_add(hits);
+    {
+      std::vector<WallContactOut> out = std::move(wall_out[std::size_t(tid)]);
+      wall_add(hits, out);
+      wall_out[std::size_t(tid)] = std::move(out);
+    }
     wall_hits[std::size_t(tid)] = std::move(hits);
     if (jets) jet_range(g0, g1);
     const auto t2 = Clock::now();
@@ -422,7 +427,7 @@ bool Engine::Impl::compute_forces(const KickStep* kick_after) {
       t_kick = std::chrono::duration<double>(t3 - t2).count();
     }
   }
-  wall_hits_used = std::size_t(granted);
+  wall_out_used = std::size_t(granted);
   if (want > 1 && granted == want) rebalance_split(split_grains, thread_busy_s);
   touching_count = touching_total;
   wall_contacts = contacts;

@@ -44,6 +44,12 @@ struct WallSlot {
   double overlap_m = 0.0;
 };
 constexpr int kWallSlots = 4;  // a corner (3 planes) plus the plate
+// One grain-wall contact's share of the wall outputs (reduce_wall_outputs).
+struct WallContactOut {
+  std::int32_t wall;   // plane index, or planes.size() for the plate
+  std::int32_t taxel;  // the taxel under the contact point, -1: none
+  Vec3 on_wall_B;      // force on the wall
+};
 // Below this many grains (or pairs) a loop runs on one thread: the fork/join of a parallel region
 // costs more than the work. Results do not depend on it (fixed-order accumulation).
 constexpr std::int64_t kParallelMin = 2048;
@@ -157,9 +163,11 @@ struct Engine::Impl {
   std::vector<WallSlot> wall_slots_old;      // build_wall_candidates scratch
   std::vector<std::uint8_t> wall_near_flag;  // build_wall_candidates scratch
   std::vector<std::uint8_t> wall_used;  // per wall_near entry: slots in contact this step (bits)
-  // Per thread, this step: the wall_near entries in contact (wall_range), for the reduction.
+  // Per thread, this step: the wall_near entries in contact (wall_range), and what each contact
+  // adds to the wall outputs (wall_add), in grain order, for the serial reduction.
   std::vector<std::vector<std::uint32_t>> wall_hits;
-  std::size_t wall_hits_used = 0;  // threads of the last force pass
+  std::vector<std::vector<WallContactOut>> wall_out;
+  std::size_t wall_out_used = 0;  // threads of the last force pass
   // |vp| per grain (m/s; 0 unless active), kept with vp: bounds the half-step reach of a pair,
   // 0.5 dt |vp_i - vp_j| <= 0.5 dt (|vp_i| + |vp_j|), so far candidates are rejected without a
   // square root.
@@ -257,7 +265,8 @@ struct Engine::Impl {
   std::size_t wall_near_begin(std::size_t grain) const;  // first wall_near entry >= grain
   std::size_t wall_range(const WallStep& ws, std::size_t kk0, std::size_t kk1,
                          std::vector<std::uint32_t>& hits);
-  void wall_add(const std::vector<std::uint32_t>& hits);  // the slots' forces into f and tau
+  // The slots' forces into f and tau, and their shares of the wall outputs into out.
+  void wall_add(const std::vector<std::uint32_t>& hits, std::vector<WallContactOut>& out);
   void jet_range(std::size_t i0, std::size_t i1);
   void reduce_wall_outputs();
   KickStep kick_step(double h, bool close, bool open) const;

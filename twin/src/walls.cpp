@@ -273,15 +273,31 @@ std::size_t Engine::Impl::wall_range(const WallStep& ws, std::size_t kk0, std::s
 }
 
 // Adds the wall forces and torques of the entries in hits (wall_range's) to their grains, slot by
-// slot: a fixed order per grain, whatever the thread.
-void Engine::Impl::wall_add(const std::vector<std::uint32_t>& hits) {
+// slot: a fixed order per grain, whatever the thread. Appends each contact's share of the wall
+// outputs to out, its taxel found here (in parallel) rather than in the serial reduction.
+void Engine::Impl::wall_add(const std::vector<std::uint32_t>& hits,
+                            std::vector<WallContactOut>& out) {
+  const std::size_t n_planes = def.planes.size();
+  const bool any_taxels = !def.taxels.empty();
+  out.clear();
   for (const std::uint32_t kk : hits) {
     const std::size_t i = wall_near[kk];
     const WallSlot* const slots = &wall_slots[std::size_t(kk) * kWallSlots];
     for (int q = 0; q < kWallSlots; ++q) {
       if (!(wall_used[kk] & (1u << q))) continue;
-      f[i] += slots[q].force_B;
-      tau[i] += slots[q].torque_B;
+      const WallSlot& sl = slots[q];
+      f[i] += sl.force_B;
+      tau[i] += sl.torque_B;
+      int taxel = -1;
+      if (any_taxels && std::size_t(sl.wall) < n_planes)
+        for (int k : taxels_of_plane[std::size_t(sl.wall)]) {
+          const TaxelDef& tx = def.taxels[std::size_t(k)];
+          if (in_square(sl.point_B - tx.centre_B, tx.normal_B, tx.size_m)) {
+            taxel = k;
+            break;
+          }
+        }
+      out.push_back({sl.wall, taxel, -sl.force_B});
     }
   }
 }
@@ -309,34 +325,25 @@ void Engine::Impl::reduce_wall_outputs() {
   std::fill(taxel_force.begin(), taxel_force.end(), TaxelForce{});
   plate_force.setZero();
   const std::size_t n_planes = def.planes.size();
-  const bool any_taxels = !def.taxels.empty();
-  // Serial and in grain order (wall_near is sorted, and the threads' hit lists cover increasing
-  // ranges of it): wall sums are bit-identical for any thread count. Only the entries in contact
-  // are visited (a scan of wall_used over every near grain had been 3 % of a 2-thread step).
-  for (std::size_t t = 0; t < wall_hits_used; ++t)
-    for (const std::uint32_t kk : wall_hits[t])
-      for (int qq = 0; qq < kWallSlots; ++qq) {
-        if (!(wall_used[kk] & (1u << qq))) continue;
-        const std::size_t q = std::size_t(kk) * kWallSlots + std::size_t(qq);
-        const WallSlot& sl = wall_slots[q];
-        if (sl.wall < 0) continue;
-        const Vec3 on_wall = -sl.force_B;
-        if (std::size_t(sl.wall) == n_planes) {
-          plate_force += on_wall;
-          continue;
-        }
-        plane_force[std::size_t(sl.wall)] += on_wall;
-        if (!any_taxels) continue;
-        for (int k : taxels_of_plane[std::size_t(sl.wall)]) {
-          const TaxelDef& tx = def.taxels[std::size_t(k)];
-          if (!in_square(sl.point_B - tx.centre_B, tx.normal_B, tx.size_m)) continue;
-          TaxelForce& tf = taxel_force[std::size_t(k)];
-          tf.fn_n += -on_wall.dot(tx.normal_B);  // compression: the wall is pushed outwards
-          tf.fs1_n += on_wall.dot(tx.shear1_B);
-          tf.fs2_n += on_wall.dot(tx.shear2_B);
-          break;
-        }
+  // Serial and in grain order (wall_near is sorted, and the threads' lists cover increasing
+  // ranges of it): wall sums are bit-identical for any thread count. The lists are compact (one
+  // entry per contact, written by wall_add in the parallel pass): reading the slots themselves
+  // here had cost a cache miss per contact on another core's grains (3 % of a 2-thread step on
+  // the jammed bed, 3,700 wall contacts).
+  for (std::size_t t = 0; t < wall_out_used; ++t)
+    for (const WallContactOut& c : wall_out[t]) {
+      if (std::size_t(c.wall) == n_planes) {
+        plate_force += c.on_wall_B;
+        continue;
       }
+      plane_force[std::size_t(c.wall)] += c.on_wall_B;
+      if (c.taxel < 0) continue;
+      const TaxelDef& tx = def.taxels[std::size_t(c.taxel)];
+      TaxelForce& tf = taxel_force[std::size_t(c.taxel)];
+      tf.fn_n += -c.on_wall_B.dot(tx.normal_B);  // compression: the wall is pushed outwards
+      tf.fs1_n += c.on_wall_B.dot(tx.shear1_B);
+      tf.fs2_n += c.on_wall_B.dot(tx.shear2_B);
+    }
 }
 
 }  // namespace aosat::twin
