@@ -47,9 +47,9 @@ void Engine::Impl::prepare_pair_batches(std::size_t count) {
 // Pair forces with a fixed summation order that does not depend on the thread count or on how
 // the grains are split between threads (so 1 and N threads give bit-identical results). Thread t
 // owns a contiguous block of grains [g0, g1) (split_grains, balanced on measured times by
-// rebalance_split) for everything: walls, pairs and kick. Per grain the order is: wall and jet
-// forces (compute_forces), then the i sides of its pairs (i, j > i) in increasing j, then the j
-// sides of its pairs (i < j, i) in decreasing i. Each thread
+// rebalance_split) for everything: walls, pairs and kick. Per grain the order is: the i sides of
+// its pairs (i, j > i) in increasing j, then the j sides of its pairs (i < j, i) in decreasing i,
+// then its wall slots' forces and the jets (compute_forces). Each thread
 //  1. pair_phase1: evaluates the pairs (i, j > i) of its block in list order, adds the i side to
 //     f[i] in increasing j and appends the j side of every touching pair to one of two lists:
 //     j in its own block, or in a later one (j > i, so never an earlier one); each list in
@@ -275,8 +275,10 @@ void Engine::Impl::pair_add_earlier(int tid, std::size_t g0, std::size_t g1) {
 // Spins (with a pause, then yielding the core) until thread flag reaches epoch. A barrier would
 // hold every thread; this holds only the threads that need the flagged one's j sides.
 void Engine::Impl::wait_for(const ThreadFlag& flag, std::uint64_t epoch) {
-  for (int spins = 0; flag.epoch.load(std::memory_order_acquire) < epoch; ++spins) {
+  int spins = 0;
+  while (flag.epoch.load(std::memory_order_acquire) < epoch) {
     if (spins < 20000) {
+      ++spins;
 #if defined(__x86_64__) || defined(__i386__)
       __builtin_ia32_pause();
 #endif
