@@ -343,12 +343,13 @@ void Engine::Impl::kick_range(const KickStep& k, std::size_t i0, std::size_t i1,
 bool Engine::Impl::kick(double h, bool close, bool open) {
   const PhaseTimer timer(phase_s[0]);
   const KickStep k = kick_step(h, close, open);
-  const std::int64_t nn = std::int64_t(x.size());
+  const std::size_t n = x.size();
   int moved = 0;
-#pragma omp parallel num_threads(threads) if (nn >= kParallelMin) reduction(| : moved)
+#pragma omp parallel num_threads(threads) if (std::int64_t(n) >= kParallelMin) reduction(| : moved)
   {
     const int nt = omp_get_num_threads(), tid = omp_get_thread_num();
-    kick_range(k, block_begin(tid, nt), block_begin(tid + 1, nt), moved);
+    const auto [g0, g1] = thread_block(split_grains, n, tid, nt);  // the force pass's blocks
+    kick_range(k, g0, g1, moved);
   }
   return moved != 0;
 }

@@ -242,8 +242,8 @@ struct Engine::Impl {
   }
   void update_vp_speed();  // after vp was set from v
   // First grain of thread t's block out of nt: contiguous blocks of about equal cost (grains
-  // plus their candidate pairs), shared by the kick and pair passes so each thread keeps its
-  // grains in its own cache. Depends only on the list, never on which thread asks.
+  // plus their candidate pairs), the starting split_grains (prepare_splits). Depends only on the
+  // list, never on which thread asks.
   std::size_t block_begin(int t, int nt) const;
   bool needs_rebuild() const;
   // Forces now, then (kick_after) the half kicks; returns whether a grain left half the skin.
