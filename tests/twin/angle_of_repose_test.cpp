@@ -15,7 +15,7 @@ using namespace aosat::twin;
 
 namespace {
 
-std::string scene_text(double mu_r) {
+std::string scene_text(double mu_r, int seed) {
   return R"([scene]
 name = "repose"
 threads = 1
@@ -40,7 +40,8 @@ rpm = 3.0
 [grains]
 source = "gas"
 velocity_rms_m_s = 0.0
-seed = 5
+seed = )" +
+         std::to_string(seed) + R"(
 diameter_min_m = 0.004
 diameter_max_m = 0.006
 region_min_m = [-0.025, -0.025, -0.16]
@@ -87,8 +88,8 @@ double repose_angle_deg(const Engine& e, double floor_z) {
   return std::atan(-slope) * 180 / std::numbers::pi;
 }
 
-double heap_angle(double mu_r) {
-  const Scene s = parse_scene(scene_text(mu_r), "repose.toml");
+double heap_angle(double mu_r, int seed) {
+  const Scene s = parse_scene(scene_text(mu_r, seed), "repose.toml");
   Engine e = build_engine(s, build_grains(s));
   SettleCriteria c;
   c.speed_factor = 1e-3;
@@ -100,18 +101,27 @@ double heap_angle(double mu_r) {
   c.check_every_s = 0.25;
   const auto rep = settle_bed(e, s.box_min_B_m, s.box_max_B_m, c);
   const double angle = repose_angle_deg(e, s.box_min_B_m.z());
-  std::cout << "repose: mu_r = " << mu_r << ": angle " << angle << " deg, settled " << rep.settled
-            << " at " << rep.settled_at_s << " s (" << e.step_count() << " steps)\n";
+  std::cout << "repose: seed " << seed << ", mu_r = " << mu_r << ": angle " << angle
+            << " deg, settled " << rep.settled << " at " << rep.settled_at_s << " s ("
+            << e.step_count() << " steps)\n";
   CHECK(rep.settled);
   return angle;
 }
 
 }  // namespace
 
+// One heap's angle varies by about a degree with the column's seed (and with round-off: the wall
+// contacts' batched law moved seed 5's mu_r = 0 and 0.2 heaps from 2.2 and 2.8 deg to 2.7 and
+// 2.4), so the angle is the mean of two columns, and mu_r steps by 0.4 (seeds 5-7: 0.8-2.7 deg at
+// mu_r = 0, 3.7-5.9 at 0.4, 9.5-13.6 at 0.8).
+double mean_heap_angle(double mu_r) {
+  return 0.5 * (heap_angle(mu_r, 5) + heap_angle(mu_r, 6));
+}
+
 TEST_CASE("angle of repose of a poured heap grows with rolling friction mu_r") {
-  const double a0 = heap_angle(0.0);
-  const double a1 = heap_angle(0.2);
-  const double a2 = heap_angle(0.8);
+  const double a0 = mean_heap_angle(0.0);
+  const double a1 = mean_heap_angle(0.4);
+  const double a2 = mean_heap_angle(0.8);
   CHECK(a0 < a1);
   CHECK(a1 < a2);
   CHECK(a2 - a0 > 5.0);  // degrees: a clear effect, not noise

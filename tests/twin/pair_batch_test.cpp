@@ -1,5 +1,5 @@
-// The batched grain-grain contact law (twin/src/pair_batch.hpp, the engine's hot loop) against the
-// one-contact reference evaluate_contact (twin/src/contact_eval.hpp, also used for the walls), on
+// The batched contact law (twin/src/pair_batch.hpp, the engine's hot loop, for grain-grain and
+// grain-wall contacts) against the one-contact reference evaluate_contact (contact_eval.hpp), on
 // seeded random contacts covering every regime: overlapping and dashpot-only (within half a step
 // of touching), first and last step of a contact, sticking and sliding, rolling and twisting
 // sliders, cohesion. Forces, torques and the updated history must agree to round-off.
@@ -41,7 +41,7 @@ PairRuntime make_pair(bool hertz) {
 
 struct Contact {
   Vec3 d, dv, wi, wj, s, th_r;
-  double th_t, ri, rj, inv_m_sum;
+  double th_t, ri, rj, inv_m_sum, overlap, m_i;
 };
 
 // |a - b| within round-off of the larger of |a|, |b| and the typical size of the quantity.
@@ -53,8 +53,9 @@ struct Coverage {
   int dashpot_only = 0, partial = 0, sliding = 0, rolling_slip = 0, twisting_slip = 0;
 };
 
-// Evaluates n random contacts both ways; returns the regimes seen.
-Coverage compare(const detail::ContactFlags& fl, std::uint32_t seed) {
+// Evaluates n random contacts both ways (grain-grain, or grain-wall: j is then a wall, d the
+// unit normal towards it); returns the regimes seen.
+Coverage compare(const detail::ContactFlags& fl, std::uint32_t seed, bool wall = false) {
   const double dt = 2e-5;
   const PairRuntime pr = make_pair(fl.hertz);
   std::mt19937_64 rng(seed);
@@ -68,6 +69,7 @@ Coverage compare(const detail::ContactFlags& fl, std::uint32_t seed) {
     // overlaps from -2 um (dashpot share only) to 4 % of the smaller radius
     const double overlap = -2e-6 + (0.04 * std::min(c.ri, c.rj) + 2e-6) * pos(rng) * pos(rng);
     c.d = rand_vec(1.0).normalized() * (c.ri + c.rj - overlap);
+    c.overlap = overlap;
     c.dv = rand_vec(0.2 * pos(rng));
     c.wi = rand_vec(50.0 * pos(rng));
     c.wj = rand_vec(50.0 * pos(rng));
@@ -80,6 +82,7 @@ Coverage compare(const detail::ContactFlags& fl, std::uint32_t seed) {
     const double mi = rho * 4.0 / 3.0 * M_PI * std::pow(c.ri, 3);
     const double mj = rho * 4.0 / 3.0 * M_PI * std::pow(c.rj, 3);
     c.inv_m_sum = 1.0 / mi + 1.0 / mj;
+    c.m_i = mi;
     // The engine passes only pairs that touch within half a step (pair_flush).
     const double v_n = c.dv.dot(c.d.normalized());
     if (overlap + 0.5 * dt * std::abs(v_n) <= 0.0) continue;
@@ -90,9 +93,12 @@ Coverage compare(const detail::ContactFlags& fl, std::uint32_t seed) {
   const double coh = fl.cohesion ? 4.0 * M_PI * pr.p.surface_energy_j_m2 : 0.0;
   for (int k = 0; k < detail::kPairBatch; ++k) {
     const Contact& c = cs[std::size_t(k)];
-    b->dx[k] = c.d.x();
-    b->dy[k] = c.d.y();
-    b->dz[k] = c.d.z();
+    const Vec3 d = wall ? Vec3(c.d.normalized()) : c.d;
+    b->dx[k] = d.x();
+    b->dy[k] = d.y();
+    b->dz[k] = d.z();
+    b->wall_overlap_m[k] = c.overlap;
+    b->wall_m_red_kg[k] = c.m_i;
     b->dist2[k] = c.d.squaredNorm();
     b->r_i[k] = c.ri;
     b->r_j[k] = c.rj;
@@ -128,7 +134,7 @@ Coverage compare(const detail::ContactFlags& fl, std::uint32_t seed) {
     b->tt[k] = c.th_t;
   }
   detail::evaluate_pair_batch(*b, detail::kPairBatch, dt,
-                              {fl.hertz, fl.tangential, fl.rolling, fl.twisting});
+                              {fl.hertz, fl.tangential, fl.rolling, fl.twisting, wall});
 
   Coverage cov;
   for (int k = 0; k < detail::kPairBatch; ++k) {
@@ -137,14 +143,25 @@ Coverage compare(const detail::ContactFlags& fl, std::uint32_t seed) {
     detail::ContactInput in;
     const double dist = std::sqrt(c.d.squaredNorm());
     const double rs = c.ri + c.rj;
-    in.n = c.d * (1.0 / dist);
-    in.overlap = rs - dist;
-    in.m_red = 1.0 / c.inv_m_sum;
-    in.r_star = c.ri * c.rj / rs;
-    in.lever_i = c.ri - 0.5 * in.overlap;
-    in.lever_j = c.rj - 0.5 * in.overlap;
-    in.v_rel = c.dv + in.lever_i * c.wi.cross(in.n) + in.lever_j * c.wj.cross(in.n);
-    in.w_rel = c.wi - c.wj;
+    if (wall) {  // as the engine's scalar wall pass formed them (a wall: lever_j 0, no spin)
+      in.n = Vec3(b->dx[k], b->dy[k], b->dz[k]);
+      in.overlap = c.overlap;
+      in.m_red = c.m_i;
+      in.r_star = c.ri;
+      in.lever_i = c.ri - c.overlap;
+      in.lever_j = 0.0;
+      in.v_rel = c.dv + in.lever_i * c.wi.cross(in.n);
+      in.w_rel = c.wi;
+    } else {
+      in.n = c.d * (1.0 / dist);
+      in.overlap = rs - dist;
+      in.m_red = 1.0 / c.inv_m_sum;
+      in.r_star = c.ri * c.rj / rs;
+      in.lever_i = c.ri - 0.5 * in.overlap;
+      in.lever_j = c.rj - 0.5 * in.overlap;
+      in.v_rel = c.dv + in.lever_i * c.wi.cross(in.n) + in.lever_j * c.wj.cross(in.n);
+      in.w_rel = c.wi - c.wj;
+    }
     Vec3 s = c.s, th_r = c.th_r;
     double th_t = c.th_t;
     const detail::ContactOutput ref = detail::evaluate_contact(pr, fl, in, dt, s, th_r, th_t);
@@ -221,4 +238,22 @@ TEST_CASE("pair batch: each law switched off alone equals the reference", "[twin
   };
   std::uint32_t seed = 100;
   for (const auto& fl : combos) compare(fl, seed++);
+}
+
+TEST_CASE("pair batch: grain-wall contacts equal the reference with the wall geometry",
+          "[twin][pair_batch]") {
+  Coverage all;
+  for (std::uint32_t seed = 1; seed <= 20; ++seed) {
+    for (const bool hertz : {false, true}) {
+      const Coverage cov = compare({hertz, true, true, true, true}, 200 + seed, /*wall=*/true);
+      all.dashpot_only += cov.dashpot_only;
+      all.sliding += cov.sliding;
+      all.rolling_slip += cov.rolling_slip;
+    }
+  }
+  compare({false, false, false, false, false}, 300, true);
+  compare({true, true, false, false, false}, 301, true);
+  CHECK(all.dashpot_only > 0);
+  CHECK(all.sliding > 0);
+  CHECK(all.rolling_slip > 0);
 }

@@ -1,5 +1,6 @@
-// One contact evaluated from the kernels (contact_kernels.hpp), shared by the grain-grain and
-// grain-wall passes of the engine (private).
+// One contact evaluated from the kernels (contact_kernels.hpp), one at a time: the reference for
+// the engine's batched law (pair_batch.cpp, grain-grain and grain-wall), which pair_batch_test
+// checks against it to round-off (private).
 #pragma once
 
 #include "aosat/twin/contact_kernels.hpp"

@@ -371,6 +371,7 @@ bool Engine::Impl::compute_forces(const KickStep* kick_after) {
   if (int(pair_cross_j.size()) < want) pair_cross_j.resize(std::size_t(want));
   if (int(wall_hits.size()) < want) wall_hits.resize(std::size_t(want));
   if (int(wall_out.size()) < want) wall_out.resize(std::size_t(want));
+  if (int(wall_batch.size()) < want) wall_batch.resize(std::size_t(want));
   if (int(pairs_done.size()) < want) pairs_done = std::vector<ThreadFlag>(std::size_t(want));
   prepare_pair_batches(std::size_t(want));
   prepare_splits(want);
@@ -398,7 +399,8 @@ bool Engine::Impl::compute_forces(const KickStep* kick_after) {
     double walls_s = 0.0;
     const auto walls = [&] {
       const auto w0 = Clock::now();
-      contacts += wall_range(ws, wall_near_begin(g0), wall_near_begin(g1), hits);
+      contacts += wall_range(ws, wall_near_begin(g0), wall_near_begin(g1), hits,
+                             wall_batch[std::size_t(tid)]);
       walls_s = std::chrono::duration<double>(Clock::now() - w0).count();
     };
     if (tid > 0) walls();

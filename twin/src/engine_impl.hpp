@@ -190,6 +190,16 @@ struct Engine::Impl {
   std::vector<std::size_t> split_grains;
   std::vector<double> thread_busy_s;          // per thread, the last force pass less its waiting
   std::vector<detail::PairBatch> pair_batch;  // per thread scratch (pair_phase1)
+  // Per thread scratch of wall_range: the wall contacts found, evaluated a batch at a time; lane
+  // c's results go back to slot[c]. pr[c] is the pair whose constants lane c holds (refilled only
+  // when another pair comes, so a scene with one grain and one wall material fills them once).
+  struct WallBatch {
+    detail::PairBatch b;
+    WallSlot* slot[detail::kPairBatch] = {};
+    const PairRuntime* pr[detail::kPairBatch] = {};
+    int n = 0;
+  };
+  std::vector<WallBatch> wall_batch;
   std::vector<std::vector<std::uint32_t>> thread_pairs;       // neighbour build scratch, per thread
   std::vector<std::vector<std::uint32_t>> thread_cell_count;  // per thread: entries per cell
   std::vector<std::uint32_t> cell_start, cell_grains;         // neighbour build scratch
@@ -264,7 +274,8 @@ struct Engine::Impl {
   WallStep wall_step_begin();
   std::size_t wall_near_begin(std::size_t grain) const;  // first wall_near entry >= grain
   std::size_t wall_range(const WallStep& ws, std::size_t kk0, std::size_t kk1,
-                         std::vector<std::uint32_t>& hits);
+                         std::vector<std::uint32_t>& hits, WallBatch& batch);
+  void wall_flush(WallBatch& batch);
   // The slots' forces into f and tau, and their shares of the wall outputs into out.
   void wall_add(const std::vector<std::uint32_t>& hits, std::vector<WallContactOut>& out);
   void jet_range(std::size_t i0, std::size_t i1);
@@ -281,5 +292,10 @@ struct Engine::Impl {
   // Vibrator displacement / velocity along its wall normal at time t.
   void vibrator_state(const VibratorDef& vib, double time, double& u_m, double& u_dot_m_s) const;
 };
+
+namespace detail {
+// Lane `lane` of a batch gets the constants of pair pr (cohesion: the scene's switch).
+void set_pair_lane(PairBatch& b, int lane, const PairRuntime& pr, bool cohesion);
+}  // namespace detail
 
 }  // namespace aosat::twin

@@ -1,5 +1,5 @@
-// The batched grain-grain contact law (pair_batch.hpp): the arithmetic of evaluate_contact
-// (contact_eval.hpp) and of the kernels it calls (contact_kernels.hpp, sources in
+// The batched contact law, grain-grain and grain-wall (pair_batch.hpp): the arithmetic of
+// evaluate_contact (contact_eval.hpp) and of the kernels it calls (contact_kernels.hpp, sources in
 // docs/twin_physics.md), written as one branch-free loop over a batch so the compiler vectorises
 // it. Every `if` of the scalar code is a select here; masked lanes may compute a NaN that is then
 // discarded, never stored. Built with -ffp-contract=off and -fno-trapping-math (a select whose
@@ -53,27 +53,54 @@ inline __attribute__((always_inline)) PlaneSpring plane_spring(
 }
 
 // always_inline: compiled inside each target clone of evaluate_pair_batch.
-template <bool kHertz, bool kTangential, bool kRolling, bool kTwisting>
+template <bool kWall, bool kHertz, bool kTangential, bool kRolling, bool kTwisting>
 inline __attribute__((always_inline)) void evaluate(PairBatch& b, int n, double dt) {
 #pragma omp simd
   for (int c = 0; c < n; ++c) {
-    // Geometry (engine pair_phase1): n from i towards j, overlap, lever arms.
-    const double dist = std::sqrt(b.dist2[c]);
-    const double inv_dist = 1.0 / dist;
-    const double nx = b.dx[c] * inv_dist, ny = b.dy[c] * inv_dist, nz = b.dz[c] * inv_dist;
-    const double ri = b.r_i[c], rj = b.r_j[c];
-    const double rs = ri + rj;
-    const double overlap = rs - dist;
-    const double r_star = ri * rj / rs;
-    const double m_red = 1.0 / b.inv_m_sum[c];
-    const double lever_i = ri - 0.5 * overlap, lever_j = rj - 0.5 * overlap;
+    const double ri = b.r_i[c];
     const double wix = b.wix[c], wiy = b.wiy[c], wiz = b.wiz[c];
-    const double wjx = b.wjx[c], wjy = b.wjy[c], wjz = b.wjz[c];
-    // v_rel = (v_i - v_j) + lever_i w_i x n + lever_j w_j x n
-    const double vx = b.dvx[c] + lever_i * (wiy * nz - wiz * ny) + lever_j * (wjy * nz - wjz * ny);
-    const double vy = b.dvy[c] + lever_i * (wiz * nx - wix * nz) + lever_j * (wjz * nx - wjx * nz);
-    const double vz = b.dvz[c] + lever_i * (wix * ny - wiy * nx) + lever_j * (wjx * ny - wjy * nx);
-    const double wrx = wix - wjx, wry = wiy - wjy, wrz = wiz - wjz;
+    double nx, ny, nz, overlap, r_star, m_red, lever_i, lever_j, vx, vy, vz, wrx, wry, wrz;
+    if constexpr (kWall) {
+      // Grain-wall (engine wall_range): the wall as an infinitely heavy, infinitely large body
+      // whose contact point is on its surface.
+      nx = b.dx[c];
+      ny = b.dy[c];
+      nz = b.dz[c];
+      overlap = b.wall_overlap_m[c];
+      r_star = ri;
+      m_red = b.wall_m_red_kg[c];
+      lever_i = ri - overlap;
+      lever_j = 0.0;
+      // v_rel = (v_i - v_wall) + lever_i w_i x n
+      vx = b.dvx[c] + lever_i * (wiy * nz - wiz * ny);
+      vy = b.dvy[c] + lever_i * (wiz * nx - wix * nz);
+      vz = b.dvz[c] + lever_i * (wix * ny - wiy * nx);
+      wrx = wix;
+      wry = wiy;
+      wrz = wiz;
+    } else {
+      // Geometry (engine pair_phase1): n from i towards j, overlap, lever arms.
+      const double dist = std::sqrt(b.dist2[c]);
+      const double inv_dist = 1.0 / dist;
+      nx = b.dx[c] * inv_dist;
+      ny = b.dy[c] * inv_dist;
+      nz = b.dz[c] * inv_dist;
+      const double rj = b.r_j[c];
+      const double rs = ri + rj;
+      overlap = rs - dist;
+      r_star = ri * rj / rs;
+      m_red = 1.0 / b.inv_m_sum[c];
+      lever_i = ri - 0.5 * overlap;
+      lever_j = rj - 0.5 * overlap;
+      const double wjx = b.wjx[c], wjy = b.wjy[c], wjz = b.wjz[c];
+      // v_rel = (v_i - v_j) + lever_i w_i x n + lever_j w_j x n
+      vx = b.dvx[c] + lever_i * (wiy * nz - wiz * ny) + lever_j * (wjy * nz - wjz * ny);
+      vy = b.dvy[c] + lever_i * (wiz * nx - wix * nz) + lever_j * (wjz * nx - wjx * nz);
+      vz = b.dvz[c] + lever_i * (wix * ny - wiy * nx) + lever_j * (wjx * ny - wjy * nx);
+      wrx = wix - wjx;
+      wry = wiy - wjy;
+      wrz = wiz - wjz;
+    }
 
     // Normal force with the dashpot averaged over the step interval (contact_eval.hpp).
     const double v_n = vx * nx + vy * ny + vz * nz;
@@ -199,17 +226,33 @@ inline __attribute__((always_inline)) void evaluate(PairBatch& b, int n, double 
   }
 }
 
-template <bool kHertz, bool kTangential>
+template <bool kWall, bool kHertz, bool kTangential>
 inline __attribute__((always_inline)) void evaluate_spin(PairBatch& b, int n, double dt,
                                                          bool rolling, bool twisting) {
   if (rolling && twisting)
-    evaluate<kHertz, kTangential, true, true>(b, n, dt);
+    evaluate<kWall, kHertz, kTangential, true, true>(b, n, dt);
   else if (rolling)
-    evaluate<kHertz, kTangential, true, false>(b, n, dt);
+    evaluate<kWall, kHertz, kTangential, true, false>(b, n, dt);
   else if (twisting)
-    evaluate<kHertz, kTangential, false, true>(b, n, dt);
+    evaluate<kWall, kHertz, kTangential, false, true>(b, n, dt);
   else
-    evaluate<kHertz, kTangential, false, false>(b, n, dt);
+    evaluate<kWall, kHertz, kTangential, false, false>(b, n, dt);
+}
+
+template <bool kWall>
+inline __attribute__((always_inline)) void evaluate_law(PairBatch& b, int n, double dt,
+                                                        PairBatchFlags fl) {
+  if (fl.hertz) {
+    if (fl.tangential)
+      evaluate_spin<kWall, true, true>(b, n, dt, fl.rolling, fl.twisting);
+    else
+      evaluate_spin<kWall, true, false>(b, n, dt, fl.rolling, fl.twisting);
+  } else {
+    if (fl.tangential)
+      evaluate_spin<kWall, false, true>(b, n, dt, fl.rolling, fl.twisting);
+    else
+      evaluate_spin<kWall, false, false>(b, n, dt, fl.rolling, fl.twisting);
+  }
 }
 
 }  // namespace
@@ -220,17 +263,10 @@ inline __attribute__((always_inline)) void evaluate_spin(PairBatch& b, int n, do
 __attribute__((target_clones("avx2", "default"))) void evaluate_pair_batch(PairBatch& b, int n,
                                                                            double dt_s,
                                                                            PairBatchFlags fl) {
-  if (fl.hertz) {
-    if (fl.tangential)
-      evaluate_spin<true, true>(b, n, dt_s, fl.rolling, fl.twisting);
-    else
-      evaluate_spin<true, false>(b, n, dt_s, fl.rolling, fl.twisting);
-  } else {
-    if (fl.tangential)
-      evaluate_spin<false, true>(b, n, dt_s, fl.rolling, fl.twisting);
-    else
-      evaluate_spin<false, false>(b, n, dt_s, fl.rolling, fl.twisting);
-  }
+  if (fl.wall)
+    evaluate_law<true>(b, n, dt_s, fl);
+  else
+    evaluate_law<false>(b, n, dt_s, fl);
 }
 
 }  // namespace aosat::twin::detail

@@ -1,6 +1,6 @@
-// Grain-grain contacts evaluated in batches, structure of arrays (engine private).
+// Grain-grain and grain-wall contacts evaluated in batches, structure of arrays (engine private).
 //
-// Why not evaluate_contact (contact_eval.hpp) one pair at a time, as the walls do: one contact is
+// Why not evaluate_contact (contact_eval.hpp) one contact at a time: one contact is
 // a long chain of dependent square roots and divisions with a dozen data-dependent branches, and
 // it is several hundred instructions long, so the CPU cannot overlap one contact with the next;
 // on a jammed bed that left the core waiting most of the time (measured: ~57 ns per contact, and
@@ -9,6 +9,8 @@
 // the arrays below, and the contact law runs as one loop over the batch whose iterations are
 // independent, branch-free (selects) and vectorised. The law is the same as evaluate_contact's,
 // operation for operation (pair_batch_test checks the two agree to round-off on random contacts).
+// The walls use the same loop (wall_range fills a batch per thread; measured on the peer's jammed
+// bed, 3,700 wall contacts: ~40 ns per contact one at a time).
 #pragma once
 
 #include <cstdint>
@@ -22,11 +24,15 @@ struct PairBatch {
   std::uint32_t cand_k[kPairBatch], cand_i[kPairBatch];
   double cand_dx[kPairBatch], cand_dy[kPairBatch], cand_dz[kPairBatch], cand_dist2[kPairBatch];
 
-  // ---- contacts: inputs (d = x_j - x_i; dv = v_i - v_j at the force time)
+  // ---- contacts: inputs (d = x_j - x_i; dv = v_i - v_j at the force time). A grain-wall batch
+  // (PairBatchFlags::wall) holds the unit normal from the grain towards the wall in dx, dy, dz,
+  // the overlap in wall_overlap_m, m_i in wall_m_red_kg and v_i - v_wall in dv; the j fields are
+  // not read (a wall does not spin and its contact point is on its surface).
   std::uint32_t k[kPairBatch], i[kPairBatch], j[kPairBatch];
   alignas(64) double dx[kPairBatch], dy[kPairBatch], dz[kPairBatch], dist2[kPairBatch];
   // 1/m_i + 1/m_j, a frozen grain counting as infinitely heavy: m_red = 1 / inv_m_sum
   alignas(64) double r_i[kPairBatch], r_j[kPairBatch], inv_m_sum[kPairBatch];
+  alignas(64) double wall_overlap_m[kPairBatch], wall_m_red_kg[kPairBatch];
   alignas(64) double dvx[kPairBatch], dvy[kPairBatch], dvz[kPairBatch];
   alignas(64) double wix[kPairBatch], wiy[kPairBatch], wiz[kPairBatch];
   alignas(64) double wjx[kPairBatch], wjy[kPairBatch], wjz[kPairBatch];
@@ -50,10 +56,13 @@ struct PairBatch {
 
 struct PairBatchFlags {
   bool hertz, tangential, rolling, twisting;
+  bool wall = false;  // grain-wall contacts (the wall_* inputs above)
 };
 
-// Evaluates contacts [0, n) of the batch with time step dt_s: fills the outputs and updates the
-// history arrays in place (unchanged where the pair does not overlap: dashpot share only).
+// Evaluates contacts [0, n) of the batch with time step dt_s (grain-grain, or grain-wall with
+// flags.wall: then the geometry is evaluate_contact's for a wall, lever_i = r_i - overlap): fills
+// the outputs and updates the history arrays in place (unchanged where the pair does not overlap:
+// dashpot share only).
 void evaluate_pair_batch(PairBatch& b, int n, double dt_s, PairBatchFlags flags);
 
 }  // namespace aosat::twin::detail

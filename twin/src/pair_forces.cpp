@@ -9,9 +9,8 @@
 #include "pair_batch.hpp"
 
 namespace aosat::twin {
-namespace {
 
-void set_pair_lane(detail::PairBatch& b, int lane, const PairRuntime& pr, bool cohesion) {
+void detail::set_pair_lane(detail::PairBatch& b, int lane, const PairRuntime& pr, bool cohesion) {
   b.k_n[lane] = pr.p.k_n_n_per_m;
   b.c_n_per_sqrt_m[lane] = pr.c_n_per_sqrt_m;
   b.k_t[lane] = pr.k_t;
@@ -29,8 +28,6 @@ void set_pair_lane(detail::PairBatch& b, int lane, const PairRuntime& pr, bool c
       cohesion && pr.cohesive ? 4.0 * std::numbers::pi * pr.p.surface_energy_j_m2 : 0.0;
 }
 
-}  // namespace
-
 void Engine::Impl::prepare_pair_batches(std::size_t count) {
   if (pair_batch.size() >= count) return;
   pair_batch.resize(count);
@@ -40,7 +37,7 @@ void Engine::Impl::prepare_pair_batches(std::size_t count) {
     b.uniform_pairs = uniform;
     if (uniform)
       for (int lane = 0; lane < detail::kPairBatch; ++lane)
-        set_pair_lane(b, lane, pairs[0], def.contact.cohesion);
+        detail::set_pair_lane(b, lane, pairs[0], def.contact.cohesion);
   }
 }
 
@@ -198,7 +195,7 @@ __attribute__((noinline)) std::size_t Engine::Impl::pair_flush(detail::PairBatch
     b.wjx[n] = wj.x();
     b.wjy[n] = wj.y();
     b.wjz[n] = wj.z();
-    if (!b.uniform_pairs) set_pair_lane(b, n, pair(mats[i], mats[j]), cohesion);
+    if (!b.uniform_pairs) detail::set_pair_lane(b, n, pair(mats[i], mats[j]), cohesion);
     if (tangential) {
       const Vec3 s0 = fresh ? Vec3::Zero() : hist_s[k];
       b.sx[n] = s0.x();

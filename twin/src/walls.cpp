@@ -6,7 +6,6 @@
 #include <cmath>
 #include <numbers>
 
-#include "contact_eval.hpp"
 #include "engine_impl.hpp"
 
 namespace aosat::twin {
@@ -160,10 +159,10 @@ std::size_t Engine::Impl::wall_near_begin(std::size_t grain) const {
 // grain's, after its pairs: compute_forces may run this before or after the pair pass). Returns
 // the number of contacts; appends the entries in contact to hits (in increasing kk).
 std::size_t Engine::Impl::wall_range(const WallStep& ws, std::size_t kk0, std::size_t kk1,
-                                     std::vector<std::uint32_t>& hits) {
+                                     std::vector<std::uint32_t>& hits, WallBatch& batch) {
   const std::size_t n_planes = def.planes.size();
-  const detail::ContactFlags fl{def.contact.law == NormalLaw::hertz, def.contact.tangential,
-                                def.contact.rolling, def.contact.twisting, def.contact.cohesion};
+  const bool cohesion = def.contact.cohesion;
+  detail::PairBatch& b = batch.b;
   const double max_u = ws.max_u, max_wall_speed = ws.max_wall_speed;
   const bool plate_on = ws.plate_on;
   const Vec3 pc = ws.plate_centre, pv = ws.plate_velocity;
@@ -209,19 +208,36 @@ std::size_t Engine::Impl::wall_range(const WallStep& ws, std::size_t kk0, std::s
         sl.theta_r.setZero();
         sl.theta_t = 0.0;
       }
-      detail::ContactInput in;
-      in.n = n_gw;
-      in.overlap = overlap;
-      in.m_red = m[i];
-      in.r_star = ri;
-      in.lever_i = ri - overlap;
-      in.lever_j = 0.0;
-      in.v_rel = vp[i] + in.lever_i * wp[i].cross(n_gw) - v_wall;
-      in.w_rel = wp[i];
-      const detail::ContactOutput out =
-          detail::evaluate_contact(pair(mat[i], wall_mat), fl, in, h, sl.s, sl.theta_r, sl.theta_t);
-      sl.force_B = out.force_i;
-      sl.torque_B = out.torque_i;
+      // Into the batch (evaluated by wall_flush, which writes force, torque and history back).
+      const int c = batch.n;
+      b.dx[c] = n_gw.x();
+      b.dy[c] = n_gw.y();
+      b.dz[c] = n_gw.z();
+      b.wall_overlap_m[c] = overlap;
+      b.r_i[c] = ri;
+      b.wall_m_red_kg[c] = m[i];
+      const Vec3 dv = vp[i] - v_wall;
+      b.dvx[c] = dv.x();
+      b.dvy[c] = dv.y();
+      b.dvz[c] = dv.z();
+      const Vec3& wi = wp[i];
+      b.wix[c] = wi.x();
+      b.wiy[c] = wi.y();
+      b.wiz[c] = wi.z();
+      const PairRuntime& pr = pair(mat[i], wall_mat);
+      if (batch.pr[c] != &pr) {
+        detail::set_pair_lane(b, c, pr, cohesion);
+        batch.pr[c] = &pr;
+      }
+      b.sx[c] = sl.s.x();
+      b.sy[c] = sl.s.y();
+      b.sz[c] = sl.s.z();
+      b.rx[c] = sl.theta_r.x();
+      b.ry[c] = sl.theta_r.y();
+      b.rz[c] = sl.theta_r.z();
+      b.tt[c] = sl.theta_t;
+      batch.slot[c] = &sl;
+      if (++batch.n == detail::kPairBatch) wall_flush(batch);
       sl.point_B = point;
       sl.overlap_m = overlap;
       ++contacts;
@@ -269,7 +285,27 @@ std::size_t Engine::Impl::wall_range(const WallStep& ws, std::size_t kk0, std::s
     wall_used[kk] = mask;
     if (mask) hits.push_back(std::uint32_t(kk));
   }
+  if (batch.n > 0) wall_flush(batch);
   return contacts;
+}
+
+// The contact law over the batch's wall contacts (pair_batch.cpp, wall geometry); results back
+// into their slots.
+void Engine::Impl::wall_flush(WallBatch& batch) {
+  detail::PairBatch& b = batch.b;
+  const int n = batch.n;
+  detail::evaluate_pair_batch(b, n, dt,
+                              {def.contact.law == NormalLaw::hertz, def.contact.tangential,
+                               def.contact.rolling, def.contact.twisting, /*wall=*/true});
+  for (int c = 0; c < n; ++c) {
+    WallSlot& sl = *batch.slot[c];
+    sl.force_B = Vec3(b.fx[c], b.fy[c], b.fz[c]);
+    sl.torque_B = Vec3(b.tix[c], b.tiy[c], b.tiz[c]);
+    sl.s = Vec3(b.sx[c], b.sy[c], b.sz[c]);
+    sl.theta_r = Vec3(b.rx[c], b.ry[c], b.rz[c]);
+    sl.theta_t = b.tt[c];
+  }
+  batch.n = 0;
 }
 
 // Adds the wall forces and torques of the entries in hits (wall_range's) to their grains, slot by
