@@ -203,8 +203,11 @@ struct Engine::Impl {
   std::vector<std::vector<std::uint32_t>> thread_pairs;       // neighbour build scratch, per thread
   std::vector<std::vector<std::uint32_t>> thread_cell_count;  // per thread: entries per cell
   std::vector<std::uint32_t> cell_start, cell_grains;         // neighbour build scratch
-  std::vector<std::array<std::int32_t, 6>> cell_range;        // per grain: first and last cell
-  std::vector<double> vib_u, vib_ud;                          // vibrator state this step
+  // Neighbour build scratch: where each grain went in each of its cells (grain i's entries from
+  // grain_slot_start[i] + the block's offset, in the cells' loop order).
+  std::vector<std::uint32_t> grain_slot_start, grain_slots;
+  std::vector<std::array<std::int32_t, 6>> cell_range;  // per grain: first and last cell
+  std::vector<double> vib_u, vib_ud;                    // vibrator state this step
   bool list_valid = false;
   double skin_m = 0.0;
   std::uint64_t rebuilds = 0;

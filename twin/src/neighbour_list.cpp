@@ -56,7 +56,7 @@ void Engine::Impl::build_neighbour_list(const std::vector<Vec3>& pos, const Pair
   thread_cell_count.resize(std::size_t(nt_want));
   struct Extent {
     double r_min = std::numeric_limits<double>::infinity(), r_sum = 0.0;
-    std::size_t count = 0, pairs = 0, cell_entries = 0;
+    std::size_t count = 0, pairs = 0, cell_entries = 0, grain_entries = 0;
     Vec3 lo = Vec3::Constant(std::numeric_limits<double>::infinity());
     Vec3 hi = -Vec3::Constant(std::numeric_limits<double>::infinity());
   };
@@ -123,6 +123,7 @@ void Engine::Impl::build_neighbour_list(const std::vector<Vec3>& pos, const Pair
         n_cells = std::size_t(dims[0]) * dims[1] * dims[2];
         cell_range.resize(n);
         cell_start.resize(n_cells + 1);
+        grain_slot_start.resize(n);
       }
     }  // implicit barrier
     if (!empty) {
@@ -137,7 +138,9 @@ void Engine::Impl::build_neighbour_list(const std::vector<Vec3>& pos, const Pair
       // partner's range for the first-shared-cell test), and the thread's count per cell.
       std::vector<std::uint32_t>& cnt = thread_cell_count[std::size_t(tid)];
       cnt.assign(n_cells, 0);
+      std::uint32_t block_entries = 0;  // the block's (grain, cell) entries so far
       for (std::size_t i = b0; i < b1; ++i) {
+        grain_slot_start[i] = block_entries;
         if (state[i] == GrainState::removed) continue;
         auto& cr = cell_range[i];
         for (int a = 0; a < 3; ++a) {
@@ -147,7 +150,10 @@ void Engine::Impl::build_neighbour_list(const std::vector<Vec3>& pos, const Pair
         for (int cz = cr[2]; cz <= cr[5]; ++cz)
           for (int cy = cr[1]; cy <= cr[4]; ++cy)
             for (int cx = cr[0]; cx <= cr[3]; ++cx) ++cnt[cell_index(cx, cy, cz)];
+        block_entries += std::uint32_t(cr[3] - cr[0] + 1) * std::uint32_t(cr[4] - cr[1] + 1) *
+                         std::uint32_t(cr[5] - cr[2] + 1);
       }
+      mine.grain_entries = block_entries;
 #pragma omp barrier
       // Counting sort of (cell, grain), the prefix over cells split between the threads: within
       // a cell, thread t's entries follow those of the threads before it, so grains enter each
@@ -173,14 +179,24 @@ void Engine::Impl::build_neighbour_list(const std::vector<Vec3>& pos, const Pair
       if (tid == nt - 1) cell_start[n_cells] = std::uint32_t(at);
 #pragma omp barrier
 #pragma omp single
-      cell_grains.resize(cell_start[n_cells]);
+      {
+        cell_grains.resize(cell_start[n_cells]);
+        grain_slots.resize(cell_start[n_cells]);
+      }
+      std::size_t slot_offset = 0;  // the blocks before this one's entries in grain_slots
+      for (int t = 0; t < tid; ++t) slot_offset += part[std::size_t(t)].grain_entries;
+      std::uint32_t* const slots_of_block = grain_slots.data() + slot_offset;
       for (std::size_t i = b0; i < b1; ++i) {
         if (state[i] == GrainState::removed) continue;
         const auto& cr = cell_range[i];
+        std::uint32_t* out = slots_of_block + grain_slot_start[i];
         for (int cz = cr[2]; cz <= cr[5]; ++cz)
           for (int cy = cr[1]; cy <= cr[4]; ++cy)
-            for (int cx = cr[0]; cx <= cr[3]; ++cx)
-              cell_grains[cnt[cell_index(cx, cy, cz)]++] = std::uint32_t(i);
+            for (int cx = cr[0]; cx <= cr[3]; ++cx) {
+              const std::uint32_t at = cnt[cell_index(cx, cy, cz)]++;
+              cell_grains[at] = std::uint32_t(i);
+              *out++ = at;
+            }
       }
 #pragma omp barrier
 
@@ -197,15 +213,15 @@ void Engine::Impl::build_neighbour_list(const std::vector<Vec3>& pos, const Pair
         const Vec3 pi = pos[i];
         const double cut_i = r[i] + skin_m;
         const std::size_t first = used;
+        const std::uint32_t* my_slot = slots_of_block + grain_slot_start[i];
         for (int cz = cr[2]; cz <= cr[5]; ++cz)
           for (int cy = cr[1]; cy <= cr[4]; ++cy)
             for (int cx = cr[0]; cx <= cr[3]; ++cx) {
               const std::size_t c = cell_index(cx, cy, cz);
               const std::uint32_t* const cell_end = cell_grains.data() + cell_start[c + 1];
-              // Grains enter a cell in increasing index: those after i start here.
-              const std::uint32_t* q = std::upper_bound(
-                  static_cast<const std::uint32_t*>(cell_grains.data()) + cell_start[c], cell_end,
-                  std::uint32_t(i));
+              // Grains enter a cell in increasing index: those after i follow i's own entry
+              // (where the fill put it; a binary search here had been a sixth of the build).
+              const std::uint32_t* q = cell_grains.data() + *my_slot++ + 1;
               if (buf.size() < used + std::size_t(cell_end - q))
                 buf.resize(std::max(2 * buf.size(), used + std::size_t(cell_end - q)));
               std::uint32_t* const out = buf.data();
