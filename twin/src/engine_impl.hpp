@@ -76,6 +76,16 @@ struct PairSideJ {
   Vec3 torque;  // on j
 };
 
+// Resizes v to m, reserving a quarter more whenever it must grow: the per-build buffers (pair
+// list, wall slots) grow by a few entries at a time while a bed settles, and each doubling had
+// copied and page-faulted megabytes in a serial section (7 ms per wall-slot growth on the peer's
+// bed20k scene, four of them in the first 1,000 steps).
+template <class Vector>
+void resize_with_headroom(Vector& v, std::size_t m) {
+  if (m > v.capacity()) v.reserve(m + m / 4);
+  v.resize(m);
+}
+
 // Half Verlet list (i < j) in CSR form with the contact history per pair.
 struct PairList {
   std::vector<std::uint32_t> start;  // size n + 1
@@ -88,12 +98,12 @@ struct PairList {
   // m pairs whose every entry the caller writes: only growth is initialised (the neighbour
   // build fills the entries in parallel).
   void resize_for_overwrite(std::size_t m) {
-    i.resize(m);
-    j.resize(m);
-    s.resize(m);
-    theta_r.resize(m);
-    theta_t.resize(m);
-    touching.resize(m);
+    resize_with_headroom(i, m);
+    resize_with_headroom(j, m);
+    resize_with_headroom(s, m);
+    resize_with_headroom(theta_r, m);
+    resize_with_headroom(theta_t, m);
+    resize_with_headroom(touching, m);
   }
   void resize_pairs(std::size_t m) {
     i.resize(m);

@@ -108,9 +108,9 @@ void Engine::Impl::build_wall_candidates(const std::vector<Vec3>& pos) {
 #pragma omp single
     {
       for (int t = 0; t < nt; ++t) near_count[std::size_t(t) + 1] += near_count[std::size_t(t)];
-      wall_near.resize(near_count[std::size_t(nt)]);
+      resize_with_headroom(wall_near, near_count[std::size_t(nt)]);
       // Only growth is initialised here; every slot is written below.
-      wall_slots.resize(wall_near.size() * kWallSlots);
+      resize_with_headroom(wall_slots, wall_near.size() * kWallSlots);
     }  // implicit barrier
     std::size_t kk = near_count[std::size_t(tid)];
     for (std::size_t i = b0; i < b1; ++i) {
