@@ -4,10 +4,12 @@
 
 #include <Eigen/Core>
 #include <Eigen/Geometry>
+#include <algorithm>
 #include <array>
 #include <atomic>
 #include <chrono>
 #include <cstdint>
+#include <iterator>
 #include <vector>
 
 #include "aosat/twin/engine.hpp"
@@ -201,13 +203,15 @@ struct Engine::Impl {
   std::vector<double> thread_busy_s;          // per thread, the last force pass less its waiting
   std::vector<detail::PairBatch> pair_batch;  // per thread scratch (pair_phase1)
   // Per thread scratch of wall_range: the wall contacts found, evaluated a batch at a time; lane
-  // c's results go back to slot[c]. pr[c] is the pair whose constants lane c holds (refilled only
-  // when another pair comes, so a scene with one grain and one wall material fills them once).
+  // c's results go back to slot[c]. pair_index[c] is the entry of `pairs` whose constants lane c
+  // holds, -1 none (refilled only when another pair comes, so a scene with one grain and one
+  // wall material fills them once).
   struct WallBatch {
     detail::PairBatch b;
     WallSlot* slot[detail::kPairBatch] = {};
-    const PairRuntime* pr[detail::kPairBatch] = {};
+    std::int64_t pair_index[detail::kPairBatch];
     int n = 0;
+    WallBatch() { std::fill(std::begin(pair_index), std::end(pair_index), -1); }
   };
   std::vector<WallBatch> wall_batch;
   std::vector<std::vector<std::uint32_t>> thread_pairs;       // neighbour build scratch, per thread

@@ -224,10 +224,10 @@ std::size_t Engine::Impl::wall_range(const WallStep& ws, std::size_t kk0, std::s
       b.wix[c] = wi.x();
       b.wiy[c] = wi.y();
       b.wiz[c] = wi.z();
-      const PairRuntime& pr = pair(mat[i], wall_mat);
-      if (batch.pr[c] != &pr) {
-        detail::set_pair_lane(b, c, pr, cohesion);
-        batch.pr[c] = &pr;
+      const std::int64_t pair_index = std::int64_t(mat[i]) * n_materials + wall_mat;
+      if (batch.pair_index[c] != pair_index) {
+        detail::set_pair_lane(b, c, pairs[std::size_t(pair_index)], cohesion);
+        batch.pair_index[c] = pair_index;
       }
       b.sx[c] = sl.s.x();
       b.sy[c] = sl.s.y();
