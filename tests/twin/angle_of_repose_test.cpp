@@ -111,7 +111,7 @@ double heap_angle(double mu_r, int seed) {
 }  // namespace
 
 // One heap's angle varies by about a degree with the column's seed (and with round-off: the wall
-// contacts' batched law moved seed 5's mu_r = 0 and 0.2 heaps from 2.2 and 2.8 deg to 2.7 and
+// contacts' batched law moved seed 5's mu_r = 0 and 0.2 heaps from 2.4 and 2.6 deg to 2.7 and
 // 2.4), so the angle is the mean of two columns, and mu_r steps by 0.4 (seeds 5-7: 0.8-2.7 deg at
 // mu_r = 0, 3.7-5.9 at 0.4, 9.5-13.6 at 0.8).
 double mean_heap_angle(double mu_r) {
