@@ -84,7 +84,7 @@ max() { awk -v a="$1" -v b="$2" 'BEGIN{print (b > a) ? b : a}'; }
   echo "# particle-steps/s (best of $REPEAT, LAMMPS and twin runs interleaved); steps: 20k grains $STEPS20K, 100k grains $STEPS100K"
   echo "# 'uniform' = LAMMPS fix gravity, twin EngineDef::uniform_acceleration_B_m_s2; 'rotframe' = spin about x, floor 0.30 m from the axis"
   echo "# 2-thread twin runs bound one thread per core (OMP_PROC_BIND=true OMP_PLACES=cores), as mpirun binds LAMMPS's 2 ranks"
-  echo "# twin grains Z-ordered once at load (GrainSample::sort_spatially; LAMMPS sorts atoms by default, atom_modify sort)"
+  echo "# twin grains sorted spatially once at load (GrainSample::sort_spatially: slabs, Z-order within; LAMMPS sorts atoms by default, atom_modify sort)"
   echo "# goals: twin/LAMMPS >= 1.5 per core on every row, twin 2-thread speed-up >= 1.8, memory/grain <= LAMMPS"
   echo "# twin x2 = twin 2t / twin 1t; lmp x2 = lmp 2r / lmp 1c; 2 x 1t = two 1-thread twin runs at once (one per core), summed, / twin 1t:"
   echo "#   what the machine gives two independent copies of the work in the same spell (the reference for twin x2)"

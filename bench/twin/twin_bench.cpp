@@ -39,7 +39,7 @@ int usage() {
       "usage: twin_bench --data FILE --model hooke|hertz --force gravity|rotframe "
       "--steps N [--threads T] [--skin F] [--settle-out FILE --settle-steps N]\n"
       "  --skin: Verlet skin as a fraction of the smallest radius (EngineDef default)\n"
-      "  --sort-cell M: Z-order the grains on cells of M metres first (0: file order)\n"
+      "  --sort-cell M: sort the grains spatially on cells of M metres first (0: file order)\n"
       "  --settle-out: instead of timing, settle the grains (restitution 0.1, field x100 for "
       "40%% of the steps, then x30, x10, x3, x1) and write a LAMMPS data file of the "
       "jammed bed\n");
@@ -51,7 +51,7 @@ struct Args {
   long steps = 1000, settle_steps = 0;
   int threads = 1;
   double skin_over_min_radius = EngineDef{}.skin_over_min_radius;
-  bool sort = true;            // grains in Z-order (GrainSample::sort_spatially)
+  bool sort = true;            // grains in spatial order (GrainSample::sort_spatially)
   double sort_cell_m = 0.004;  // about two mean grain diameters
 };
 

@@ -134,8 +134,8 @@ int cmd_twin(int argc, char** argv) {
     } else {
       GeneratorReport report;
       grains = build_grains(scene, &report);
-      // Z-order for cache locality and compact per-thread blocks (docs/twin_physics.md); the
-      // trajectory's particles/<group>/id keeps each grain's identity.
+      // Spatial order (slabs, Z-order within) for cache locality and compact per-thread blocks
+      // (docs/twin_physics.md); the trajectory's particles/<group>/id keeps each grain's identity.
       if (grains.size() > 1) {
         double r_sum = 0.0;
         for (double r : grains.radius_m) r_sum += r;

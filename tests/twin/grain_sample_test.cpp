@@ -1,10 +1,13 @@
 // GrainSample::sort_spatially: a permutation (every grain keeps its own id, size, state), in
-// Z-order of its cells (so grains in one cell are contiguous and neighbours are near in memory),
-// and a bad cell size is refused naming it.
+// slabs of cells across the longest extent, Z-order within a slab (so grains in one cell are
+// contiguous, neighbours are near in memory, and any split of the order into contiguous blocks
+// meets on one slab), and a bad cell size is refused naming it.
+#include <algorithm>
 #include <catch2/catch.hpp>
 #include <cmath>
 #include <map>
 #include <random>
+#include <vector>
 
 #include "aosat/twin/grain_sample.hpp"
 
@@ -46,7 +49,8 @@ TEST_CASE("sort_spatially permutes whole grains", "[twin][grain_sample]") {
   CHECK(moved > g.size() / 2);
 }
 
-TEST_CASE("sort_spatially puts grains in Z-order of their cells", "[twin][grain_sample]") {
+TEST_CASE("sort_spatially keeps each cell's grains together and neighbours near in memory",
+          "[twin][grain_sample]") {
   GrainSample g = random_sample(20000, 5);
   const double cell = 0.005;
   const auto mean_gap = [&](const GrainSample& s) {
@@ -76,6 +80,29 @@ TEST_CASE("sort_spatially puts grains in Z-order of their cells", "[twin][grain_
   INFO("mean gap " << gap_before << " m -> " << gap_after << " m");
   CHECK(gap_after < 0.1 * gap_before);
   CHECK(gap_after < 3.0 * cell);
+}
+
+TEST_CASE("sort_spatially orders slabs across the longest extent, so blocks meet on a plane",
+          "[twin][grain_sample]") {
+  // random_sample's box is 0.1 x 0.1 x 0.2 m: the slabs are across z.
+  GrainSample g = random_sample(20000, 7);
+  const double cell = 0.004;
+  g.sort_spatially(cell);
+  double z_lo = 1e9;
+  for (const auto& x : g.position_B_m) z_lo = std::min(z_lo, x.z());
+  std::vector<long> slab(g.size());
+  for (std::size_t k = 0; k < g.size(); ++k)
+    slab[k] = long(std::floor((g.position_B_m[k].z() - z_lo) / cell));
+  CHECK(std::is_sorted(slab.begin(), slab.end()));
+  CHECK(slab.back() == 49);  // 0.2 m in 4 mm slabs
+  // Any cut of the order into two blocks (the engine's threads' blocks) shares at most one slab:
+  // the blocks lie on either side of a plane, give or take that slab.
+  for (const std::size_t cut : {std::size_t(5000), std::size_t(10000), std::size_t(12345)}) {
+    const long last_of_first = *std::max_element(slab.begin(), slab.begin() + long(cut));
+    const long first_of_second = *std::min_element(slab.begin() + long(cut), slab.end());
+    CHECK(last_of_first <= first_of_second);
+    CHECK(first_of_second - last_of_first <= 1);
+  }
 }
 
 TEST_CASE("sort_spatially refuses a cell that is not positive", "[twin][grain_sample]") {

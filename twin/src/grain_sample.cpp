@@ -67,14 +67,14 @@ void GrainSample::translate(const Eigen::Vector3d& offset_B_m) {
 }
 
 namespace {
-// Spreads the low 21 bits of v so that two zero bits follow each (for a 3-D Morton key).
-std::uint64_t spread_bits(std::uint64_t v) {
+// Spreads the low 21 bits of v so that one zero bit follows each (for a 2-D Morton key).
+std::uint64_t spread_bits_2d(std::uint64_t v) {
   v &= 0x1FFFFF;
-  v = (v | v << 32) & 0x1F00000000FFFFull;
-  v = (v | v << 16) & 0x1F0000FF0000FFull;
-  v = (v | v << 8) & 0x100F00F00F00F00Full;
-  v = (v | v << 4) & 0x10C30C30C30C30C3ull;
-  v = (v | v << 2) & 0x1249249249249249ull;
+  v = (v | v << 16) & 0x0000FFFF0000FFFFull;
+  v = (v | v << 8) & 0x00FF00FF00FF00FFull;
+  v = (v | v << 4) & 0x0F0F0F0F0F0F0F0Full;
+  v = (v | v << 2) & 0x3333333333333333ull;
+  v = (v | v << 1) & 0x5555555555555555ull;
   return v;
 }
 
@@ -94,16 +94,31 @@ void GrainSample::sort_spatially(double cell_m) {
   const std::size_t n = size();
   if (n < 2) return;
   Eigen::Vector3d lo = Eigen::Vector3d::Constant(std::numeric_limits<double>::infinity());
-  for (const auto& r : position_B_m) lo = lo.cwiseMin(r);
+  Eigen::Vector3d hi = -lo;
+  for (const auto& r : position_B_m) {
+    lo = lo.cwiseMin(r);
+    hi = hi.cwiseMax(r);
+  }
+  // Slabs one cell thick across the longest extent, in order; within a slab, Z-order of the
+  // other two cell coordinates. The engine's threads take contiguous blocks of grains, so their
+  // blocks meet on a slab face (a plane across the narrowest section) instead of a 3-D Z-order
+  // curve's staircase: on the bed20k bench scene a quarter to two fifths fewer pairs cross
+  // between two threads' blocks and a third to a half fewer grains sit on the boundary
+  // (docs/twin_physics.md, "Neighbour search and parallelism"); 1-thread speed is unchanged (a
+  // grain's neighbours are in its slab or the next, a few hundred grains away in memory).
+  int slab_axis = 0;
+  for (int a = 1; a < 3; ++a)
+    if (hi[a] - lo[a] > hi[slab_axis] - lo[slab_axis]) slab_axis = a;
+  const int u = slab_axis == 0 ? 1 : 0, w = slab_axis == 2 ? 1 : 2;
+  const auto cell_of = [&](const Eigen::Vector3d& p, int a) {
+    const double c = std::floor((p[a] - lo[a]) / cell_m);
+    return std::uint64_t(std::clamp(c, 0.0, double(0x1FFFFF)));
+  };
   std::vector<std::uint64_t> key(n);
   for (std::size_t i = 0; i < n; ++i) {
-    std::uint64_t k = 0;
-    for (int a = 0; a < 3; ++a) {
-      const double c = std::floor((position_B_m[i][a] - lo[a]) / cell_m);
-      const auto ci = std::uint64_t(std::clamp(c, 0.0, double(0x1FFFFF)));
-      k |= spread_bits(ci) << a;
-    }
-    key[i] = k;
+    const Eigen::Vector3d& p = position_B_m[i];
+    key[i] = cell_of(p, slab_axis) << 42 | spread_bits_2d(cell_of(p, u)) |
+             spread_bits_2d(cell_of(p, w)) << 1;
   }
   std::vector<std::size_t> order(n);
   std::iota(order.begin(), order.end(), std::size_t{0});

@@ -30,11 +30,12 @@ struct GrainSample {
   Eigen::Vector3d lower_B_m() const;
   Eigen::Vector3d upper_B_m() const;
   void translate(const Eigen::Vector3d& offset_B_m);
-  // Reorders the grains (every array, ids included) along a Z-order (Morton) curve of cells of
-  // size cell_m, so grains near in space are near in memory. The engine keeps the order it is
-  // given; in this order neighbours share cache lines and each thread's block of grains is a
-  // compact region (the same purpose as LAMMPS's atom_modify sort). Throws std::invalid_argument
-  // if cell_m is not positive.
+  // Reorders the grains (every array, ids included) by cells of size cell_m: slabs one cell
+  // thick across the longest extent, in order, and a Z-order (Morton) curve of the other two cell
+  // coordinates within each slab, so grains near in space are near in memory. The engine keeps
+  // the order it is given; in this order neighbours share cache lines and each thread's block of
+  // grains is a compact region that meets the next one on a plane (the same purpose as LAMMPS's
+  // atom_modify sort). Throws std::invalid_argument if cell_m is not positive.
   void sort_spatially(double cell_m);
 };
 
