@@ -373,6 +373,7 @@ bool Engine::Impl::compute_forces(const KickStep* kick_after) {
   if (int(wall_out.size()) < want) wall_out.resize(std::size_t(want));
   if (int(wall_batch.size()) < want) wall_batch.resize(std::size_t(want));
   if (int(pairs_done.size()) < want) pairs_done = std::vector<ThreadFlag>(std::size_t(want));
+  if (int(walls_summed.size()) < want) walls_summed = std::vector<ThreadFlag>(std::size_t(want));
   prepare_pair_batches(std::size_t(want));
   prepare_splits(want);
   const std::uint64_t epoch = ++force_epoch;
@@ -424,20 +425,21 @@ bool Engine::Impl::compute_forces(const KickStep* kick_after) {
     const auto t3 = Clock::now();
     thread_busy_s[std::size_t(tid)] =
         std::chrono::duration<double>((t3 - t0) - (t_leave - t_arrive)).count();
+    // The wall outputs, thread after thread (so in grain order): all but the last thread's
+    // share overlap the others' work (this sum had been serial after the region: 1.4 % of a
+    // 2-thread step on the jammed bed).
+    if (tid > 0) wait_for(walls_summed[std::size_t(tid) - 1], epoch);
+    reduce_wall_outputs(tid);
+    walls_summed[std::size_t(tid)].epoch.store(epoch, std::memory_order_release);
     if (tid == 0) {
-      t_walls = walls_s;
+      t_walls = walls_s + std::chrono::duration<double>(Clock::now() - t3).count();
       t_pairs = std::chrono::duration<double>(t2 - t0).count() - walls_s;
       t_kick = std::chrono::duration<double>(t3 - t2).count();
     }
   }
-  wall_out_used = std::size_t(granted);
   if (want > 1 && granted == want) rebalance_split(split_grains, thread_busy_s);
   touching_count = touching_total;
   wall_contacts = contacts;
-  {
-    const PhaseTimer timer(phase_s[2]);
-    reduce_wall_outputs();
-  }
   phase_s[0] += t_kick;
   phase_s[1] += t_pairs;
   phase_s[2] += t_walls;

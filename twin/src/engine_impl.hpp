@@ -179,7 +179,6 @@ struct Engine::Impl {
   // adds to the wall outputs (wall_add), in grain order, for the serial reduction.
   std::vector<std::vector<std::uint32_t>> wall_hits;
   std::vector<std::vector<WallContactOut>> wall_out;
-  std::size_t wall_out_used = 0;  // threads of the last force pass
   // |vp| per grain (m/s; 0 unless active), kept with vp: bounds the half-step reach of a pair,
   // 0.5 dt |vp_i - vp_j| <= 0.5 dt (|vp_i| + |vp_j|), so far candidates are rejected without a
   // square root.
@@ -189,12 +188,13 @@ struct Engine::Impl {
   PairList list;
   PairList list_spare;  // the list before last: its buffers are reused by the next build
   // Per thread, this step (pair_phase1): j sides whose grain j is in the thread's own block, and
-  // those that go to a later block (few: blocks are compact regions of Z-ordered grains).
+  // those that go to a later block (few: blocks are compact regions of spatially sorted grains).
   std::vector<std::vector<PairSideJ>> pair_side_j, pair_cross_j;
   // Per thread: the force pass (compute_forces) whose pair part it has finished, so that the
   // later threads may read its pair_cross_j. One cache line each.
   std::vector<ThreadFlag> pairs_done;
-  std::uint64_t force_epoch = 0;  // force passes so far
+  std::vector<ThreadFlag> walls_summed;  // thread t has added its wall contacts (this epoch)
+  std::uint64_t force_epoch = 0;         // force passes so far
   // The threads' blocks of grains, nt + 1 boundaries: every pass of a step (walls, pairs, kick,
   // and the neighbour and wall-candidate builds) gives thread t the grains [split_grains[t],
   // split_grains[t + 1]). No result depends on them (every sum has a fixed order), so they
@@ -296,7 +296,7 @@ struct Engine::Impl {
   // The slots' forces into f and tau, and their shares of the wall outputs into out.
   void wall_add(const std::vector<std::uint32_t>& hits, std::vector<WallContactOut>& out);
   void jet_range(std::size_t i0, std::size_t i1);
-  void reduce_wall_outputs();
+  void reduce_wall_outputs(int tid);
   KickStep kick_step(double h, bool close, bool open) const;
   void kick_range(const KickStep& k, std::size_t i0, std::size_t i1, int& moved);
   std::uint64_t def_fingerprint() const;

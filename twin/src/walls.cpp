@@ -356,30 +356,32 @@ void Engine::Impl::jet_range(std::size_t i0, std::size_t i1) {
   }
 }
 
-void Engine::Impl::reduce_wall_outputs() {
-  std::fill(plane_force.begin(), plane_force.end(), Vec3::Zero());
-  std::fill(taxel_force.begin(), taxel_force.end(), TaxelForce{});
-  plate_force.setZero();
+// Adds one thread's wall contacts to the wall outputs; thread 0 clears them first. Called by each
+// thread of the force pass in thread order (compute_forces chains them by flags), so the sums are
+// taken in grain order, as in one serial pass (wall_near is sorted, and the threads' lists cover
+// increasing ranges of it): bit-identical for any thread count. The lists are compact (one entry
+// per contact, written by wall_add): reading the slots themselves here had cost a cache miss per
+// contact on another core's grains (3 % of a 2-thread step on the jammed bed, 3,700 contacts).
+void Engine::Impl::reduce_wall_outputs(int tid) {
+  if (tid == 0) {
+    std::fill(plane_force.begin(), plane_force.end(), Vec3::Zero());
+    std::fill(taxel_force.begin(), taxel_force.end(), TaxelForce{});
+    plate_force.setZero();
+  }
   const std::size_t n_planes = def.planes.size();
-  // Serial and in grain order (wall_near is sorted, and the threads' lists cover increasing
-  // ranges of it): wall sums are bit-identical for any thread count. The lists are compact (one
-  // entry per contact, written by wall_add in the parallel pass): reading the slots themselves
-  // here had cost a cache miss per contact on another core's grains (3 % of a 2-thread step on
-  // the jammed bed, 3,700 wall contacts).
-  for (std::size_t t = 0; t < wall_out_used; ++t)
-    for (const WallContactOut& c : wall_out[t]) {
-      if (std::size_t(c.wall) == n_planes) {
-        plate_force += c.on_wall_B;
-        continue;
-      }
-      plane_force[std::size_t(c.wall)] += c.on_wall_B;
-      if (c.taxel < 0) continue;
-      const TaxelDef& tx = def.taxels[std::size_t(c.taxel)];
-      TaxelForce& tf = taxel_force[std::size_t(c.taxel)];
-      tf.fn_n += -c.on_wall_B.dot(tx.normal_B);  // compression: the wall is pushed outwards
-      tf.fs1_n += c.on_wall_B.dot(tx.shear1_B);
-      tf.fs2_n += c.on_wall_B.dot(tx.shear2_B);
+  for (const WallContactOut& c : wall_out[std::size_t(tid)]) {
+    if (std::size_t(c.wall) == n_planes) {
+      plate_force += c.on_wall_B;
+      continue;
     }
+    plane_force[std::size_t(c.wall)] += c.on_wall_B;
+    if (c.taxel < 0) continue;
+    const TaxelDef& tx = def.taxels[std::size_t(c.taxel)];
+    TaxelForce& tf = taxel_force[std::size_t(c.taxel)];
+    tf.fn_n += -c.on_wall_B.dot(tx.normal_B);  // compression: the wall is pushed outwards
+    tf.fs1_n += c.on_wall_B.dot(tx.shear1_B);
+    tf.fs2_n += c.on_wall_B.dot(tx.shear2_B);
+  }
 }
 
 }  // namespace aosat::twin
