@@ -46,6 +46,10 @@ struct WallSlot {
   double overlap_m = 0.0;
 };
 constexpr int kWallSlots = 4;  // a corner (3 planes) plus the plate
+// Planes whose reach is kept per near grain as a bit (wall_planes); a scene with more planes
+// tests all of them for every near grain (kAllPlanes: every bit of the mask).
+constexpr std::size_t kMaskedPlanes = 7;
+constexpr unsigned kAllPlanes = 0xFEu;
 // One grain-wall contact's share of the wall outputs (reduce_wall_outputs).
 struct WallContactOut {
   std::int32_t wall;   // plane index, or planes.size() for the plate
@@ -174,7 +178,11 @@ struct Engine::Impl {
   std::vector<WallSlot> wall_slots;
   std::vector<WallSlot> wall_slots_old;      // build_wall_candidates scratch
   std::vector<std::uint8_t> wall_near_flag;  // build_wall_candidates scratch
-  std::vector<std::uint8_t> wall_used;  // per wall_near entry: slots in contact this step (bits)
+  // Per wall_near entry: bit p set if plane p (p < kMaskedPlanes) was within reach at the rebuild.
+  std::vector<std::uint8_t> wall_planes;
+  // Per wall_near entry: the slots in contact this step (bits), which are also the slots that
+  // hold a wall (slots[q].wall >= 0) between passes; build_wall_candidates sets it from the slots.
+  std::vector<std::uint8_t> wall_used;
   // Per thread, this step: the wall_near entries in contact (wall_range), and what each contact
   // adds to the wall outputs (wall_add), in grain order, for the serial reduction.
   std::vector<std::vector<std::uint32_t>> wall_hits;

@@ -222,15 +222,17 @@ __attribute__((noinline)) std::size_t Engine::Impl::pair_flush(detail::PairBatch
   PairSideJ* const sj = own.data() + own0;
   std::size_t n_own = 0;
   for (int c = 0; c < n; ++c) {
-    const std::uint32_t k = b.k[c], i = b.i[c];
-    const Vec3 fi(b.fx[c], b.fy[c], b.fz[c]);
-    fs[i] += fi;
+    const std::uint32_t k = b.k[c], i = b.i[c], j = b.j[c];
+    const double fx = b.fx[c], fy = b.fy[c], fz = b.fz[c];
+    fs[i] += Vec3(fx, fy, fz);
     taus[i] += Vec3(b.tix[c], b.tiy[c], b.tiz[c]);
-    const PairSideJ side_j{b.j[c], -fi, Vec3(b.tjx[c], b.tjy[c], b.tjz[c])};
-    if (side_j.j < sides.g1)
-      sj[n_own++] = side_j;
-    else
-      sides.later.push_back(side_j);
+    // Written field by field into its place: a PairSideJ built first and then copied went
+    // through the stack, and the copy's 16-byte loads straddled the two stores that built it, a
+    // failed store-to-load forwarding per pair (a quarter of this function on the jammed bed).
+    PairSideJ& side_j = j < sides.g1 ? sj[n_own++] : sides.later.emplace_back();
+    side_j.j = j;
+    side_j.force = Vec3(-fx, -fy, -fz);
+    side_j.torque = Vec3(b.tjx[c], b.tjy[c], b.tjz[c]);
     if (tangential) hist_s[k] = Vec3(b.sx[c], b.sy[c], b.sz[c]);
     if (spin_resistance) {
       hist_r[k] = Vec3(b.rx[c], b.ry[c], b.rz[c]);

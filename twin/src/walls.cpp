@@ -66,6 +66,7 @@ void Engine::Impl::build_wall_candidates(const std::vector<Vec3>& pos) {
     for (const VibratorCommand& c : vb.commands)
       max_amplitude = std::max(max_amplitude, c.amplitude_m);
   const double margin = skin_m + max_amplitude;
+  const std::size_t n_planes = def.planes.size();
   // The previous slots stay in wall_slots_old (both buffers keep their capacity: no allocation
   // per rebuild once the near set has stopped growing).
   wall_slots_old.swap(wall_slots);
@@ -92,15 +93,17 @@ void Engine::Impl::build_wall_candidates(const std::vector<Vec3>& pos) {
       if (old)
         for (int q = 0; q < kWallSlots; ++q) is_near = is_near || old[q].wall >= 0;
       is_near = is_near || (def.plate.enabled && state[i] == GrainState::active);
-      if (!is_near && state[i] == GrainState::active) {
-        for (const PlaneWallDef& pw : def.planes) {
-          if (pw.normal_B.dot(pos[i] - pw.point_B) < r[i] + margin) {
-            is_near = true;
-            break;
-          }
+      // Bit 0: near; bit 1 + p: plane p within reach (the planes wall_range tests).
+      std::uint8_t flag = 0;
+      if (state[i] == GrainState::active) {
+        for (std::size_t p = 0; p < n_planes; ++p) {
+          const PlaneWallDef& pw = def.planes[p];
+          if (pw.normal_B.dot(pos[i] - pw.point_B) < r[i] + margin)
+            flag |= std::uint8_t(p < kMaskedPlanes ? 1u << (p + 1) : kAllPlanes);
         }
       }
-      wall_near_flag[i] = is_near ? 1 : 0;
+      is_near = is_near || flag != 0;
+      wall_near_flag[i] = std::uint8_t(flag | (is_near ? 1 : 0));
       mine += is_near ? 1 : 0;
     }
     near_count[std::size_t(tid) + 1] = mine;
@@ -109,6 +112,8 @@ void Engine::Impl::build_wall_candidates(const std::vector<Vec3>& pos) {
     {
       for (int t = 0; t < nt; ++t) near_count[std::size_t(t) + 1] += near_count[std::size_t(t)];
       resize_with_headroom(wall_near, near_count[std::size_t(nt)]);
+      resize_with_headroom(wall_planes, wall_near.size());
+      resize_with_headroom(wall_used, wall_near.size());
       // Only growth is initialised here; every slot is written below.
       resize_with_headroom(wall_slots, wall_near.size() * kWallSlots);
     }  // implicit barrier
@@ -120,11 +125,17 @@ void Engine::Impl::build_wall_candidates(const std::vector<Vec3>& pos) {
         continue;
       }
       wall_near[kk] = std::uint32_t(i);
+      wall_planes[kk] = std::uint8_t(wall_near_flag[i] >> 1);
       WallSlot* const slots = &wall_slots[kk * kWallSlots];
-      if (old_kk >= 0)
+      std::uint8_t held = 0;
+      if (old_kk >= 0) {
         std::copy_n(&wall_slots_old[std::size_t(old_kk) * kWallSlots], kWallSlots, slots);
-      else
+        for (int q = 0; q < kWallSlots; ++q)
+          if (slots[q].wall >= 0) held |= std::uint8_t(1u << q);
+      } else {
         std::fill_n(slots, kWallSlots, WallSlot{});
+      }
+      wall_used[kk] = held;
       block[i] = std::int32_t(kk);
       ++kk;
     }
@@ -171,9 +182,14 @@ std::size_t Engine::Impl::wall_range(const WallStep& ws, std::size_t kk0, std::s
   for (std::size_t kk = kk0; kk < kk1; ++kk) {
     const std::size_t i = wall_near[kk];
     WallSlot* slots = &wall_slots[kk * kWallSlots];
+    // Which slots hold a wall (bit q: slots[q].wall >= 0), so that only those are read: the four
+    // slots of a grain span nine cache lines, and reading every slot's wall for every contact
+    // had been a quarter of this pass on the jammed bed (a grain on the floor uses one slot).
+    const unsigned held = wall_used[kk];
     wall_used[kk] = 0;
     if (state[i] != GrainState::active) {
-      for (int q = 0; q < kWallSlots; ++q) slots[q].wall = -1;
+      for (int q = 0; q < kWallSlots; ++q)
+        if (held >> q & 1u) slots[q].wall = -1;
       continue;
     }
     bool used[kWallSlots] = {false, false, false, false};
@@ -190,10 +206,13 @@ std::size_t Engine::Impl::wall_range(const WallStep& ws, std::size_t kk0, std::s
                        const Vec3& point, const Vec3& v_wall) {
       int q = -1;
       for (int s = 0; s < kWallSlots; ++s)
-        if (slots[s].wall == wall_id) q = s;
+        if ((held >> s & 1u) && slots[s].wall == wall_id) {
+          q = s;  // a wall holds at most one slot
+          break;
+        }
       if (q < 0) {
         for (int s = 0; s < kWallSlots; ++s)
-          if (!used[s] && slots[s].wall < 0) {
+          if (!used[s] && !(held >> s & 1u)) {
             q = s;
             break;
           }
@@ -242,7 +261,13 @@ std::size_t Engine::Impl::wall_range(const WallStep& ws, std::size_t kk0, std::s
       sl.overlap_m = overlap;
       ++contacts;
     };
+    // Only the planes within reach at the rebuild (wall_planes; all of them past kMaskedPlanes
+    // planes): the others cannot be reached before the next one (the skin argument). Testing
+    // every plane for every near grain had been most of the wall pass on the jammed bed.
+    const std::uint32_t reach =
+        n_planes > kMaskedPlanes ? (1u << kMaskedPlanes) - 1 : wall_planes[kk];
     for (std::size_t p = 0; p < n_planes; ++p) {
+      if (p < kMaskedPlanes && !(reach >> p & 1u)) continue;
       const PlaneWallDef& pw = def.planes[p];
       const double dist = pw.normal_B.dot(xi - pw.point_B);
       if (dist >= ri + max_u + slack) continue;
@@ -279,10 +304,10 @@ std::size_t Engine::Impl::wall_range(const WallStep& ws, std::size_t kk0, std::s
     }
     std::uint8_t mask = 0;
     for (int q = 0; q < kWallSlots; ++q) {
-      if (!used[q]) slots[q].wall = -1;
+      if (!used[q] && (held >> q & 1u)) slots[q].wall = -1;
       if (used[q]) mask |= std::uint8_t(1u << q);
     }
-    wall_used[kk] = mask;
+    wall_used[kk] = mask;  // the slots in contact are now the slots held
     if (mask) hits.push_back(std::uint32_t(kk));
   }
   if (batch.n > 0) wall_flush(batch);
