@@ -115,6 +115,7 @@ Coverage compare(const detail::ContactFlags& fl, std::uint32_t seed, bool wall =
     b->k_n[k] = pr.p.k_n_n_per_m;
     b->c_n_per_sqrt_m[k] = pr.c_n_per_sqrt_m;
     b->k_t[k] = pr.k_t;
+    b->inv_k_t[k] = detail::spring_compliance(pr.k_t);
     b->c_t_per_sqrt_m[k] = pr.c_t_per_sqrt_m;
     b->mu_s[k] = pr.p.mu_s;
     b->e_star[k] = pr.p.e_star_pa;
@@ -133,8 +134,9 @@ Coverage compare(const detail::ContactFlags& fl, std::uint32_t seed, bool wall =
     b->rz[k] = c.th_r.z();
     b->tt[k] = c.th_t;
   }
-  detail::evaluate_pair_batch(*b, detail::kPairBatch, dt,
-                              {fl.hertz, fl.tangential, fl.rolling, fl.twisting, wall});
+  detail::evaluate_pair_batch(
+      *b, detail::kPairBatch, dt,
+      {fl.hertz, fl.tangential, fl.rolling, fl.twisting, wall, fl.cohesion});
 
   Coverage cov;
   for (int k = 0; k < detail::kPairBatch; ++k) {

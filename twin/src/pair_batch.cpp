@@ -23,9 +23,12 @@ struct PlaneSpring {
   double out_x, out_y, out_z;     // force (N) or torque (N m) on i
   double hist_x, hist_y, hist_z;  // updated history
 };
-inline __attribute__((always_inline)) PlaneSpring plane_spring(
-    double h0x, double h0y, double h0z, double nx, double ny, double nz, double rate_x,
-    double rate_y, double rate_z, double dt, double k, double c, double limit, bool touching) {
+inline __attribute__((always_inline)) PlaneSpring plane_spring(double h0x, double h0y, double h0z,
+                                                               double nx, double ny, double nz,
+                                                               double rate_x, double rate_y,
+                                                               double rate_z, double dt, double k,
+                                                               double inv_k, double c, double limit,
+                                                               bool touching) {
   const double len2 = h0x * h0x + h0y * h0y + h0z * h0z;
   const double hn = h0x * nx + h0y * ny + h0z * nz;
   double hx = h0x - hn * nx, hy = h0y - hn * ny, hz = h0z - hn * nz;
@@ -41,7 +44,6 @@ inline __attribute__((always_inline)) PlaneSpring plane_spring(
   ox *= scale;
   oy *= scale;
   oz *= scale;
-  const double inv_k = k > 0.0 ? 1.0 / k : 0.0;
   PlaneSpring r;
   r.out_x = ox;
   r.out_y = oy;
@@ -53,7 +55,9 @@ inline __attribute__((always_inline)) PlaneSpring plane_spring(
 }
 
 // always_inline: compiled inside each target clone of evaluate_pair_batch.
-template <bool kWall, bool kHertz, bool kTangential, bool kRolling, bool kTwisting>
+// kRStar false: r_star is not needed (linear law, no rolling, twisting or cohesion).
+template <bool kWall, bool kHertz, bool kTangential, bool kRolling, bool kTwisting,
+          bool kRStar = true>
 inline __attribute__((always_inline)) void evaluate(PairBatch& b, int n, double dt) {
 #pragma omp simd
   for (int c = 0; c < n; ++c) {
@@ -88,7 +92,7 @@ inline __attribute__((always_inline)) void evaluate(PairBatch& b, int n, double 
       const double rj = b.r_j[c];
       const double rs = ri + rj;
       overlap = rs - dist;
-      r_star = ri * rj / rs;
+      r_star = kRStar ? ri * rj / rs : 0.0;
       m_red = 1.0 / b.inv_m_sum[c];
       lever_i = ri - 0.5 * overlap;
       lever_j = rj - 0.5 * overlap;
@@ -130,7 +134,8 @@ inline __attribute__((always_inline)) void evaluate(PairBatch& b, int n, double 
                                         : (half > 0.0 ? k_n * opened * opened / (4.0 * half) : 0.0);
       f_n = el + weight * c_n * v_n;
     }
-    const double cohesion_n = b.cohesion_per_r_star[c] * r_star;  // loaded in every lane
+    // loaded in every lane; 0 without cohesion (then 0 * r_star, also when kRStar skipped it)
+    const double cohesion_n = kRStar ? b.cohesion_per_r_star[c] * r_star : 0.0;
     const double f_total = f_n - (touching ? cohesion_n : 0.0);
     double fx = -f_total * nx, fy = -f_total * ny, fz = -f_total * nz;
     double tix = 0.0, tiy = 0.0, tiz = 0.0, tjx = 0.0, tjy = 0.0, tjz = 0.0;
@@ -147,8 +152,8 @@ inline __attribute__((always_inline)) void evaluate(PairBatch& b, int n, double 
       const double vtx = vx - v_n * nx, vty = vy - v_n * ny, vtz = vz - v_n * nz;
       const double c_t = b.c_t_per_sqrt_m[c] * sqrt_m_red;
       const double k_t = b.k_t[c];
-      const PlaneSpring t = plane_spring(s0x, s0y, s0z, nx, ny, nz, vtx, vty, vtz, dt, k_t, c_t,
-                                         b.mu_s[c] * load, touching);
+      const PlaneSpring t = plane_spring(s0x, s0y, s0z, nx, ny, nz, vtx, vty, vtz, dt, k_t,
+                                         b.inv_k_t[c], c_t, b.mu_s[c] * load, touching);
       const double ftx = t.out_x, fty = t.out_y, ftz = t.out_z;
       out_sx = t.hist_x;
       out_sy = t.hist_y;
@@ -172,8 +177,9 @@ inline __attribute__((always_inline)) void evaluate(PairBatch& b, int n, double 
         const double c_r = 0.25 * c_n * a * a;
         const double wn = wrx * nx + wry * ny + wrz * nz;
         const double wtx = wrx - wn * nx, wty = wry - wn * ny, wtz = wrz - wn * nz;
-        const PlaneSpring m = plane_spring(th0x, th0y, th0z, nx, ny, nz, wtx, wty, wtz, dt, k_r,
-                                           c_r, b.mu_r[c] * a * load, touching);
+        const PlaneSpring m =
+            plane_spring(th0x, th0y, th0z, nx, ny, nz, wtx, wty, wtz, dt, k_r,
+                         spring_compliance(k_r), c_r, b.mu_r[c] * a * load, touching);
         const double mx = m.out_x, my = m.out_y, mz = m.out_z;
         out_rx = m.hist_x;
         out_ry = m.hist_y;
@@ -196,7 +202,7 @@ inline __attribute__((always_inline)) void evaluate(PairBatch& b, int n, double 
         const double m_max = b.mu_t[c] * a * load;
         const bool slide = std::abs(mt) > m_max;
         mt = touching ? (slide ? std::copysign(m_max, mt) : mt) : 0.0;
-        const double inv_k_tw = k_tw > 0.0 ? 1.0 / k_tw : 0.0;
+        const double inv_k_tw = spring_compliance(k_tw);
         const double ntt = slide ? -mt * inv_k_tw : theta;
         out_tt = touching ? ntt : theta0;
         tix += mt * nx;
@@ -239,6 +245,12 @@ inline __attribute__((always_inline)) void evaluate_spin(PairBatch& b, int n, do
     evaluate<kWall, kHertz, kTangential, false, false>(b, n, dt);
 }
 
+// The linear law without rolling, twisting or cohesion: without r_star.
+template <bool kTangential>
+inline __attribute__((always_inline)) void evaluate_linear_plain(PairBatch& b, int n, double dt) {
+  evaluate<false, false, kTangential, false, false, false>(b, n, dt);
+}
+
 template <bool kWall>
 inline __attribute__((always_inline)) void evaluate_law(PairBatch& b, int n, double dt,
                                                         PairBatchFlags fl) {
@@ -247,6 +259,11 @@ inline __attribute__((always_inline)) void evaluate_law(PairBatch& b, int n, dou
       evaluate_spin<kWall, true, true>(b, n, dt, fl.rolling, fl.twisting);
     else
       evaluate_spin<kWall, true, false>(b, n, dt, fl.rolling, fl.twisting);
+  } else if (!kWall && !fl.cohesion && !fl.rolling && !fl.twisting) {
+    if (fl.tangential)
+      evaluate_linear_plain<true>(b, n, dt);
+    else
+      evaluate_linear_plain<false>(b, n, dt);
   } else {
     if (fl.tangential)
       evaluate_spin<kWall, false, true>(b, n, dt, fl.rolling, fl.twisting);

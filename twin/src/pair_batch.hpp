@@ -41,6 +41,7 @@ struct PairBatch {
   bool uniform_pairs = false;
   alignas(64) double k_n[kPairBatch], c_n_per_sqrt_m[kPairBatch];
   alignas(64) double k_t[kPairBatch], c_t_per_sqrt_m[kPairBatch], mu_s[kPairBatch];
+  alignas(64) double inv_k_t[kPairBatch];  // spring_compliance(k_t): a division less per contact
   alignas(64) double e_star[kPairBatch], hertz_alpha[kPairBatch];
   alignas(64) double k_ref[kPairBatch], c_ref_per_sqrt_m[kPairBatch];
   alignas(64) double beta[kPairBatch], mu_r[kPairBatch], mu_t[kPairBatch];
@@ -57,7 +58,15 @@ struct PairBatch {
 struct PairBatchFlags {
   bool hertz, tangential, rolling, twisting;
   bool wall = false;  // grain-wall contacts (the wall_* inputs above)
+  // false: every lane's cohesion_per_r_star is 0, so a linear law without rolling or twisting
+  // skips r_star = r_i r_j / (r_i + r_j) (its only use then: a division per contact saved)
+  bool cohesion = true;
 };
+
+// 1 / k for a spring of stiffness k, 0 for no spring (the slider's history reset).
+inline double spring_compliance(double k) {
+  return k > 0.0 ? 1.0 / k : 0.0;
+}
 
 // Evaluates contacts [0, n) of the batch with time step dt_s (grain-grain, or grain-wall with
 // flags.wall: then the geometry is evaluate_contact's for a wall, lever_i = r_i - overlap): fills

@@ -14,6 +14,7 @@ void detail::set_pair_lane(detail::PairBatch& b, int lane, const PairRuntime& pr
   b.k_n[lane] = pr.p.k_n_n_per_m;
   b.c_n_per_sqrt_m[lane] = pr.c_n_per_sqrt_m;
   b.k_t[lane] = pr.k_t;
+  b.inv_k_t[lane] = detail::spring_compliance(pr.k_t);
   b.c_t_per_sqrt_m[lane] = pr.c_t_per_sqrt_m;
   b.mu_s[lane] = pr.p.mu_s;
   b.e_star[lane] = pr.p.e_star_pa;
@@ -211,9 +212,10 @@ __attribute__((noinline)) std::size_t Engine::Impl::pair_flush(detail::PairBatch
     }
     ++n;
   }
-  detail::evaluate_pair_batch(b, n, h,
-                              {def.contact.law == NormalLaw::hertz, def.contact.tangential,
-                               def.contact.rolling, def.contact.twisting});
+  detail::evaluate_pair_batch(
+      b, n, h,
+      {def.contact.law == NormalLaw::hertz, def.contact.tangential, def.contact.rolling,
+       def.contact.twisting, /*wall=*/false, def.contact.cohesion});
   Vec3* const fs = f.data();
   Vec3* const taus = tau.data();
   std::vector<PairSideJ>& own = sides.own;
