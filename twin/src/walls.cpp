@@ -156,7 +156,6 @@ WallStep Engine::Impl::wall_step_begin() {
   ws.plate_centre = ws.plate_on ? plate_centre(t) : Vec3::Zero();
   ws.plate_velocity = ws.plate_on ? plate_velocity(t) : Vec3::Zero();
   ws.max_wall_speed = std::max(ws.max_wall_speed, ws.plate_velocity.norm());
-  wall_used.resize(wall_near.size());
   return ws;
 }
 
