@@ -20,6 +20,9 @@ endforeach()
 aosat_add_test(twin_pair_batch_test SOURCES ${CMAKE_CURRENT_LIST_DIR}/pair_batch_test.cpp
                LIBS aosat_twin)
 target_include_directories(twin_pair_batch_test PRIVATE ${PROJECT_SOURCE_DIR}/twin/src)
+# Likewise the kick-drift pass: its flat AVX2 path against its per-grain one.
+aosat_add_test(twin_kick_test SOURCES ${CMAKE_CURRENT_LIST_DIR}/kick_test.cpp LIBS aosat_twin)
+target_include_directories(twin_kick_test PRIVATE ${PROJECT_SOURCE_DIR}/twin/src)
 # The extreme-regime runs (5 x 10,000 steps of 400 grains) take minutes under ASan + UBSan.
 add_executable(twin_stability_test ${CMAKE_CURRENT_LIST_DIR}/stability_test.cpp)
 target_link_libraries(twin_stability_test PRIVATE Catch2::Catch2WithMain aosat_twin)

@@ -36,4 +36,9 @@ struct KickConstants {
 // over the whole step and the skin check (open). Returns 1 if a grain left half the skin.
 int kick_grains(const KickArrays& a, const KickConstants& k, std::size_t i0, std::size_t i1);
 
+// The same, one grain per lane only (never the flat AVX2 path that kick_grains takes without
+// spin): the reference the flat path must match bit for bit (kick_test).
+int kick_grains_per_grain(const KickArrays& a, const KickConstants& k, std::size_t i0,
+                          std::size_t i1);
+
 }  // namespace aosat::twin::detail
