@@ -16,7 +16,8 @@ using namespace aosat::twin::detail;
 
 namespace {
 
-// Random grain arrays for n grains; state[i] != 0 (frozen) where frozen(i).
+// Random grain arrays for n grains; with_frozen: every 13th grain and every 11th from the 5th
+// frozen (state 1), so the active grains come in runs of several lengths.
 struct Grains {
   std::size_t n;
   std::vector<double> x, v, w, vp, wp, sp, f, tau, x_ref, inv_m, inv_i;
@@ -60,7 +61,7 @@ struct Grains {
 
 KickConstants constants(bool uniform, bool close, bool open, double lim2) {
   KickConstants k{};
-  k.g[0] = uniform ? 0.0 : 0.0;
+  k.g[0] = uniform ? 3e-4 : 0.0;  // three different components: the flat path spreads them
   k.g[1] = uniform ? 1e-3 : 0.0;
   k.g[2] = uniform ? -2e-2 : 0.0;
   k.h = 0.5 * 2e-5;
