@@ -286,6 +286,8 @@ struct Engine::Impl {
   // The pairs of thread tid's block [g0, g1) (pair_forces.cpp has the summation order).
   std::size_t pair_phase1(int tid, std::size_t g0, std::size_t g1);
   void prepare_pair_batches(std::size_t count);  // per-thread scratch, constants filled
+  // The contact laws switched on (def.contact), for a grain-grain or a grain-wall batch.
+  detail::PairBatchFlags batch_flags(bool wall) const;
   struct SideLists {
     std::vector<PairSideJ>&own, &later;
     std::size_t g1;

@@ -229,10 +229,6 @@ __attribute__((always_inline)) inline int kick_dispatch(const KickArrays& a, con
   return 0;
 }
 
-}  // namespace
-
-namespace {
-
 // always_inline: compiled inside each clone of its callers.
 __attribute__((always_inline)) inline int kick_runs(const KickArrays& a, const KickConstants& k,
                                                     std::size_t i0, std::size_t i1, bool flat) {

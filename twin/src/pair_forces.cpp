@@ -29,6 +29,15 @@ void detail::set_pair_lane(detail::PairBatch& b, int lane, const PairRuntime& pr
       cohesion && pr.cohesive ? 4.0 * std::numbers::pi * pr.p.surface_energy_j_m2 : 0.0;
 }
 
+detail::PairBatchFlags Engine::Impl::batch_flags(bool wall) const {
+  return {def.contact.law == NormalLaw::hertz,
+          def.contact.tangential,
+          def.contact.rolling,
+          def.contact.twisting,
+          wall,
+          def.contact.cohesion};
+}
+
 void Engine::Impl::prepare_pair_batches(std::size_t count) {
   if (pair_batch.size() >= count) return;
   pair_batch.resize(count);
@@ -212,10 +221,7 @@ __attribute__((noinline)) std::size_t Engine::Impl::pair_flush(detail::PairBatch
     }
     ++n;
   }
-  detail::evaluate_pair_batch(
-      b, n, h,
-      {def.contact.law == NormalLaw::hertz, def.contact.tangential, def.contact.rolling,
-       def.contact.twisting, /*wall=*/false, def.contact.cohesion});
+  detail::evaluate_pair_batch(b, n, h, batch_flags(/*wall=*/false));
   Vec3* const fs = f.data();
   Vec3* const taus = tau.data();
   std::vector<PairSideJ>& own = sides.own;

@@ -318,10 +318,7 @@ std::size_t Engine::Impl::wall_range(const WallStep& ws, std::size_t kk0, std::s
 void Engine::Impl::wall_flush(WallBatch& batch) {
   detail::PairBatch& b = batch.b;
   const int n = batch.n;
-  detail::evaluate_pair_batch(
-      b, n, dt,
-      {def.contact.law == NormalLaw::hertz, def.contact.tangential, def.contact.rolling,
-       def.contact.twisting, /*wall=*/true, def.contact.cohesion});
+  detail::evaluate_pair_batch(b, n, dt, batch_flags(/*wall=*/true));
   for (int c = 0; c < n; ++c) {
     WallSlot& sl = *batch.slot[c];
     sl.force_B = Vec3(b.fx[c], b.fy[c], b.fz[c]);
