@@ -20,6 +20,11 @@ endforeach()
 aosat_add_test(twin_pair_batch_test SOURCES ${CMAKE_CURRENT_LIST_DIR}/pair_batch_test.cpp
                LIBS aosat_twin)
 target_include_directories(twin_pair_batch_test PRIVATE ${PROJECT_SOURCE_DIR}/twin/src)
+# Hertz-Mindlin: impacts through the engine, and the tangential law through the one-contact
+# reference (private header) for Mindlin's closed form.
+aosat_add_test(twin_hertz_mindlin_test SOURCES ${CMAKE_CURRENT_LIST_DIR}/hertz_mindlin_test.cpp
+               LIBS aosat_twin)
+target_include_directories(twin_hertz_mindlin_test PRIVATE ${PROJECT_SOURCE_DIR}/twin/src)
 # Likewise the kick-drift pass: its flat AVX2 path against its per-grain one.
 aosat_add_test(twin_kick_test SOURCES ${CMAKE_CURRENT_LIST_DIR}/kick_test.cpp LIBS aosat_twin)
 target_include_directories(twin_kick_test PRIVATE ${PROJECT_SOURCE_DIR}/twin/src)

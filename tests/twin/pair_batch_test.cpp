@@ -35,6 +35,8 @@ PairRuntime make_pair(bool hertz) {
   pr.c_n_per_sqrt_m = damp * std::sqrt(pr.p.k_n_n_per_m);
   pr.c_t_per_sqrt_m = damp * std::sqrt(pr.k_t);
   pr.c_ref_per_sqrt_m = damp * std::sqrt(pr.k_ref);
+  pr.p.g_star_pa = kernels::mindlin_effective_shear_modulus_pa(1.6e5, 0.25, 1.6e5, 0.25);
+  pr.mindlin_alpha_t = pr.p.hertz_alpha;
   pr.cohesive = true;
   return pr;
 }
@@ -75,7 +77,8 @@ Coverage compare(const detail::ContactFlags& fl, std::uint32_t seed, bool wall =
     c.wj = rand_vec(50.0 * pos(rng));
     // old history, sometimes beyond the slider (so it slides), or none
     const bool fresh = pos(rng) < 0.2;
-    c.s = fresh ? Vec3(Vec3::Zero()) : Vec3(rand_vec(2e-5 * pos(rng)));
+    // the tangential history is the spring's force
+    c.s = fresh ? Vec3(Vec3::Zero()) : Vec3(rand_vec(pr.k_t * 2e-5 * pos(rng)));
     c.th_r = fresh ? Vec3(Vec3::Zero()) : Vec3(rand_vec(0.05 * pos(rng)));
     c.th_t = fresh ? 0.0 : 0.05 * u(rng);
     const double rho = 3000.0;
@@ -115,7 +118,8 @@ Coverage compare(const detail::ContactFlags& fl, std::uint32_t seed, bool wall =
     b->k_n[k] = pr.p.k_n_n_per_m;
     b->c_n_per_sqrt_m[k] = pr.c_n_per_sqrt_m;
     b->k_t[k] = pr.k_t;
-    b->inv_k_t[k] = detail::spring_compliance(pr.k_t);
+    b->g_star[k] = pr.p.g_star_pa;
+    b->mindlin_alpha_t[k] = pr.mindlin_alpha_t;
     b->c_t_per_sqrt_m[k] = pr.c_t_per_sqrt_m;
     b->mu_s[k] = pr.p.mu_s;
     b->e_star[k] = pr.p.e_star_pa;
@@ -136,7 +140,7 @@ Coverage compare(const detail::ContactFlags& fl, std::uint32_t seed, bool wall =
   }
   detail::evaluate_pair_batch(
       *b, detail::kPairBatch, dt,
-      {fl.hertz, fl.tangential, fl.rolling, fl.twisting, wall, fl.cohesion});
+      {fl.hertz, fl.tangential, fl.rolling, fl.twisting, wall, fl.cohesion, fl.mindlin});
 
   Coverage cov;
   for (int k = 0; k < detail::kPairBatch; ++k) {
@@ -172,20 +176,23 @@ Coverage compare(const detail::ContactFlags& fl, std::uint32_t seed, bool wall =
     cov.dashpot_only += in.overlap <= 0.0;
     cov.partial += in.overlap < half;
     if (in.overlap > 0.0) {
-      // A slider that slipped leaves its spring carrying exactly the limit (mu load).
+      // A slider that slipped leaves spring and dashpot carrying exactly the limit (mu load).
       const double a = pr.p.beta * in.r_star;
       const double load =
           std::max(0.0, -ref.force_i.dot(in.n) + (fl.cohesion ? coh * in.r_star : 0.0));
+      const double f_n = ref.force_i.dot(in.n);
+      const Vec3 f_t = ref.force_i - f_n * in.n;
       cov.sliding += fl.tangential && load > 0.0 &&
-                     std::abs(pr.k_t * s.norm() - pr.p.mu_s * load) < 1e-6 * pr.p.mu_s * load;
-      const double k_r = kernels::rolling_stiffness(pr.k_ref, a);
-      cov.rolling_slip +=
-          fl.rolling && load > 0.0 &&
-          std::abs(k_r * th_r.norm() - pr.p.mu_r * a * load) < 1e-6 * pr.p.mu_r * a * load;
-      const double k_tw = kernels::twisting_stiffness(pr.k_t, a);
+                     std::abs(f_t.norm() - pr.p.mu_s * load) < 1e-6 * pr.p.mu_s * load;
+      // the rolling and twisting torques as applied: torque_i less the friction's lever arm
+      const Vec3 spin_torque = ref.torque_i - in.lever_i * in.n.cross(f_t);
+      const double m_t = spin_torque.dot(in.n);
+      const Vec3 m_r = spin_torque - m_t * in.n;
+      cov.rolling_slip += fl.rolling && load > 0.0 &&
+                          std::abs(m_r.norm() - pr.p.mu_r * a * load) < 1e-6 * pr.p.mu_r * a * load;
       cov.twisting_slip +=
           fl.twisting && load > 0.0 &&
-          std::abs(k_tw * std::abs(th_t) - pr.p.mu_t * a * load) < 1e-6 * pr.p.mu_t * a * load;
+          std::abs(std::abs(m_t) - pr.p.mu_t * a * load) < 1e-6 * pr.p.mu_t * a * load;
     }
     const Vec3 f(b->fx[k], b->fy[k], b->fz[k]);
     const Vec3 ti(b->tix[k], b->tiy[k], b->tiz[k]);
@@ -216,8 +223,9 @@ TEST_CASE(
     "pair batch: Hertz law with friction, rolling, twisting and cohesion equals the reference",
     "[twin][pair_batch]") {
   Coverage all;
-  for (std::uint32_t seed = 1; seed <= 20; ++seed) {
-    const Coverage cov = compare({true, true, true, true, true}, seed);
+  for (std::uint32_t seed = 1; seed <= 40; ++seed) {
+    // odd seeds: constant k_t; even seeds: Mindlin's k_t = 8 G* a
+    const Coverage cov = compare({true, true, true, true, true, seed % 2 == 0}, seed);
     all.dashpot_only += cov.dashpot_only;
     all.partial += cov.partial;
     all.sliding += cov.sliding;
@@ -234,9 +242,10 @@ TEST_CASE(
 
 TEST_CASE("pair batch: each law switched off alone equals the reference", "[twin][pair_batch]") {
   const detail::ContactFlags combos[] = {
-      {false, false, false, false, false}, {false, true, false, false, false},
-      {true, true, false, false, false},   {false, false, true, false, false},
-      {true, false, false, true, false},   {true, true, true, false, true},
+      {false, false, false, false, false},     {false, true, false, false, false},
+      {true, true, false, false, false},       {false, false, true, false, false},
+      {true, false, false, true, false},       {true, true, true, false, true},
+      {true, true, false, false, false, true}, {true, true, true, true, true, true},
   };
   std::uint32_t seed = 100;
   for (const auto& fl : combos) compare(fl, seed++);
@@ -246,8 +255,9 @@ TEST_CASE("pair batch: grain-wall contacts equal the reference with the wall geo
           "[twin][pair_batch]") {
   Coverage all;
   for (std::uint32_t seed = 1; seed <= 20; ++seed) {
-    for (const bool hertz : {false, true}) {
-      const Coverage cov = compare({hertz, true, true, true, true}, 200 + seed, /*wall=*/true);
+    for (const int law : {0, 1, 2}) {  // linear, Hertz with constant k_t, Hertz-Mindlin
+      const Coverage cov =
+          compare({law > 0, true, true, true, true, law == 2}, 200 + seed, /*wall=*/true);
       all.dashpot_only += cov.dashpot_only;
       all.sliding += cov.sliding;
       all.rolling_slip += cov.rolling_slip;

@@ -83,3 +83,48 @@ TEST_CASE("a sphere spinning about the floor normal loses spin at 2.5 mu_T beta 
   run_until(free, t);
   CHECK(free.angular_velocities_B()[0].z() == Approx(w0).epsilon(1e-3));
 }
+
+TEST_CASE("rolling and twisting at their limits: no energy gain in a sphere rolled or spun",
+          "[twin][rolling][energy]") {
+  // The sliders' springs are reset so that spring and dashpot together carry the limit
+  // (docs/twin_physics.md): the total energy (kinetic, potential in the field, contact springs)
+  // of a sphere rolled, slid or spun against the floor must never rise above where it started,
+  // step after step, for damped and undamped springs and for limits reached at once or late.
+  struct Case {
+    const char* what;
+    Eigen::Vector3d v, w;
+    double mu_r, mu_t, e_n, e_t;
+  };
+  const Case cases[] = {
+      {"rolling, e_n 0.5", {0.01, 0, 0}, {0, 0.01 / kRadius, 0}, 0.1, 0.0, 0.5, 0.8},
+      {"rolling, e_n 0.95", {0.01, 0, 0}, {0, 0.01 / kRadius, 0}, 0.3, 0.0, 0.95, 0.5},
+      {"rolling against the spin (slides first)", {0.01, 0, 0}, {0, -2.0, 0}, 0.1, 0.0, 0.8, 0.8},
+      {"spun about the normal", {0, 0, 0}, {0, 0, 20.0}, 0.0, 0.1, 0.5, 0.8},
+      {"spun about the normal, e_t 0.2", {0, 0, 0}, {0, 0, 50.0}, 0.0, 0.3, 0.9, 0.2},
+      {"rolling and spinning", {0.005, 0.003, 0}, {-1.0, 2.5, 30.0}, 0.2, 0.2, 0.8, 0.8},
+  };
+  for (const auto& c : cases) {
+    EngineDef def = floor_scene(c.mu_r, c.mu_t);
+    def.materials[0].e_n = c.e_n;
+    def.materials[0].e_t = c.e_t;
+    Engine e = grain_on_floor(def, c.v, c.w);
+    const double e0 = e.energy().total_j();
+    const double kinetic0 = e.energy().kinetic_translational_j + e.energy().kinetic_rotational_j;
+    double highest = e0;
+    const int steps = int(std::llround(0.2 / e.dt_s()));
+    for (int k = 0; k < steps; ++k) {
+      e.step();
+      highest = std::max(highest, e.energy().total_j());
+    }
+    const auto end = e.energy();
+    INFO(c.what << ": start " << e0 << " J, highest " << highest << " J, end " << end.total_j());
+    // The leapfrog's energy wobbles by up to the static normal spring's energy (m g)^2 / 2 k_n
+    // (5e-12 J here; measured 4e-12 J at the start, the normal spring settling); a slider that
+    // stored energy the motion did not put there gained 5e-8 J here (e_t 0.2, spun about the
+    // normal: 12 % of the motion's energy).
+    const double m = def.materials[0].density_kg_m3 * 4.0 / 3.0 * M_PI * std::pow(kRadius, 3);
+    const double wobble = (m * kG) * (m * kG) / (2.0 * def.contact.k_n_n_per_m);
+    CHECK(highest - e0 <= wobble);
+    CHECK(end.kinetic_translational_j + end.kinetic_rotational_j < kinetic0);
+  }
+}

@@ -27,6 +27,7 @@ struct ContactOutput {
 
 struct ContactFlags {
   bool hertz, tangential, rolling, twisting, cohesion;
+  bool mindlin = false;  // Hertz law with Mindlin's tangential stiffness (else constant k_t)
 };
 
 // The normal dashpot force jumps at the start and end of a contact (c v_n at zero overlap), which
@@ -47,11 +48,12 @@ inline __attribute__((always_inline)) ContactOutput evaluate_contact(
   if (in.overlap < half) weight = (in.overlap + half) / (2.0 * half);
   const double sqrt_m_red = std::sqrt(in.m_red);  // every dashpot below scales with it
   double f_n, c_n, k_n;
+  double k_h = 0.0;  // Hertz stiffness K (N/m^1.5)
   if (fl.hertz) {
     // Hertz overlap^(1/4), or its mean over the part of the interval in contact.
     double d_quarter = touching ? std::sqrt(std::sqrt(in.overlap)) : 0.0;
     if (in.overlap < half) d_quarter = std::sqrt(std::sqrt(in.overlap + half)) / 1.25;
-    const double k_h = hertz_stiffness(pr.p.e_star_pa, in.r_star);
+    k_h = hertz_stiffness(pr.p.e_star_pa, in.r_star);
     const double el = touching ? k_h * in.overlap * std::sqrt(in.overlap) : 0.0;
     f_n = el + weight * pr.p.hertz_alpha * std::sqrt(in.m_red * k_h) * d_quarter * v_n;
     k_n = pr.k_ref;
@@ -81,8 +83,15 @@ inline __attribute__((always_inline)) ContactOutput evaluate_contact(
   const double load = f_n > 0.0 ? f_n : 0.0;
   if (fl.tangential) {
     const Vec3 v_t = in.v_rel - v_n * in.n;
-    const double c_t = pr.c_t_per_sqrt_m * sqrt_m_red;
-    const Vec3 f_t = tangential_force(s, in.n, v_t, dt, pr.k_t, c_t, pr.p.mu_s, load);
+    double k_t = pr.k_t, c_t = pr.c_t_per_sqrt_m * sqrt_m_red, history_scale = 1.0;
+    if (fl.hertz && fl.mindlin) {
+      // Mindlin stiffness, Tsuji-form dashpot eta_t = ratio alpha sqrt(m K) overlap^(1/4), and
+      // the history scaled down with the contact radius while unloading (contact_kernels.hpp).
+      k_t = mindlin_stiffness_n_per_m(pr.p.g_star_pa, in.r_star, in.overlap);
+      c_t = pr.mindlin_alpha_t * std::sqrt(in.m_red * k_h) * std::sqrt(std::sqrt(in.overlap));
+      history_scale = mindlin_unloading_scale(in.overlap, v_n, dt);
+    }
+    const Vec3 f_t = tangential_force(s, in.n, v_t, dt, k_t, c_t, pr.p.mu_s, load, history_scale);
     out.force_i += f_t;
     const Vec3 arm = in.n.cross(f_t);
     out.torque_i += in.lever_i * arm;

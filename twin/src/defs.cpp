@@ -82,6 +82,7 @@ void validate(const EngineDef& def) {
   const auto& c = def.contact;
   positive("contact.k_n_n_per_m", c.k_n_n_per_m);
   non_negative("contact.k_t_over_k_n", c.k_t_over_k_n);
+  non_negative("contact.hertz_tangential_damping_ratio", c.hertz_tangential_damping_ratio);
   positive("contact.stiffness_scale", c.stiffness_scale);
   if (!(c.dt_factor >= ContactModelDef::min_dt_factor) || !std::isfinite(c.dt_factor)) {
     fail("contact.dt_factor", c.dt_factor,

@@ -74,10 +74,14 @@ void Engine::Impl::build_pair_table() {
       p.e_star_pa = c.stiffness_scale *
                     kernels::hertz_effective_modulus_pa(A.youngs_modulus_pa, A.poisson_ratio,
                                                         B.youngs_modulus_pa, B.poisson_ratio);
+      p.g_star_pa = c.stiffness_scale *
+                    kernels::mindlin_effective_shear_modulus_pa(
+                        A.youngs_modulus_pa, A.poisson_ratio, B.youngs_modulus_pa, B.poisson_ratio);
       PairRuntime pr;
       if (c.law == NormalLaw::hertz) {
         p.hertz_alpha = kernels::hertz_alpha_for_restitution(p.e_n);
       }
+      pr.mindlin_alpha_t = c.hertz_tangential_damping_ratio * p.hertz_alpha;
       pr.p = p;
       pr.damp_n = damp(p.e_n);
       pr.damp_t = damp(p.e_t);
@@ -106,14 +110,20 @@ double Engine::Impl::pair_contact_time(MaterialId a, double m_a, double r_a, Mat
     const double k_h = kernels::hertz_stiffness(pr.p.e_star_pa, r_star);
     t = kernels::hertz_elastic_duration *
         kernels::hertz_time_scale_s(k_h, m_red, def.contact.hertz_reference_speed_m_s);
-    // The linear rolling / twisting springs of the Hertz law oscillate too.
-    t = std::min(t, std::numbers::pi * std::sqrt(m_red / pr.k_ref));
+    // The linear rolling / twisting springs of the Hertz law oscillate too (when they are on).
+    if (def.contact.rolling || def.contact.twisting)
+      t = std::min(t, std::numbers::pi * std::sqrt(m_red / pr.k_ref));
   } else {
     t = std::numbers::pi * std::sqrt(m_red / pr.p.k_n_n_per_m);
   }
-  // A tangential spring stiffer than 2/7 k_n oscillates faster than the normal one (the
-  // contact point of a sphere has effective mass 2/7 m).
-  const double ratio = def.contact.k_t_over_k_n;
+  // A tangential spring stiffer than 2/7 of the normal one oscillates faster than the normal one
+  // (the contact point of a sphere has effective mass 2/7 m). Mindlin's k_t = 8 G* a against the
+  // Hertz tangent stiffness dF_n/d(overlap) = 2 E* a: the ratio 4 G* / E* holds at every
+  // overlap, so the stiffest contact met (at the reference speed) sets both periods.
+  double ratio = def.contact.k_t_over_k_n;
+  if (def.contact.law == NormalLaw::hertz &&
+      def.contact.hertz_tangential == HertzTangential::mindlin)
+    ratio = 4.0 * pr.p.g_star_pa / pr.p.e_star_pa;
   if (def.contact.tangential && ratio > 2.0 / 7.0) t *= std::sqrt((2.0 / 7.0) / ratio);
   return t;
 }
@@ -628,7 +638,8 @@ EnergyTerms Engine::energy() const {
     e.uniform_potential_j -= s.m[i] * s.def.uniform_acceleration_B_m_s2.dot(s.x[i]);
   }
   const bool hertz = s.def.contact.law == NormalLaw::hertz;
-  auto springs = [&](const PairRuntime& pr, double overlap, double r_star, const Vec3& sp,
+  const bool mindlin = hertz && s.def.contact.hertz_tangential == HertzTangential::mindlin;
+  auto springs = [&](const PairRuntime& pr, double overlap, double r_star, const Vec3& f_s,
                      const Vec3& th_r, double th_t) {
     if (hertz) {
       e.spring_normal_j +=
@@ -640,7 +651,10 @@ EnergyTerms Engine::energy() const {
       e.spring_normal_j -= kernels::cohesion_force_n(pr.p.surface_energy_j_m2, r_star) * overlap;
     }
     const double a = pr.p.beta * r_star;
-    e.spring_tangential_j += 0.5 * pr.k_t * sp.squaredNorm() +
+    // the tangential history is the spring's force f_s: energy f_s^2 / 2 k_t
+    const double k_t =
+        mindlin ? kernels::mindlin_stiffness_n_per_m(pr.p.g_star_pa, r_star, overlap) : pr.k_t;
+    e.spring_tangential_j += (k_t > 0.0 ? 0.5 * f_s.squaredNorm() / k_t : 0.0) +
                              0.5 * kernels::rolling_stiffness(pr.k_ref, a) * th_r.squaredNorm() +
                              0.5 * kernels::twisting_stiffness(pr.k_t, a) * th_t * th_t;
   };

@@ -31,6 +31,8 @@ struct PairRuntime {
   // The same with the stiffness's square root folded in, so a contact takes one square root
   // (of m_red) for all its dashpots: c_n = c_n_per_sqrt_m sqrt(m_red), likewise c_t, c_ref.
   double c_n_per_sqrt_m = 0, c_t_per_sqrt_m = 0, c_ref_per_sqrt_m = 0;
+  // Mindlin tangential dashpot factor: hertz_tangential_damping_ratio * hertz_alpha
+  double mindlin_alpha_t = 0;
   bool cohesive = false;
 };
 

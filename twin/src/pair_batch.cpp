@@ -14,30 +14,32 @@
 namespace aosat::twin::detail {
 namespace {
 
-// A spring-dashpot-slider in the contact plane, shared by the tangential spring
-// (kernels::tangential_force) and the rolling spring (kernels::rolling_torque): the history h0 is
-// turned into the plane normal to n keeping its length, stretched by rate dt; the output is
-// -k h - c rate, capped at |out| <= limit, the spring then reset to carry exactly the cap. Not
-// touching (dashpot share only): output 0, history unchanged. Selects only, no branches.
+// The rolling spring-dashpot-slider (kernels::rolling_torque): the angle history h0 is turned
+// into the plane normal to n keeping its length, stretched by rate dt; the output is
+// -k h - c rate, capped at |out| <= limit, the spring then reset so that spring and dashpot
+// together carry the cap. Not touching (dashpot share only): output 0, history unchanged.
+// Selects only, no branches.
 struct PlaneSpring {
   double out_x, out_y, out_z;     // force (N) or torque (N m) on i
   double hist_x, hist_y, hist_z;  // updated history
 };
-inline __attribute__((always_inline)) PlaneSpring plane_spring(double h0x, double h0y, double h0z,
-                                                               double nx, double ny, double nz,
-                                                               double rate_x, double rate_y,
-                                                               double rate_z, double dt, double k,
-                                                               double inv_k, double c, double limit,
-                                                               bool touching) {
+inline __attribute__((always_inline)) PlaneSpring plane_spring(
+    double h0x, double h0y, double h0z, double nx, double ny, double nz, double rate_x,
+    double rate_y, double rate_z, double dt, double k, double c, double limit, bool touching) {
   const double len2 = h0x * h0x + h0y * h0y + h0z * h0z;
   const double hn = h0x * nx + h0y * ny + h0z * nz;
   double hx = h0x - hn * nx, hy = h0y - hn * ny, hz = h0z - hn * nz;
   const double new2 = hx * hx + hy * hy + hz * hz;
   const double restore = (len2 > 0.0 && new2 > 0.0) ? std::sqrt(len2 / new2) : 1.0;
-  hx = hx * restore + rate_x * dt;
-  hy = hy * restore + rate_y * dt;
-  hz = hz * restore + rate_z * dt;
-  double ox = -k * hx - c * rate_x, oy = -k * hy - c * rate_y, oz = -k * hz - c * rate_z;
+  const double px = hx * restore, py = hy * restore, pz = hz * restore;  // before the step
+  hx = px + rate_x * dt;
+  hy = py + rate_y * dt;
+  hz = pz + rate_z * dt;
+  const double k_dt = k * dt;
+  const double c_eff = c - 0.5 * k_dt;  // kernels::spring_lead_corrected_damping
+  const double den = 0.5 * k_dt + c;    // kernels::slip_reset
+  double ox = -k * hx - c_eff * rate_x, oy = -k * hy - c_eff * rate_y,
+         oz = -k * hz - c_eff * rate_z;
   const double o2 = ox * ox + oy * oy + oz * oz;
   const bool slide = o2 > limit * limit;
   const double scale = touching ? ((slide && o2 > 0.0) ? limit / std::sqrt(o2) : 1.0) : 0.0;
@@ -48,16 +50,59 @@ inline __attribute__((always_inline)) PlaneSpring plane_spring(double h0x, doubl
   r.out_x = ox;
   r.out_y = oy;
   r.out_z = oz;
-  r.hist_x = touching ? (slide ? -ox * inv_k : hx) : h0x;
-  r.hist_y = touching ? (slide ? -oy * inv_k : hy) : h0y;
-  r.hist_z = touching ? (slide ? -oz * inv_k : hz) : h0z;
+  const bool reset = den > 0.0;
+  r.hist_x = touching ? (slide ? (reset ? (c_eff * px - dt * ox) / den : 0.0) : hx) : h0x;
+  r.hist_y = touching ? (slide ? (reset ? (c_eff * py - dt * oy) / den : 0.0) : hy) : h0y;
+  r.hist_z = touching ? (slide ? (reset ? (c_eff * pz - dt * oz) / den : 0.0) : hz) : h0z;
+  return r;
+}
+
+// The tangential spring-dashpot-slider (kernels::tangential_force): the history h0 is the spring's
+// force, turned into the plane normal to n keeping its length, scaled by history_scale (Mindlin
+// unloading) and incremented by -k rate dt; the output is h - c rate, capped at |out| <= limit,
+// the spring then reset so that spring and dashpot together carry the cap (h = out + c rate).
+// Not touching: output 0, history unchanged. Selects only, no branches.
+inline __attribute__((always_inline)) PlaneSpring force_spring(
+    double h0x, double h0y, double h0z, double nx, double ny, double nz, double rate_x,
+    double rate_y, double rate_z, double dt, double k, double c, double limit, double history_scale,
+    bool touching) {
+  const double len2 = h0x * h0x + h0y * h0y + h0z * h0z;
+  const double hn = h0x * nx + h0y * ny + h0z * nz;
+  double hx = h0x - hn * nx, hy = h0y - hn * ny, hz = h0z - hn * nz;
+  const double new2 = hx * hx + hy * hy + hz * hz;
+  const double restore = (len2 > 0.0 && new2 > 0.0) ? std::sqrt(len2 / new2) : 1.0;
+  const double k_dt = k * dt;
+  const double c_eff = c - 0.5 * k_dt;  // kernels::spring_lead_corrected_damping
+  const double den = 0.5 * k_dt + c;    // kernels::slip_reset
+  // the history before this step's increment
+  const double px = hx * restore * history_scale, py = hy * restore * history_scale,
+               pz = hz * restore * history_scale;
+  hx = px - k_dt * rate_x;
+  hy = py - k_dt * rate_y;
+  hz = pz - k_dt * rate_z;
+  double ox = hx - c_eff * rate_x, oy = hy - c_eff * rate_y, oz = hz - c_eff * rate_z;
+  const double o2 = ox * ox + oy * oy + oz * oz;
+  const bool slide = o2 > limit * limit;
+  const double scale = touching ? (slide ? limit / std::sqrt(o2) : 1.0) : 0.0;
+  ox *= scale;
+  oy *= scale;
+  oz *= scale;
+  PlaneSpring r;
+  r.out_x = ox;
+  r.out_y = oy;
+  r.out_z = oz;
+  const bool reset = den > 0.0;
+  r.hist_x = touching ? (slide ? (reset ? (k_dt * ox + c_eff * px) / den : 0.0) : hx) : h0x;
+  r.hist_y = touching ? (slide ? (reset ? (k_dt * oy + c_eff * py) / den : 0.0) : hy) : h0y;
+  r.hist_z = touching ? (slide ? (reset ? (k_dt * oz + c_eff * pz) / den : 0.0) : hz) : h0z;
   return r;
 }
 
 // always_inline: compiled inside each target clone of evaluate_pair_batch.
 // kRStar false: r_star is not needed (linear law, no rolling, twisting or cohesion).
+// kMindlin: the Hertz law's tangential stiffness follows the contact (kernels, Mindlin).
 template <bool kWall, bool kHertz, bool kTangential, bool kRolling, bool kTwisting,
-          bool kRStar = true>
+          bool kRStar = true, bool kMindlin = false>
 inline __attribute__((always_inline)) void evaluate(PairBatch& b, int n, double dt) {
 #pragma omp simd
   for (int c = 0; c < n; ++c) {
@@ -114,15 +159,16 @@ inline __attribute__((always_inline)) void evaluate(PairBatch& b, int n, double 
     const double weight = partial ? (overlap + half) / (2.0 * half) : 1.0;
     const double sqrt_m_red = std::sqrt(m_red);
     double f_n, c_n, k_n;
+    double k_h = 0.0, overlap_pos = 0.0, sqrt_overlap = 0.0, quarter_point = 0.0;
     if constexpr (kHertz) {
-      const double overlap_pos = touching ? overlap : 0.0;
-      const double sqrt_overlap = std::sqrt(overlap_pos);
+      overlap_pos = touching ? overlap : 0.0;
+      sqrt_overlap = std::sqrt(overlap_pos);
       // overlap^(1/4), or its mean over the part of the interval in contact (both 0 apart)
       const double quarter_partial = std::sqrt(std::sqrt(overlap + half)) / 1.25;
-      const double quarter_point = std::sqrt(sqrt_overlap);
+      quarter_point = std::sqrt(sqrt_overlap);
       const double d_quarter = partial ? quarter_partial : quarter_point;
-      const double k_h = 4.0 / 3.0 * b.e_star[c] * std::sqrt(r_star);  // hertz_stiffness
-      const double el = k_h * overlap_pos * sqrt_overlap;              // 0 unless touching
+      k_h = 4.0 / 3.0 * b.e_star[c] * std::sqrt(r_star);   // hertz_stiffness
+      const double el = k_h * overlap_pos * sqrt_overlap;  // 0 unless touching
       f_n = el + weight * b.hertz_alpha[c] * std::sqrt(m_red * k_h) * d_quarter * v_n;
       k_n = b.k_ref[c];
       c_n = b.c_ref_per_sqrt_m[c] * sqrt_m_red;
@@ -150,10 +196,19 @@ inline __attribute__((always_inline)) void evaluate(PairBatch& b, int n, double 
     if constexpr (kTangential) {
       // tangential_force: Coulomb slider mu_s f_n
       const double vtx = vx - v_n * nx, vty = vy - v_n * ny, vtz = vz - v_n * nz;
-      const double c_t = b.c_t_per_sqrt_m[c] * sqrt_m_red;
-      const double k_t = b.k_t[c];
-      const PlaneSpring t = plane_spring(s0x, s0y, s0z, nx, ny, nz, vtx, vty, vtz, dt, k_t,
-                                         b.inv_k_t[c], c_t, b.mu_s[c] * load, touching);
+      double c_t, k_t, history_scale;
+      if constexpr (kHertz && kMindlin) {
+        // mindlin_stiffness_n_per_m, the Tsuji-form dashpot, mindlin_unloading_scale
+        k_t = 8.0 * b.g_star[c] * std::sqrt(r_star) * sqrt_overlap;
+        c_t = b.mindlin_alpha_t[c] * std::sqrt(m_red * k_h) * quarter_point;
+        history_scale = v_n < 0.0 ? std::sqrt(overlap_pos / (overlap_pos - v_n * dt)) : 1.0;
+      } else {
+        c_t = b.c_t_per_sqrt_m[c] * sqrt_m_red;
+        k_t = b.k_t[c];
+        history_scale = 1.0;
+      }
+      const PlaneSpring t = force_spring(s0x, s0y, s0z, nx, ny, nz, vtx, vty, vtz, dt, k_t, c_t,
+                                         b.mu_s[c] * load, history_scale, touching);
       const double ftx = t.out_x, fty = t.out_y, ftz = t.out_z;
       out_sx = t.hist_x;
       out_sy = t.hist_y;
@@ -177,9 +232,8 @@ inline __attribute__((always_inline)) void evaluate(PairBatch& b, int n, double 
         const double c_r = 0.25 * c_n * a * a;
         const double wn = wrx * nx + wry * ny + wrz * nz;
         const double wtx = wrx - wn * nx, wty = wry - wn * ny, wtz = wrz - wn * nz;
-        const PlaneSpring m =
-            plane_spring(th0x, th0y, th0z, nx, ny, nz, wtx, wty, wtz, dt, k_r,
-                         spring_compliance(k_r), c_r, b.mu_r[c] * a * load, touching);
+        const PlaneSpring m = plane_spring(th0x, th0y, th0z, nx, ny, nz, wtx, wty, wtz, dt, k_r,
+                                           c_r, b.mu_r[c] * a * load, touching);
         const double mx = m.out_x, my = m.out_y, mz = m.out_z;
         out_rx = m.hist_x;
         out_ry = m.hist_y;
@@ -198,12 +252,15 @@ inline __attribute__((always_inline)) void evaluate(PairBatch& b, int n, double 
         const double c_tw = 0.5 * c_t * a * a;
         const double w_t = wrx * nx + wry * ny + wrz * nz;
         const double theta = theta0 + w_t * dt;
-        double mt = -k_tw * theta - c_tw * w_t;
+        const double k_tw_dt = k_tw * dt;
+        const double c_tw_eff = c_tw - 0.5 * k_tw_dt;  // spring_lead_corrected_damping
+        const double den_tw = 0.5 * k_tw_dt + c_tw;    // slip_reset
+        double mt = -k_tw * theta - c_tw_eff * w_t;
         const double m_max = b.mu_t[c] * a * load;
         const bool slide = std::abs(mt) > m_max;
         mt = touching ? (slide ? std::copysign(m_max, mt) : mt) : 0.0;
-        const double inv_k_tw = spring_compliance(k_tw);
-        const double ntt = slide ? -mt * inv_k_tw : theta;
+        const double reset_tw = den_tw > 0.0 ? (c_tw_eff * theta0 - dt * mt) / den_tw : 0.0;
+        const double ntt = slide ? reset_tw : theta;
         out_tt = touching ? ntt : theta0;
         tix += mt * nx;
         tiy += mt * ny;
@@ -232,17 +289,17 @@ inline __attribute__((always_inline)) void evaluate(PairBatch& b, int n, double 
   }
 }
 
-template <bool kWall, bool kHertz, bool kTangential>
+template <bool kWall, bool kHertz, bool kTangential, bool kMindlin = false>
 inline __attribute__((always_inline)) void evaluate_spin(PairBatch& b, int n, double dt,
                                                          bool rolling, bool twisting) {
   if (rolling && twisting)
-    evaluate<kWall, kHertz, kTangential, true, true>(b, n, dt);
+    evaluate<kWall, kHertz, kTangential, true, true, true, kMindlin>(b, n, dt);
   else if (rolling)
-    evaluate<kWall, kHertz, kTangential, true, false>(b, n, dt);
+    evaluate<kWall, kHertz, kTangential, true, false, true, kMindlin>(b, n, dt);
   else if (twisting)
-    evaluate<kWall, kHertz, kTangential, false, true>(b, n, dt);
+    evaluate<kWall, kHertz, kTangential, false, true, true, kMindlin>(b, n, dt);
   else
-    evaluate<kWall, kHertz, kTangential, false, false>(b, n, dt);
+    evaluate<kWall, kHertz, kTangential, false, false, true, kMindlin>(b, n, dt);
 }
 
 // The linear law without rolling, twisting or cohesion: without r_star.
@@ -255,7 +312,9 @@ template <bool kWall>
 inline __attribute__((always_inline)) void evaluate_law(PairBatch& b, int n, double dt,
                                                         PairBatchFlags fl) {
   if (fl.hertz) {
-    if (fl.tangential)
+    if (fl.tangential && fl.mindlin)
+      evaluate_spin<kWall, true, true, true>(b, n, dt, fl.rolling, fl.twisting);
+    else if (fl.tangential)
       evaluate_spin<kWall, true, true>(b, n, dt, fl.rolling, fl.twisting);
     else
       evaluate_spin<kWall, true, false>(b, n, dt, fl.rolling, fl.twisting);

@@ -41,12 +41,12 @@ struct PairBatch {
   bool uniform_pairs = false;
   alignas(64) double k_n[kPairBatch], c_n_per_sqrt_m[kPairBatch];
   alignas(64) double k_t[kPairBatch], c_t_per_sqrt_m[kPairBatch], mu_s[kPairBatch];
-  alignas(64) double inv_k_t[kPairBatch];  // spring_compliance(k_t): a division less per contact
+  alignas(64) double g_star[kPairBatch], mindlin_alpha_t[kPairBatch];  // Mindlin law
   alignas(64) double e_star[kPairBatch], hertz_alpha[kPairBatch];
   alignas(64) double k_ref[kPairBatch], c_ref_per_sqrt_m[kPairBatch];
   alignas(64) double beta[kPairBatch], mu_r[kPairBatch], mu_t[kPairBatch];
   alignas(64) double cohesion_per_r_star[kPairBatch];  // 4 pi gamma, 0 when off (N/m)
-  // ---- contact history, in and out (tangential spring, rolling and twisting angles)
+  // ---- contact history, in and out (tangential spring force, rolling and twisting angles)
   alignas(64) double sx[kPairBatch], sy[kPairBatch], sz[kPairBatch];
   alignas(64) double rx[kPairBatch], ry[kPairBatch], rz[kPairBatch], tt[kPairBatch];
   // ---- outputs: force on i, torques on i and j
@@ -61,6 +61,7 @@ struct PairBatchFlags {
   // false: every lane's cohesion_per_r_star is 0, so a linear law without rolling or twisting
   // skips r_star = r_i r_j / (r_i + r_j) (its only use then: a division per contact saved)
   bool cohesion = true;
+  bool mindlin = false;  // Hertz law: Mindlin tangential stiffness (else constant k_t)
 };
 
 // 1 / k for a spring of stiffness k, 0 for no spring (the slider's history reset).

@@ -14,7 +14,8 @@ void detail::set_pair_lane(detail::PairBatch& b, int lane, const PairRuntime& pr
   b.k_n[lane] = pr.p.k_n_n_per_m;
   b.c_n_per_sqrt_m[lane] = pr.c_n_per_sqrt_m;
   b.k_t[lane] = pr.k_t;
-  b.inv_k_t[lane] = detail::spring_compliance(pr.k_t);
+  b.g_star[lane] = pr.p.g_star_pa;
+  b.mindlin_alpha_t[lane] = pr.mindlin_alpha_t;
   b.c_t_per_sqrt_m[lane] = pr.c_t_per_sqrt_m;
   b.mu_s[lane] = pr.p.mu_s;
   b.e_star[lane] = pr.p.e_star_pa;
@@ -30,12 +31,14 @@ void detail::set_pair_lane(detail::PairBatch& b, int lane, const PairRuntime& pr
 }
 
 detail::PairBatchFlags Engine::Impl::batch_flags(bool wall) const {
-  return {def.contact.law == NormalLaw::hertz,
+  const bool hertz = def.contact.law == NormalLaw::hertz;
+  return {hertz,
           def.contact.tangential,
           def.contact.rolling,
           def.contact.twisting,
           wall,
-          def.contact.cohesion};
+          def.contact.cohesion,
+          hertz && def.contact.hertz_tangential == HertzTangential::mindlin};
 }
 
 void Engine::Impl::prepare_pair_batches(std::size_t count) {

@@ -110,8 +110,9 @@ Scene parse_scene(const std::string& text, const std::string& source_name,
   // Contact law. One table maps the keyword to the model (STYLE.md, "one table maps keywords").
   auto& c = s.engine.contact;
   if (auto t = root.sub_if("contact")) {
-    t->allow_only(
-        {"law", "k_n_n_per_m", "k_t_over_k_n", "dt_factor", "dt_s", "hertz_reference_speed_m_s"});
+    t->allow_only({"law", "k_n_n_per_m", "k_t_over_k_n", "dt_factor", "dt_s",
+                   "hertz_reference_speed_m_s", "hertz_tangential",
+                   "hertz_tangential_damping_ratio"});
     static const std::pair<const char*, NormalLaw> laws[] = {
         {"linear", NormalLaw::linear}, {"hooke", NormalLaw::linear}, {"hertz", NormalLaw::hertz}};
     const auto law = t->string_or("law", "linear");
@@ -128,6 +129,16 @@ Scene parse_scene(const std::string& text, const std::string& source_name,
     c.dt_s = t->number_in_or("dt_s", 0.0, 1.0, c.dt_s);
     c.hertz_reference_speed_m_s =
         t->number_in_or("hertz_reference_speed_m_s", 1e-9, 1e3, c.hertz_reference_speed_m_s);
+    const auto tangential = t->string_or("hertz_tangential", "mindlin");
+    if (tangential == "mindlin")
+      c.hertz_tangential = HertzTangential::mindlin;
+    else if (tangential == "constant")
+      c.hertz_tangential = HertzTangential::constant;
+    else
+      t->fail("hertz_tangential",
+              "unknown tangential law '" + tangential + "' (mindlin, constant)");
+    c.hertz_tangential_damping_ratio = t->number_in_or("hertz_tangential_damping_ratio", 0.0, 10.0,
+                                                       c.hertz_tangential_damping_ratio);
   }
 
   // Walls from the geometry, all of one material.

@@ -13,7 +13,8 @@ namespace aosat::twin {
 namespace {
 
 constexpr char kMagic[8] = {'A', 'O', 'S', 'D', 'E', 'M', '0', '1'};
-constexpr std::uint32_t kVersion = 1;
+// 2: the tangential history is the spring's force (N), not its displacement (issue 14).
+constexpr std::uint32_t kVersion = 2;
 
 class Writer {
  public:
@@ -97,7 +98,8 @@ std::uint64_t Engine::Impl::def_fingerprint() const {
   const auto& c = def.contact;
   for (double v : {double(c.law), c.k_n_n_per_m, c.k_t_over_k_n, c.stiffness_scale, c.dt_factor,
                    c.dt_s, c.hertz_reference_speed_m_s, double(c.tangential), double(c.rolling),
-                   double(c.twisting), double(c.cohesion)})
+                   double(c.twisting), double(c.cohesion), double(c.hertz_tangential),
+                   c.hertz_tangential_damping_ratio})
     mix(v);
   for (int a = 0; a < 3; ++a) mix(def.uniform_acceleration_B_m_s2[a]);
   mix(double(def.planes.size()));

@@ -90,28 +90,89 @@ inline void rotate_into_plane(Vec3& history, const Vec3& n) {
   if (new2 > 0.0) history *= std::sqrt(len2 / new2);
 }
 
-// Updates the tangential spring displacement s (m, in the tangent plane) with the tangential
-// relative velocity v_t over dt and returns the tangential force on i. Sticking: F = -k s - c v_t.
-// Sliding (|F| > mu f_n): F = mu f_n along the trial direction, the dashpot is dropped and the
-// spring is reset to carry exactly that force, so the slider never stores more than
-// (mu f_n)^2 / 2k and cannot give back energy it did not take (the grazing-incidence energy gain
-// seen in LAMMPS came from rescaling a spring that included the dashpot force).
-inline Vec3 tangential_force(Vec3& s, const Vec3& n, const Vec3& v_t, double dt_s, double k_t,
-                             double c_t, double mu, double f_n_load, bool* sliding = nullptr) {
-  rotate_into_plane(s, n);
-  s += v_t * dt_s;
-  Vec3 f = -k_t * s - c_t * v_t;
+// The springs with history (tangential, rolling, twisting) add rate x dt each step with the rate
+// predicted at the force time t_{n+1} (engine_impl.hpp vp): a right Riemann sum of the rate, half
+// a step ahead of the displacement the drift made, which acts as an extra dashpot k dt / 2 and
+// made the spring's restitution first order in dt (undamped sticking impact: 0.966 at dt =
+// t_c/50, 0.996 at t_c/400). The force takes the half step back, F = spring - (c - k dt / 2) rate,
+// which is second order (0.998 at t_c/50) and leaves the stored history as it was.
+inline double spring_lead_corrected_damping(double c, double k_dt) {
+  return c - 0.5 * k_dt;
+}
+
+// At a slider's limit (Coulomb, rolling, twisting) the contact is Cundall & Strack's rheology: a
+// slider in series with a spring and its dashpot. While it slips, the spring-dashpot element
+// carries the limited force F and deforms at its own rate, not at the contact's: with backward
+// Euler over the step, k s_new + c_eff (s_new - s_old) / dt = -F, i.e. for a spring kept as its
+// force h = -k s:  h_new = (k dt F + c_eff h_old) / (k dt + c_eff),  k dt + c_eff = k dt / 2 + c.
+// Then, per step, the slip (trial minus new spring) is parallel to the trial force, so F does
+// negative work on it, and the element's energy rises by at most the work F does on it: no
+// energy enters the spring that the motion did not put there (the return mapping of
+// elastoplasticity; Simo & Hughes 1998, *Computational Inelasticity*, ch. 1, applied to this
+// rheology). Two rules were measured and dropped (issue 14): the spring alone set to carry the
+// limit (h = F, this engine before issue 14) put the dashpot's share into the spring whenever the
+// two pointed the same way (a 30 degree impact, e_n 1, e_t 0.8, mu_s 0.3: +2.0 % kinetic energy,
+// tangential restitution 1.22); spring and dashpot on the contact's rate together carrying it
+// (h = F + c v, Luding 2008, Granular Matter 10:235, and LAMMPS pair granular) fixed the impacts
+// but, where the dashpot alone exceeds the limit, stored c|v| - limit in the spring against the
+// motion, which a twisted sphere on the floor (e_t 0.2, mu_T 0.3) then spun back up with: its
+// energy rose 12 % above the start.
+template <class V>
+inline V slip_reset(const V& force_limited, const V& spring_before, double k_dt, double c,
+                    double c_eff) {
+  const double den = 0.5 * k_dt + c;
+  return den > 0.0 ? V((k_dt * force_limited + c_eff * spring_before) / den)
+                   : V(0.0 * force_limited);
+}
+
+// The tangential spring is kept as its elastic force f_s (N, on i, in the tangent plane): the
+// history is incremental, df_s = -k_t v_t dt, which is the classic displacement spring for a
+// constant k_t and stays energy-consistent when k_t follows the contact (Mindlin, below; the
+// incremental form of Thornton, Cummins & Cleary 2011 and LAMMPS `mindlin/force`).
+// history_scale (<= 1) scales the history before the increment (Mindlin unloading, below).
+// Sticking: F = f_s - c_eff v_t. Sliding (|F| > mu f_n): F = mu f_n along the trial force and
+// the spring follows slip_reset.
+inline Vec3 tangential_force(Vec3& f_s, const Vec3& n, const Vec3& v_t, double dt_s, double k_t,
+                             double c_t, double mu, double f_n_load, double history_scale = 1.0,
+                             bool* sliding = nullptr) {
+  rotate_into_plane(f_s, n);
+  const double k_dt = k_t * dt_s;
+  const double c_eff = spring_lead_corrected_damping(c_t, k_dt);
+  const Vec3 f_prev = f_s * history_scale;
+  f_s = f_prev - k_dt * v_t;
+  Vec3 f = f_s - c_eff * v_t;
   const double limit = mu * (f_n_load > 0.0 ? f_n_load : 0.0);
   const double f2 = f.squaredNorm();
   const bool slide = f2 > limit * limit;
   if (slide) {
-    if (f2 > 0.0) {
-      f *= limit / std::sqrt(f2);
-    }
-    s = (k_t > 0.0) ? Vec3(-f / k_t) : Vec3::Zero();
+    f *= (f2 > 0.0) ? limit / std::sqrt(f2) : 0.0;
+    f_s = slip_reset(f, f_prev, k_dt, c_t, c_eff);
   }
   if (sliding) *sliding = slide;
   return f;
+}
+
+// ---- Tangential stiffness of the Hertz law: Mindlin (1949), no-slip, as LAMMPS pair granular
+// `tangential mindlin`: k_t = 8 G* a, contact radius a = sqrt(R* overlap), effective shear
+// modulus 1/G* = (2 - nu_i)/G_i + (2 - nu_j)/G_j with G = E / (2 (1 + nu)). For a small
+// tangential displacement xi at fixed overlap, F_t = 8 G* a xi (Mindlin's closed form before
+// micro-slip; Johnson 1985 eq. 7.30 in the limit F_t << mu F_n).
+inline double mindlin_effective_shear_modulus_pa(double e_i, double nu_i, double e_j, double nu_j) {
+  double inv = (2.0 - nu_i) / (e_i / (2.0 * (1.0 + nu_i)));
+  if (e_j > 0.0) inv += (2.0 - nu_j) / (e_j / (2.0 * (1.0 + nu_j)));
+  return 1.0 / inv;
+}
+inline double mindlin_stiffness_n_per_m(double g_star_pa, double r_star_m, double overlap_m) {
+  return 8.0 * g_star_pa * std::sqrt(r_star_m) * std::sqrt(overlap_m);
+}
+// When the contact unloads its radius shrinks and the elastic tangential force is scaled with it,
+// f_s *= a_now / a_before (Walton & Braun 1986; LAMMPS `mindlin_rescale/force`): the stored
+// energy f_s^2 / 2 k_t then falls with a instead of rising as k_t drops. a_before is taken from
+// the overlap one step earlier along the closing speed v_n (< 0 when unloading): that needs no
+// extra history and errs by O(dt^2) only.
+inline double mindlin_unloading_scale(double overlap_m, double closing_speed_m_s, double dt_s) {
+  return closing_speed_m_s < 0.0 ? std::sqrt(overlap_m / (overlap_m - closing_speed_m_s * dt_s))
+                                 : 1.0;
 }
 
 // ---- Rolling and twisting: spring-dashpot-slider (Zhang et al. 2017, after Jiang et al. 2015)
@@ -132,12 +193,17 @@ inline Vec3 rolling_torque(Vec3& theta_r, const Vec3& n, const Vec3& w_rel, doub
                            double c_r, double m_max) {
   rotate_into_plane(theta_r, n);
   const Vec3 w_r = w_rel - w_rel.dot(n) * n;
+  const Vec3 theta_before = theta_r;
   theta_r += w_r * dt_s;
-  Vec3 m = -k_r * theta_r - c_r * w_r;
+  const double k_dt = k_r * dt_s;
+  const double c_eff = spring_lead_corrected_damping(c_r, k_dt);
+  Vec3 m = -k_r * theta_r - c_eff * w_r;
   const double m2 = m.squaredNorm();
   if (m2 > m_max * m_max) {
     m *= m_max / std::sqrt(m2);
-    theta_r = (k_r > 0.0) ? Vec3(-m / k_r) : Vec3::Zero();
+    // slip_reset on the spring's torque -k theta: theta = (c_eff theta_before - M dt) / den
+    const double den = 0.5 * k_dt + c_r;
+    theta_r = den > 0.0 ? Vec3((c_eff * theta_before - dt_s * m) / den) : Vec3::Zero();
   }
   return m;
 }
@@ -146,11 +212,15 @@ inline Vec3 rolling_torque(Vec3& theta_r, const Vec3& n, const Vec3& w_rel, doub
 inline Vec3 twisting_torque(double& theta_t, const Vec3& n, const Vec3& w_rel, double dt_s,
                             double k_tw, double c_tw, double m_max) {
   const double w_t = w_rel.dot(n);
+  const double theta_before = theta_t;
   theta_t += w_t * dt_s;
-  double m = -k_tw * theta_t - c_tw * w_t;
+  const double k_dt = k_tw * dt_s;
+  const double c_eff = spring_lead_corrected_damping(c_tw, k_dt);
+  double m = -k_tw * theta_t - c_eff * w_t;
   if (std::abs(m) > m_max) {
     m = std::copysign(m_max, m);
-    theta_t = (k_tw > 0.0) ? -m / k_tw : 0.0;
+    const double den = 0.5 * k_dt + c_tw;  // slip_reset on -k theta
+    theta_t = den > 0.0 ? (c_eff * theta_before - dt_s * m) / den : 0.0;
   }
   return m * n;
 }

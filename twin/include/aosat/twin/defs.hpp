@@ -53,6 +53,12 @@ struct PairOverride {
 
 enum class NormalLaw { linear, hertz };
 
+// Tangential stiffness of the Hertz law (docs/twin_physics.md "Tangential"): mindlin k_t =
+// 8 G* sqrt(R* overlap) (Mindlin 1949, no-slip; LAMMPS pair granular `tangential mindlin`), or
+// constant k_t = k_t_over_k_n * k_n_n_per_m (LAMMPS `linear_history`). The linear law always uses
+// the constant one.
+enum class HertzTangential { mindlin, constant };
+
 struct ContactModelDef {
   NormalLaw law = NormalLaw::linear;
   // Linear law: default normal stiffness (PKDGRAV-style global k_n, Schwartz et al. 2012 sec. 2.2).
@@ -71,6 +77,11 @@ struct ContactModelDef {
   double dt_s = 0.0;
   // Hertz contact time depends on impact speed: t_c is taken at this (largest expected) speed.
   double hertz_reference_speed_m_s = 1.0;
+  HertzTangential hertz_tangential = HertzTangential::mindlin;
+  // Mindlin tangential dashpot eta_t = ratio * eta_n, eta_n the Tsuji normal dashpot coefficient
+  // alpha(e_n) sqrt(m_red K) overlap^(1/4) (LAMMPS `damping tsuji` with x_gamma,t; Tsuji et al.
+  // 1992 take eta_t = eta_n, ratio 1). e_t is used by the linear and constant-k_t laws only.
+  double hertz_tangential_damping_ratio = 1.0;
   // Which physics are on (fidelity knobs, docs/twin_physics.md "Fidelity knobs").
   bool tangential = true;
   bool rolling = true;

@@ -61,6 +61,7 @@ struct PairParameters {
   double e_n = 0, e_t = 0, mu_s = 0, mu_r = 0, mu_t = 0, beta = 0, surface_energy_j_m2 = 0;
   double k_n_n_per_m = 0;  // linear law (after stiffness_scale)
   double e_star_pa = 0;    // Hertz law effective modulus (after stiffness_scale)
+  double g_star_pa = 0;    // Mindlin effective shear modulus (after stiffness_scale)
   double hertz_alpha = 0;  // Hertz damping factor for e_n
 };
 
