@@ -100,6 +100,16 @@ std::vector<double> Table::numbers(std::string_view key) const {
   }
   return out;
 }
+std::vector<bool> Table::booleans(std::string_view key) const {
+  const auto* arr = node(key).as_array();
+  if (!arr) fail(key, "expected an array of true / false");
+  std::vector<bool> out;
+  for (const auto& e : *arr) {
+    if (!e.is_boolean()) fail(key, "expected an array of true / false");
+    out.push_back(*e.value<bool>());
+  }
+  return out;
+}
 Eigen::Vector3d Table::vec3(std::string_view key) const {
   auto v = numbers(key);
   if (v.size() != 3) fail(key, "expected 3 numbers, got " + std::to_string(v.size()));

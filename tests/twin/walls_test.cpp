@@ -144,3 +144,71 @@ TEST_CASE("a scheduled bead enters at its time with its velocity", "[twin][walls
   CHECK(e.masses_kg()[1] == Approx(2700.0 * 4.0 / 3.0 * M_PI * std::pow(0.00125, 3)));
   CHECK(e.velocities_B()[1].z() == Approx(-0.5).epsilon(1e-9));
 }
+
+TEST_CASE("a scheduled grain flies freely from its time to the end of its step",
+          "[twin][walls][bead]") {
+  EngineDef def = chamber_def();
+  Engine e(def);
+  e.add_grain({{0, 0, -0.15}, {0, 0, 0}, {0, 0, 0}, 0.002, 0});
+  const double dt = e.dt_s();
+  const Eigen::Vector3d muzzle(-0.05, 0.05, 0.03), v(0.0, 0.0, -0.8);
+  const double t_s = 3.3 * dt;
+  e.schedule_grain(t_s, {muzzle, v, {0, 0, 0}, 0.00125, 0});
+  e.step(4);  // ends at 4 dt, 0.7 dt after t_s
+  REQUIRE(e.grain_count() == 2u);
+  CHECK(e.positions_B()[1].z() == Approx(muzzle.z() + v.z() * (4 * dt - t_s)).epsilon(1e-15));
+  CHECK(e.positions_B()[1].x() == muzzle.x());
+  // A time already past is refused rather than flown over whole steps.
+  CHECK_THROWS_WITH(e.schedule_grain(2 * dt, {muzzle, v, {0, 0, 0}, 0.00125, 0}),
+                    Catch::Contains("before the engine's time"));
+}
+
+TEST_CASE("EngineDef beads are scheduled once and survive a restart", "[twin][walls][bead]") {
+  EngineDef def = chamber_def();
+  def.materials.push_back(MaterialDef{.name = "aluminium", .density_kg_m3 = 2700.0});
+  BeadShotDef bead;
+  bead.index = 2;
+  bead.material = 1;
+  bead.velocity_B = {0.0, 0.0, -0.3};
+  def.beads = {bead};
+  Engine sizing(def);  // the time step, sized for the bead too (it does not depend on t_s)
+  sizing.add_grain({{0, 0, -0.15}, {0, 0, 0}, {0, 0, 0}, 0.002, 0});
+  def.beads[0].t_s = 20.5 * sizing.dt_s();
+  Engine e(def);
+  e.add_grain({{0, 0, -0.15}, {0, 0, 0}, {0, 0, 0}, 0.002, 0});
+  e.step(10);
+  CHECK(e.grain_count() == 1u);
+  const auto state = e.serialize();
+  Engine restarted(def);  // schedules the bead too; the state's schedule replaces it
+  restarted.deserialize(state);
+  e.step(20);
+  restarted.step(20);
+  REQUIRE(e.grain_count() == 2u);
+  CHECK(restarted.grain_count() == 2u);
+  CHECK(e.masses_kg()[1] == Approx(2700.0 * 4.0 / 3.0 * M_PI * std::pow(0.00125, 3)));
+  CHECK(e.velocities_B()[1] == Eigen::Vector3d(0, 0, -0.3));
+  CHECK(restarted.state_hash() == e.state_hash());
+}
+
+TEST_CASE("a door plane holds a grain until it opens, then touches nothing",
+          "[twin][walls][door]") {
+  EngineDef def = chamber_def();
+  def.uniform_acceleration_B_m_s2 = {0, 0, -1.0};
+  PlaneWallDef door;
+  door.name = "door";
+  door.point_B = {0, 0, -0.10};
+  door.normal_B = Eigen::Vector3d::UnitZ();
+  door.open_at_s = 0.02;
+  def.planes.push_back(door);
+  Engine e(def);
+  const double r = 0.002;
+  e.add_grain({{0, 0, -0.10 + r}, {0, 0, 0}, {0, 0, 0}, r, 0});
+  while (e.time_s() + e.dt_s() < door.open_at_s) e.step();
+  CHECK(-e.plane_forces_B()[6].z() > 0.0);  // loaded by the grain
+  CHECK(e.plane_forces_B()[floor_z_min] == Eigen::Vector3d::Zero());
+  e.step();
+  CHECK(e.plane_forces_B()[6] == Eigen::Vector3d::Zero());  // open: no contact
+  CHECK(e.stats().wall_contacts == 0u);
+  while (e.time_s() < 0.2) e.step();
+  CHECK(e.positions_B()[0].z() < -0.10 - r);
+}

@@ -98,6 +98,7 @@ void validate(const EngineDef& def) {
     unit(p + "normal_B", w.normal_B);
     if (!w.point_B.allFinite()) throw DefError(p + "point_B is not finite");
     if (w.material >= def.materials.size()) fail(p + "material", w.material, "< materials.size()");
+    if (!(w.open_at_s >= 0.0)) fail(p + "open_at_s", w.open_at_s, ">= 0 (infinity: never opens)");
   }
   if (def.plate.enabled) {
     const auto& pl = def.plate;
@@ -149,6 +150,16 @@ void validate(const EngineDef& def) {
     non_negative(p + "pressure_pa", g.pressure_pa);
     positive(p + "decay_time_s", g.decay_time_s);
     positive(p + "length_scale_m", g.length_scale_m);
+  }
+  for (std::size_t i = 0; i < def.beads.size(); ++i) {
+    const auto& b = def.beads[i];
+    const std::string p = "beads[" + std::to_string(i) + "].";
+    non_negative(p + "t_s", b.t_s);
+    if (!b.muzzle_B.allFinite()) throw DefError(p + "muzzle_B is not finite");
+    if (!b.velocity_B.allFinite()) throw DefError(p + "velocity_B is not finite");
+    positive(p + "radius_m", b.radius_m);
+    positive(p + "density_kg_m3", b.density_kg_m3);
+    if (b.material >= def.materials.size()) fail(p + "material", b.material, "< materials.size()");
   }
   if (def.active_region.enabled &&
       !(def.active_region.max_B.array() > def.active_region.min_B.array()).all()) {

@@ -466,6 +466,17 @@ Engine::Engine(EngineDef def) : impl_(std::make_unique<Impl>()) {
   for (std::size_t k = 0; k < s.def.vibrators.size(); ++k)
     s.vibrators_of_plane[s.def.vibrators[k].plane_wall].push_back(int(k));
   s.list.start.assign(1, 0);
+  // The deployer's beads are scheduled grains from the start (so that the time step is sized
+  // for them too, fix_time_step).
+  for (const BeadShotDef& b : s.def.beads) {
+    GrainDef g;
+    g.position_B = b.muzzle_B;
+    g.velocity_B = b.velocity_B;
+    g.radius_m = b.radius_m;
+    g.material = b.material;
+    g.density_kg_m3 = b.density_kg_m3;
+    schedule_grain(b.t_s, g);
+  }
   if (s.def.min_radius_m > 0.0 && s.def.max_radius_m > 0.0) s.fix_time_step();
 }
 
@@ -486,6 +497,10 @@ void Engine::add_grains(std::span<const GrainDef> grains) {
 
 void Engine::schedule_grain(double t_s, const GrainDef& grain) {
   if (!std::isfinite(t_s)) throw DefError("schedule_grain: t_s must be finite");
+  // A grain given for an earlier time would have to fly freely over whole steps it missed.
+  if (t_s < impl_->t)
+    throw DefError("schedule_grain: t_s = " + num(t_s) + " s is before the engine's time " +
+                   num(impl_->t) + " s");
   auto& sc = impl_->scheduled;
   auto it = std::upper_bound(sc.begin(), sc.end(), t_s,
                              [](double t, const auto& e) { return t < e.first; });
@@ -513,7 +528,12 @@ void Engine::step(std::uint64_t n) {
     s.t += s.dt;
     ++s.steps;
     while (!s.scheduled.empty() && s.scheduled.front().first <= s.t) {
-      s.push_grain(s.scheduled.front().second);
+      // Where the grain is now: it was given at its time t_s, and flies freely (straight, no
+      // force) over the part of this step since then, so that its arrival does not depend on
+      // where t_s falls between steps (the field's share, a dt^2 term, is left out).
+      GrainDef g = s.scheduled.front().second;
+      g.position_B += g.velocity_B * (s.t - s.scheduled.front().first);
+      s.push_grain(g);
       s.scheduled.erase(s.scheduled.begin());
     }
     if (!s.list_valid || moved) {

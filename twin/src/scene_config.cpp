@@ -1,6 +1,7 @@
 #include "aosat/twin/scene_config.hpp"
 
 #include <fstream>
+#include <limits>
 #include <sstream>
 
 #include "aosat/common/toml_config.hpp"
@@ -43,14 +44,55 @@ int material_index(const Table& t, std::string_view key, const std::vector<std::
   t.fail(key, "unknown material '" + name + "' (materials: " + known + ")");
 }
 
+std::string num(double v) {
+  std::ostringstream os;
+  os.precision(10);
+  os << v;
+  return os.str();
+}
+
+// Entry k of the array `key` (the error names the key, the entry and the bound).
+void check_each(const Table& t, std::string_view key, const std::vector<double>& v, double lo,
+                double hi) {
+  for (std::size_t k = 0; k < v.size(); ++k)
+    if (!(v[k] >= lo && v[k] <= hi))
+      t.fail(key, "entry " + std::to_string(k) + " = " + num(v[k]) + " outside [" + num(lo) + ", " +
+                      num(hi) + "]");
+}
+
+void check_increasing(const Table& t, std::string_view key, const std::vector<double>& v) {
+  for (std::size_t k = 1; k < v.size(); ++k)
+    if (!(v[k] > v[k - 1]))
+      t.fail(key, "times must be strictly increasing (entry " + std::to_string(k) + " = " +
+                      num(v[k]) + " after " + num(v[k - 1]) + ")");
+}
+
+void check_length(const Table& t, std::string_view key, std::size_t n, std::size_t n_t) {
+  if (n != n_t)
+    t.fail(key,
+           "needs one value per t_s entry (" + std::to_string(n_t) + "), got " + std::to_string(n));
+}
+
+// ICD section 5: the bead deployer holds ten beads (EVENT BEAD index 0..9) and fires them at
+// 0.10 to 1.0 m/s.
+constexpr int kBeadCount = 10;
+constexpr double kBeadSpeedMin_m_s = 0.10, kBeadSpeedMax_m_s = 1.0;
+// ICD EVENT GASJET valve_open_ms is a u16.
+constexpr double kValveOpenMax_s = 65.535;
+// Sanity bounds of the vibrator commands (the ICD gives none): a patch moving more than a
+// millimetre, or faster than 10 kHz, is a units mistake (amplitude_um read as m, say).
+constexpr double kVibratorAmplitudeMax_m = 1e-3, kVibratorFreqMax_hz = 1e4;
+// A vibrator period must span this many time steps (build_engine), or the patch motion aliases.
+constexpr double kStepsPerVibratorPeriodMin = 20.0;
+
 }  // namespace
 
 Scene parse_scene(const std::string& text, const std::string& source_name,
                   const std::filesystem::path& base_dir) {
   const toml::table root_table = config::parse(text, source_name);
   const Table root(root_table, source_name);
-  root.allow_only({"scene", "material", "pair", "contact", "walls", "penetrometer", "spin",
-                   "grains", "fidelity", "output"});
+  root.allow_only({"scene", "material", "pair", "contact", "walls", "penetrometer", "door",
+                   "vibrator", "gas_jet", "bead", "spin", "field", "grains", "fidelity", "output"});
   Scene s;
   s.text = text;
   auto resolve = [&](const std::string& p) {
@@ -183,6 +225,180 @@ Scene parse_scene(const std::string& text, const std::string& source_name,
     s.engine.plate.extension_m = ext;
   }
 
+  // [door]: the regolith stowage door (paper Fig. 1: "the door drops and the regolith comes
+  // out"; ICD EVENT type 5 DOOR). The ICD gives no door geometry, so the scene gives its plane:
+  // a plane wall across the whole box, parallel to a chamber wall, that holds the stowed grains
+  // on its inside (normal) side until open_t_s and is gone from then on.
+  if (auto t = root.sub_if("door")) {
+    t->allow_only({"point_m", "normal", "open_t_s", "material"});
+    const Eigen::Vector3d point = t->vec3("point_m");
+    const Eigen::Vector3d normal = t->vec3("normal");
+    int axis = -1, nonzero = 0;
+    for (int a = 0; a < 3; ++a)
+      if (normal[a] != 0.0) {
+        axis = a;
+        ++nonzero;
+      }
+    // Parallel to a chamber wall: a grain in a corner of the stowage then touches at most three
+    // planes, which the engine's wall slots hold with the plate (kWallSlots).
+    if (nonzero != 1 || !normal.allFinite())
+      t->fail("normal", "must be along one chamber axis (+-X, +-Y or +-Z), into the stowed side");
+    if (!point.allFinite() || !(point[axis] > box_lo[axis] && point[axis] < box_hi[axis]))
+      t->fail("point_m", "the door plane must cross the box, strictly inside it");
+    PlaneWallDef w;
+    w.name = "door";
+    w.point_B = point;
+    w.normal_B = normal.normalized();
+    w.material =
+        static_cast<MaterialId>(material_index(*t, "material", s.material_names, wall_material));
+    w.open_at_s = t->number_in_or("open_t_s", 0.0, 1e7, std::numeric_limits<double>::infinity());
+    s.door_plane = static_cast<int>(s.engine.planes.size());
+    s.engine.planes.push_back(w);
+  }
+  // Signed distance of r_B from the door plane, > 0 on the stowed side; +inf without a door.
+  const auto door_side_m = [&s](const Eigen::Vector3d& r_B) {
+    if (s.door_plane < 0) return std::numeric_limits<double>::infinity();
+    const PlaneWallDef& d = s.engine.planes[std::size_t(s.door_plane)];
+    return d.normal_B.dot(r_B - d.point_B);
+  };
+
+  // [[vibrator]]: the commands to one of the wall vibrators (ICD EVENT type 1 VIBRATOR: id, on,
+  // freq_hz, amplitude, here in m), on a time axis; each command holds until the next.
+  {
+    std::vector<std::int64_t> seen;
+    for (const auto& t : root.array_of_tables("vibrator")) {
+      t.allow_only({"id", "t_s", "on", "freq_hz", "amplitude_m"});
+      if (custom_box) t.fail("id", "no vibrators in a [walls] box_min_m/box_max_m scene");
+      const std::int64_t id = t.integer("id");
+      VibratorDef* vib = nullptr;
+      std::string ids;
+      for (auto& v : s.engine.vibrators) {
+        if (v.id == id) vib = &v;
+        ids += (ids.empty() ? "" : ", ") + std::to_string(v.id);
+      }
+      if (!vib)
+        t.fail("id", "no vibrator " + std::to_string(id) + " in the geometry (ids " + ids + ")");
+      for (auto k : seen)
+        if (k == id)
+          t.fail("id", "vibrator " + std::to_string(id) +
+                           " given twice (put all its commands in one [[vibrator]])");
+      seen.push_back(id);
+      const auto ts = t.numbers("t_s");
+      const auto on = t.booleans("on");
+      const auto freq = t.numbers("freq_hz");
+      const auto amp = t.numbers("amplitude_m");
+      if (ts.empty()) t.fail("t_s", "needs at least one command");
+      check_length(t, "on", on.size(), ts.size());
+      check_length(t, "freq_hz", freq.size(), ts.size());
+      check_length(t, "amplitude_m", amp.size(), ts.size());
+      check_each(t, "t_s", ts, 0.0, 1e7);
+      check_increasing(t, "t_s", ts);
+      check_each(t, "freq_hz", freq, 0.0, kVibratorFreqMax_hz);
+      check_each(t, "amplitude_m", amp, 0.0, kVibratorAmplitudeMax_m);
+      for (std::size_t k = 0; k < ts.size(); ++k)
+        vib->commands.push_back(VibratorCommand{ts[k], static_cast<bool>(on[k]), freq[k], amp[k]});
+    }
+  }
+
+  // [gas_jet]: valve-open pulses of the gas jet (ICD EVENT type 2 GASJET: valve_open_ms, here in
+  // s, and tank_pa) from the geometry's nozzle; the jet model's constants (defs.hpp
+  // GasJetPulseDef, docs/twin_physics.md "Gas jet") may be given, the same for every pulse.
+  if (auto t = root.sub_if("gas_jet")) {
+    t->allow_only(
+        {"t_s", "valve_open_s", "tank_pa", "half_angle_rad", "decay_time_s", "length_scale_m"});
+    const auto ts = t->numbers("t_s");
+    const auto open = t->numbers("valve_open_s");
+    const auto tank = t->numbers("tank_pa");
+    if (ts.empty()) t->fail("t_s", "needs at least one pulse");
+    check_length(*t, "valve_open_s", open.size(), ts.size());
+    check_length(*t, "tank_pa", tank.size(), ts.size());
+    check_each(*t, "t_s", ts, 0.0, 1e7);
+    check_increasing(*t, "t_s", ts);
+    check_each(*t, "valve_open_s", open, 0.0, kValveOpenMax_s);
+    check_each(*t, "tank_pa", tank, 0.0, 1e5);  // the tank is filled to 600 Pa (ICD section 5)
+    for (std::size_t k = 1; k < ts.size(); ++k)
+      if (ts[k - 1] + open[k - 1] > ts[k])
+        t->fail("t_s", "pulse " + std::to_string(k) + " at " + num(ts[k]) +
+                           " s opens before pulse " + std::to_string(k - 1) + " has closed (" +
+                           num(ts[k - 1] + open[k - 1]) + " s): one valve");
+    GasJetPulseDef model;
+    model.nozzle_B = s.lab.gas_jet.position_B;
+    model.direction_B = s.lab.gas_jet.direction_B.normalized();
+    model.half_angle_rad =
+        t->number_in_or("half_angle_rad", 1e-6, 1.5707963267948966 - 1e-6, model.half_angle_rad);
+    model.decay_time_s = t->number_in_or("decay_time_s", 1e-9, 1e7, model.decay_time_s);
+    model.length_scale_m = t->number_in_or("length_scale_m", 1e-9, 10.0, model.length_scale_m);
+    for (std::size_t k = 0; k < ts.size(); ++k) {
+      GasJetPulseDef p = model;
+      p.t_open_s = ts[k];
+      p.open_s = open[k];
+      p.pressure_pa = tank[k];
+      s.engine.gas_jets.push_back(p);
+    }
+  }
+
+  // [[bead]]: one shot of the bead deployer each (ICD EVENT type 3 BEAD: index, speed), in the
+  // order fired. The bead's size, density, muzzle and direction are the geometry's (ICD section
+  // 5: 2.5 mm aluminium, 2700 kg/m^3); its surface properties are those of a [[material]],
+  // "aluminium" unless the table names another.
+  {
+    std::vector<std::int64_t> fired;
+    const double radius = 0.5 * s.lab.bead_diameter_m;
+    const Eigen::Vector3d muzzle = s.lab.bead_muzzle.position_B;
+    const Eigen::Vector3d dir = s.lab.bead_muzzle.direction_B.normalized();
+    for (const auto& t : root.array_of_tables("bead")) {
+      t.allow_only({"index", "t_s", "speed_m_s", "material"});
+      const std::int64_t index = t.integer("index");
+      if (index < 0 || index >= kBeadCount)
+        t.fail("index", "bead " + std::to_string(index) + " outside the deployer's 0.." +
+                            std::to_string(kBeadCount - 1));
+      for (auto k : fired)
+        if (k == index) t.fail("index", "bead " + std::to_string(index) + " fired twice");
+      fired.push_back(index);
+      BeadShotDef b;
+      b.index = static_cast<int>(index);
+      b.t_s = t.number_in("t_s", 0.0, 1e7);
+      const double speed = t.number_in("speed_m_s", kBeadSpeedMin_m_s, kBeadSpeedMax_m_s);
+      b.muzzle_B = muzzle;
+      b.velocity_B = dir * speed;
+      b.radius_m = radius;
+      b.density_kg_m3 = s.lab.bead_density_kg_m3;
+      if (t.has("material")) {
+        b.material = static_cast<MaterialId>(material_index(t, "material", s.material_names, 0));
+      } else {
+        int m = -1;
+        for (std::size_t i = 0; i < s.material_names.size(); ++i)
+          if (s.material_names[i] == "aluminium") m = static_cast<int>(i);
+        if (m < 0)
+          t.fail("material",
+                 "no [[material]] named \"aluminium\" for the bead: add one or name another");
+        b.material = static_cast<MaterialId>(m);
+      }
+      if (!s.engine.beads.empty()) {
+        const BeadShotDef& prev = s.engine.beads.back();
+        if (!(b.t_s > prev.t_s))
+          t.fail("t_s", "beads must be listed in firing order: " + num(b.t_s) +
+                            " s is not after the previous bead's " + num(prev.t_s) + " s");
+        // The bead before must have left the muzzle (flown a bead diameter), or the two overlap.
+        const double clear_s = prev.t_s + 2.0 * radius / prev.velocity_B.norm();
+        if (b.t_s < clear_s)
+          t.fail("t_s", "bead " + std::to_string(index) + " at " + num(b.t_s) + " s: bead " +
+                            std::to_string(prev.index) + " is still in the muzzle until " +
+                            num(clear_s) + " s");
+      }
+      if (custom_box)
+        for (int a = 0; a < 3; ++a)
+          if (muzzle[a] - radius < box_lo[a] || muzzle[a] + radius > box_hi[a])
+            t.fail("index", "the geometry's bead muzzle lies outside the [walls] box");
+      const PlaneWallDef* door =
+          s.door_plane < 0 ? nullptr : &s.engine.planes[std::size_t(s.door_plane)];
+      if (door && b.t_s < door->open_at_s && door_side_m(muzzle) < radius)
+        t.fail("t_s", "bead fired at " + num(b.t_s) + " s, before the door opens (" +
+                          num(door->open_at_s) + " s), from a muzzle on the door's far side");
+      s.engine.beads.push_back(b);
+    }
+  }
+
   // Spin: constant rpm, or a piecewise-linear series [spin.series] t_s / rpm.
   if (auto t = root.sub_if("spin")) {
     t->allow_only({"rpm", "axis", "series"});
@@ -205,6 +421,16 @@ Scene parse_scene(const std::string& text, const std::string& source_name,
       for (double r : rpm) series.omega_BN_B_rad_s.push_back(rpm_to_rad_s(r) * unit);
       s.engine.spin = series;
     }
+  }
+
+  // [field]: a uniform acceleration in B on top of the spin's field: a ground test under gravity,
+  // or the uniform-field case of the benchmark (bench/twin/twin_bench.cpp --force gravity).
+  if (auto t = root.sub_if("field")) {
+    t->allow_only({"uniform_acceleration_m_s2"});
+    const Eigen::Vector3d a = t->vec3("uniform_acceleration_m_s2");
+    if (!a.allFinite() || a.norm() > 1e3)
+      t->fail("uniform_acceleration_m_s2", "must be finite with |a| <= 1000 m/s^2");
+    s.engine.uniform_acceleration_B_m_s2 = a;
   }
 
   // Fidelity knobs (docs/twin_fidelity.md).
@@ -233,8 +459,9 @@ Scene parse_scene(const std::string& text, const std::string& source_name,
     const Table t = root.sub("grains");
     t.allow_only({"source", "file", "offset_m", "material", "keep_velocities", "physical_count",
                   "physical_mass_kg", "velocity_rms_m_s", "seed", "region_min_m", "region_max_m",
-                  "diameter_min_m", "diameter_max_m", "exponent"});
+                  "diameter_min_m", "diameter_max_m", "exponent", "sort_cell_m"});
     auto& g = s.grains;
+    g.sort_cell_m = t.number_in_or("sort_cell_m", 0.0, 1.0, 0.0);
     const auto source = t.string_or("source", "gas");
     static const std::pair<const char*, GrainSource> sources[] = {
         {"gas", GrainSource::gas},
@@ -279,6 +506,17 @@ Scene parse_scene(const std::string& text, const std::string& source_name,
           t.fail("region_max_m", "must be above region_min_m on every axis");
       }
       gas.fidelity = knobs;
+      if (s.door_plane >= 0) {
+        // The stowed grains start on the door's inside: the region's corner nearest the door.
+        const Eigen::Vector3d n = s.engine.planes[std::size_t(s.door_plane)].normal_B;
+        Eigen::Vector3d nearest;
+        for (int a = 0; a < 3; ++a)
+          nearest[a] = n[a] > 0 ? gas.region_lo_B_m[a] : gas.region_hi_B_m[a];
+        if (door_side_m(nearest) < 0.0)
+          t.fail(n.sum() > 0 ? "region_min_m" : "region_max_m",
+                 "the gas region (default: the box) reaches past the [door]: the stowed grains "
+                 "must start on its inside (normal) side");
+      }
     } else {
       for (auto k :
            {"physical_count", "physical_mass_kg", "velocity_rms_m_s", "seed", "region_min_m",
@@ -363,6 +601,15 @@ GrainSample build_grains(const Scene& s, GeneratorReport* report) {
     if (!box.contains(out.position_B_m[i]))
       throw config::ConfigError(g.file.string() + ": grain id " + std::to_string(out.id[i]) +
                                 " lies outside the chamber (is offset_m right?)");
+  if (s.door_plane >= 0) {
+    const PlaneWallDef& d = s.engine.planes[std::size_t(s.door_plane)];
+    for (std::size_t i = 0; i < out.size(); ++i)
+      if (!(d.normal_B.dot(out.position_B_m[i] - d.point_B) > 0.0))
+        throw config::ConfigError(g.file.string() + ": grain id " + std::to_string(out.id[i]) +
+                                  " lies on the far side of the scene's [door] (stowed grains "
+                                  "start on its inside)");
+  }
+  if (g.sort_cell_m > 0.0) out.sort_spatially(g.sort_cell_m);
   return out;
 }
 
@@ -374,6 +621,17 @@ Engine build_engine(const Scene& s, const GrainSample& g) {
   }
   Engine e(def);
   e.add_grains(grain_defs_of(g));
+  // The vibrator patch moves with the time step's resolution: refuse a period of few steps.
+  if (g.size() > 0 || !def.beads.empty()) {
+    const double dt = e.dt_s();
+    for (const VibratorDef& v : def.vibrators)
+      for (const VibratorCommand& c : v.commands)
+        if (c.on && c.freq_hz * dt * kStepsPerVibratorPeriodMin > 1.0)
+          throw config::ConfigError(s.name + ": [[vibrator]] id " + std::to_string(v.id) + " at " +
+                                    num(c.freq_hz) + " Hz: a period spans " +
+                                    num(1.0 / (c.freq_hz * dt)) + " time steps of " + num(dt) +
+                                    " s, fewer than " + num(kStepsPerVibratorPeriodMin));
+  }
   return e;
 }
 

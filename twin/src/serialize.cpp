@@ -2,6 +2,7 @@
 // private to this file (little-endian host order, doubles as raw IEEE-754 bytes); checkpoint
 // files that carry it (twin-io) add their own framing. Written by hand because the state is a
 // handful of flat arrays: a serialisation library would add a dependency for no gain.
+#include <cmath>
 #include <cstring>
 #include <limits>
 #include <stdexcept>
@@ -105,6 +106,10 @@ std::uint64_t Engine::Impl::def_fingerprint() const {
   mix(double(def.taxels.size()));
   mix(double(def.plate.enabled));
   mix(double(def.pair_overrides.size()));
+  // Doors and beads only where a scene has them, so the states of scenes without stay readable.
+  for (const auto& w : def.planes)
+    if (std::isfinite(w.open_at_s)) mix(w.open_at_s);
+  if (!def.beads.empty()) mix(double(def.beads.size()));
   return h;
 }
 

@@ -1,5 +1,6 @@
-// Walls: chamber planes with vibrating patches, the penetrometer plate (a moving disc), taxel
-// sensing, and the gas-jet forcing (engine_impl.hpp; docs/twin_physics.md "Walls").
+// Walls: chamber planes with vibrating patches (and a door that opens), the penetrometer plate (a
+// moving disc), taxel sensing, and the gas-jet forcing (engine_impl.hpp; docs/twin_physics.md
+// "Walls").
 #include <omp.h>
 
 #include <algorithm>
@@ -98,6 +99,7 @@ void Engine::Impl::build_wall_candidates(const std::vector<Vec3>& pos) {
       if (state[i] == GrainState::active) {
         for (std::size_t p = 0; p < n_planes; ++p) {
           const PlaneWallDef& pw = def.planes[p];
+          if (t >= pw.open_at_s) continue;  // an open door
           if (pw.normal_B.dot(pos[i] - pw.point_B) < r[i] + margin)
             flag |= std::uint8_t(p < kMaskedPlanes ? 1u << (p + 1) : kAllPlanes);
         }
@@ -268,6 +270,8 @@ std::size_t Engine::Impl::wall_range(const WallStep& ws, std::size_t kk0, std::s
     for (std::size_t p = 0; p < n_planes; ++p) {
       if (p < kMaskedPlanes && !(reach >> p & 1u)) continue;
       const PlaneWallDef& pw = def.planes[p];
+      // An open door touches nothing: its slots are freed below, ending their histories.
+      if (t >= pw.open_at_s) continue;
       const double dist = pw.normal_B.dot(xi - pw.point_B);
       if (dist >= ri + max_u + slack) continue;
       const Vec3 foot = xi - dist * pw.normal_B;

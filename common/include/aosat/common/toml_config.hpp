@@ -43,6 +43,7 @@ class Table {
   Eigen::Vector3d vec3(std::string_view key) const;
   Eigen::Vector3d vec3_or(std::string_view key, const Eigen::Vector3d& fallback) const;
   std::vector<double> numbers(std::string_view key) const;
+  std::vector<bool> booleans(std::string_view key) const;  // an array of true / false
   bool has(std::string_view key) const { return table_->contains(key); }
 
   // Range check with a message naming the key, its value and the bound.

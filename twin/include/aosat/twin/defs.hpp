@@ -7,6 +7,7 @@
 
 #include <Eigen/Core>
 #include <cstdint>
+#include <limits>
 #include <optional>
 #include <stdexcept>
 #include <string>
@@ -86,6 +87,10 @@ struct PlaneWallDef {
   Eigen::Vector3d point_B = Eigen::Vector3d::Zero();
   Eigen::Vector3d normal_B = Eigen::Vector3d::UnitZ();  // unit, into the chamber
   MaterialId material = 0;
+  // A wall that opens (the regolith stowage door, ICD EVENT type 5 DOOR): from the first force
+  // pass at t >= open_at_s it touches no grain (its contact histories end, its force is zero)
+  // and it does not close again. Infinity: a fixed wall.
+  double open_at_s = std::numeric_limits<double>::infinity();
 };
 
 // A flat circular plate (the penetrometer) driven along axis_B by a position time series.
@@ -151,6 +156,20 @@ struct GasJetPulseDef {
   double length_scale_m = 0.01;
 };
 
+// One bead of the bead deployer (ICD EVENT type 3 BEAD; ICD section 5: ten 2.5 mm aluminium
+// spheres, muzzle at (-0.05, 0.05, 0.03) m firing along -Z at 0.10 to 1.0 m/s). The bead leaves
+// muzzle_B at t_s with velocity_B (no spin) and flies freely to the end of that step, where it
+// becomes a grain (Engine::schedule_grain); its mass is density_kg_m3 4/3 pi radius_m^3.
+struct BeadShotDef {
+  int index = 0;  // deployer slot (ICD BEAD index, 0..9)
+  double t_s = 0.0;
+  Eigen::Vector3d muzzle_B{-0.05, 0.05, 0.03};
+  Eigen::Vector3d velocity_B{0.0, 0.0, -0.5};
+  double radius_m = 0.00125;
+  double density_kg_m3 = 2700.0;
+  MaterialId material = 0;  // surface properties (friction, restitution) of the bead
+};
+
 // Active region (fidelity knob): grains outside the box are frozen (kept as fixed obstacles, not
 // integrated) or removed (taken out of contacts and integration; indices stay valid).
 enum class OutsideRegion { frozen, removed };
@@ -176,6 +195,7 @@ struct EngineDef {
   std::vector<VibratorDef> vibrators;
   std::vector<TaxelDef> taxels;
   std::vector<GasJetPulseDef> gas_jets;
+  std::vector<BeadShotDef> beads;  // scheduled when the Engine is made
   ActiveRegionDef active_region;
   // Neighbour search: Verlet skin as a fraction of the smallest radius; the list is rebuilt when
   // a grain has moved more than half the skin.

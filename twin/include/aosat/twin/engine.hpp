@@ -91,8 +91,10 @@ class Engine {
   // would need a time step below the fixed one throws DefError.
   GrainIndex add_grain(const GrainDef& grain);
   void add_grains(std::span<const GrainDef> grains);
-  // Adds the grain (at its given position and velocity) at the end of the drift of the first step
-  // whose end time is >= t_s, before that step's forces: bead injection at the muzzle.
+  // The grain is at its given position with its velocity at t_s (>= time_s(), else DefError):
+  // it is added at the end of the drift of the first step whose end time t is >= t_s, before
+  // that step's forces, at position_B + velocity_B (t - t_s) (free flight since t_s): bead
+  // injection at the muzzle (EngineDef::beads are scheduled this way).
   void schedule_grain(double t_s, const GrainDef& grain);
 
   void step(std::uint64_t n = 1);

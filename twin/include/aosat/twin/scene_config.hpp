@@ -1,7 +1,9 @@
 // Scene configuration of the twin (configs/twin/*.toml), read with aosat::config::Table so every
 // unknown key is rejected with file:line:key. A scene names: the laboratory geometry, the
-// materials and contact law, the spin (constant RPM or a time series), the grains (generated gas,
-// checkpoint or LAMMPS data file), the fidelity knobs and the output cadence.
+// materials and contact law, the spin (constant RPM or a time series), a uniform field, the
+// chamber's devices on a time axis (penetrometer, vibrators, gas jet, bead deployer, door: the
+// ICD EVENT packets), the grains (generated gas, checkpoint or LAMMPS data file), the fidelity
+// knobs and the output cadence.
 // Every key, its unit and default: docs/twin_products.md ("Scene files").
 #pragma once
 
@@ -27,6 +29,9 @@ struct GrainsConfig {
   Eigen::Vector3d offset_B_m = Eigen::Vector3d::Zero();  // added to file positions
   int material = 0;                                      // lammps: material of atom type 1
   bool keep_velocities = true;                           // file sources
+  // > 0: GrainSample::sort_spatially on cells of this size (m) after the offset, the order the
+  // engine runs fastest in (and the benchmark driver's); 0: the source's order.
+  double sort_cell_m = 0.0;
 };
 
 struct OutputConfig {
@@ -52,7 +57,10 @@ struct Scene {
   // The closed box the grains live in: the chamber, or [walls] box_min_m/box_max_m.
   Eigen::Vector3d box_min_B_m = Eigen::Vector3d::Zero();
   Eigen::Vector3d box_max_B_m = Eigen::Vector3d::Zero();
+  // Everything the engine and the chamber's devices need: walls (and the [door] as the plane
+  // engine.planes[door_plane]), plate, vibrator commands, gas-jet pulses, beads, spin and field.
   EngineDef engine;
+  int door_plane = -1;  // index into engine.planes; -1: no [door]
   GrainsConfig grains;
   OutputConfig output;
   double duration_s = 0.0;  // default run length; 0 = must be given on the command line
