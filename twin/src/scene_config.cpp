@@ -222,7 +222,18 @@ Scene parse_scene(const std::string& text, const std::string& source_name,
   }
   if (auto t = root.sub_if("penetrometer")) {
     t->allow_only({"t_s", "extension_m"});
-    if (custom_box) t->fail("t_s", "no penetrometer in a [walls] box_min_m/box_max_m scene");
+    // A smaller box (a region around the plate, as the replay presets cut) keeps the plate
+    // when the plate lies wholly inside it across.
+    if (custom_box) {
+      const auto& pen = s.lab.penetrometer;
+      const double r = 0.5 * pen.plate_diameter_m;
+      for (int a = 0; a < 2; ++a)
+        if (pen.axis_xy_B[a] - r < box_lo[a] || pen.axis_xy_B[a] + r > box_hi[a])
+          t->fail("t_s", "the penetrometer plate (axis at x, y = " +
+                             std::to_string(pen.axis_xy_B[0]) + ", " +
+                             std::to_string(pen.axis_xy_B[1]) +
+                             " m) does not fit inside [walls] box_min_m/box_max_m");
+    }
     auto ts = t->numbers("t_s");
     auto ext = t->numbers("extension_m");
     if (ts.size() != ext.size() || ts.empty())

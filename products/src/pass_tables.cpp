@@ -1,0 +1,78 @@
+// Typed table reads of a pass product (pass_tables.hpp).
+#include "aosat/products/pass_tables.hpp"
+
+#include <hdf5.h>
+
+#include "aosat/products/pass_product.hpp"
+#include "h5util.hpp"
+
+namespace aosat::products {
+
+using detail::Handle;
+
+const TableColumn& Table::column(const std::string& name) const {
+  const auto it = columns.find(name);
+  if (it == columns.end()) throw ProductError(group + ": no column " + name);
+  return it->second;
+}
+
+namespace {
+
+Handle open_product(const std::filesystem::path& path) {
+  if (!std::filesystem::exists(path)) throw ProductError(path.string() + ": no such file");
+  const hid_t fid = H5Fopen(path.c_str(), H5F_ACC_RDONLY, H5P_DEFAULT);
+  if (fid < 0)
+    throw ProductError(path.string() +
+                       ": not a readable HDF5 pass product (or left open by a killed writer: "
+                       "h5clear -s it)");
+  return Handle(fid, H5Fclose);
+}
+
+}  // namespace
+
+bool has_group(const std::filesystem::path& path, const std::string& group) {
+  H5Eset_auto2(H5E_DEFAULT, nullptr, nullptr);  // our exceptions carry the message
+  const Handle f = open_product(path);
+  return detail::link_exists(f, group);
+}
+
+Table read_table(const std::filesystem::path& path, const std::string& group,
+                 const std::vector<std::string>& fields, const std::string& time_field,
+                 bool missing_ok) {
+  H5Eset_auto2(H5E_DEFAULT, nullptr, nullptr);  // our exceptions carry the message
+  const Handle f = open_product(path);
+  Table t;
+  t.group = group;
+  const std::string where = path.string() + ":" + group;
+  if (!detail::link_exists(f, group)) {
+    if (missing_ok) return t;
+    throw ProductError(where + ": no such group");
+  }
+  auto open = [&](const std::string& name) {
+    const std::string p = group + "/" + name;
+    if (!detail::link_exists(f, p)) throw ProductError(where + ": no dataset " + name);
+    return detail::dataset_handle(H5Dopen2(f, p.c_str(), H5P_DEFAULT), where + "/" + name);
+  };
+  {
+    const Handle d = open(time_field);
+    t.t_tai_ns = detail::read_column<std::int64_t>(d, H5T_NATIVE_INT64);
+  }
+  for (const auto& name : fields) {
+    const Handle d = open(name);
+    TableColumn c;
+    c.width = detail::column_count(d);
+    c.values = detail::read_column<double>(d, H5T_NATIVE_DOUBLE);
+    if (detail::row_count(d) != t.t_tai_ns.size())
+      throw ProductError(where + "/" + name + ": " + std::to_string(detail::row_count(d)) +
+                         " rows against " + std::to_string(t.t_tai_ns.size()) + " times");
+    if (detail::has_attr(d, "scale_factor")) {
+      const double k = detail::read_attr_f64(d, "scale_factor");
+      for (double& v : c.values) v *= k;
+    }
+    if (detail::has_attr(d, "units")) c.units = detail::read_attr_string(d, "units");
+    t.columns.emplace(name, std::move(c));
+  }
+  return t;
+}
+
+}  // namespace aosat::products
