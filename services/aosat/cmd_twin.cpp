@@ -1,7 +1,9 @@
 // `aosat twin SCENE.toml --out TRAJ.h5 [--steps N | --duration S] [--threads N]
-//                       [--checkpoint FILE] [--restart FILE]`
+//                       [--checkpoint FILE] [--restart FILE] [--contact-network]`
 // Runs the DEM twin on a scene (configs/twin/*.toml) and writes an H5MD trajectory with the wall,
-// taxel and energy time series (docs/twin_products.md). Progress goes to stderr.
+// taxel, energy and contact-count time series and, on request, the contact network
+// (docs/twin_products.md). Before the run it measures what the time step costs in restitution
+// (check_time_step_restitution) and warns above 1 %. Progress goes to stderr.
 #include <algorithm>
 #include <chrono>
 #include <cmath>
@@ -18,6 +20,7 @@
 #include "aosat/twin/engine.hpp"
 #include "aosat/twin/h5md_writer.hpp"
 #include "aosat/twin/scene_config.hpp"
+#include "aosat/twin/time_step_check.hpp"
 #include "commands.hpp"
 
 namespace aosat::cli {
@@ -37,7 +40,9 @@ options:
   --checkpoint FILE   write a checkpoint here at the end (and every
                       [output] checkpoint_every_steps)
   --restart FILE      continue bit-identically from a checkpoint of the same scene
-  --quiet             no progress on stderr
+  --contact-network   write every frame's contacts to /contact_network (as
+                      [output] contact_network = true)
+  --quiet             no progress on stderr (warnings still)
   -h, --help          this text
 
 exit status: 0 done, 1 failure (bad scene, unreadable file, ...), 2 bad usage
@@ -49,6 +54,7 @@ struct Options {
   std::optional<double> duration_s;
   std::optional<int> threads;
   bool quiet = false;
+  bool contact_network = false;
 };
 
 int usage_error(const std::string& message) {
@@ -88,6 +94,8 @@ int cmd_twin(int argc, char** argv) {
       return 0;
     } else if (a == "--quiet") {
       o.quiet = true;
+    } else if (a == "--contact-network") {
+      o.contact_network = true;
     } else if (a == "--out" || a == "--checkpoint" || a == "--restart") {
       const char* v = value(a.c_str());
       if (!v) return usage_error(a + " needs a file name");
@@ -154,6 +162,18 @@ int cmd_twin(int argc, char** argv) {
     if (ck) restore(engine, *ck);
     if (o.threads) engine.set_threads(*o.threads);
     const double dt = engine.dt_s();
+    // What this time step costs in restitution, simulated with the engine (a few hundred steps
+    // of two grains per material pair).
+    const TimeStepReport time_step = check_time_step_restitution(engine);
+    if (!o.quiet || time_step.warn()) {
+      std::string text = time_step.summary();
+      for (std::size_t a = 0, b; a < text.size(); a = b + 1) {
+        b = text.find('\n', a);
+        if (b == std::string::npos) b = text.size();
+        const std::string line = text.substr(a, b - a);
+        if (!o.quiet || line.rfind("warning", 0) == 0) std::cerr << "aosat twin: " << line << "\n";
+      }
+    }
 
     std::int64_t steps = 0;
     if (o.steps) {
@@ -179,8 +199,21 @@ int cmd_twin(int argc, char** argv) {
     H5mdWriter writer(o.out, grains, scene.box_min_B_m, scene.box_max_B_m, hopt);
     writer.set_parameter("scene_toml", scene.text);
     writer.set_parameter("scene_file", o.scene);
-    writer.set_parameter("dt_s", std::to_string(dt));
     if (!o.restart.empty()) writer.set_parameter("restart_from", o.restart);
+    // Numbers as numbers (HDF5 doubles and int64), every bit kept.
+    writer.set_number_parameter("dt_s", dt);
+    writer.set_number_parameter("contact_time_s", engine.contact_time_s());
+    writer.set_number_parameter("dt_factor", time_step.dt_factor);
+    writer.set_integer_parameter("steps", steps);
+    writer.set_integer_parameter("frame_every_steps", frame_every);
+    writer.set_integer_parameter("observables_every_steps", obs_every);
+    if (!time_step.pairs.empty()) {
+      const RestitutionCheck& w = time_step.worst_pair();
+      writer.set_parameter("restitution_check_pair", w.name);
+      writer.set_number_parameter("restitution_check_e_n", w.target_e_n);
+      writer.set_number_parameter("restitution_check_simulated", w.measured_e_n);
+      writer.set_number_parameter("restitution_check_relative_error", w.relative_error);
+    }
 
     const auto& def = engine.def();
     const int h_spin = writer.add_observable("omega_BN_B", {3}, "rad s-1",
@@ -189,7 +222,7 @@ int cmd_twin(int argc, char** argv) {
         writer.add_observable("chamber_wall_force", {def.planes.size(), 3}, "N",
                               "force of the grains on each chamber plane (floor, ceiling, -X, "
                               "+X, -Y, +Y), B frame");
-    int h_plate = -1, h_plate_n = -1, h_plate_x = -1, h_taxel = -1, h_energy = -1;
+    int h_plate = -1, h_plate_n = -1, h_plate_x = -1, h_taxel = -1, h_energy = -1, h_contacts = -1;
     if (out.penetrometer && def.plate.enabled) {
       h_plate = writer.add_observable("penetrometer_force", {3}, "N",
                                       "force of the grains on the plate, B frame");
@@ -205,11 +238,35 @@ int cmd_twin(int argc, char** argv) {
           "energy", {6}, "J",
           "kinetic translational, kinetic rotational, centrifugal potential, normal springs, "
           "tangential springs, total (rotating frame)");
+    if (out.contact_count)
+      h_contacts = writer.add_count_observable(
+          "contact_count", {2},
+          "contacts at the step (overlap > 0): grain-grain, grain-wall (planes and plate)");
+    const bool network = out.contact_network || o.contact_network;
+    if (network) {
+      std::vector<std::string> wall_names;
+      for (const auto& p : def.planes) wall_names.push_back(p.name);
+      if (def.plate.enabled) wall_names.push_back(def.plate.name);
+      writer.enable_contact_network(wall_names);
+    }
 
+    // The engine has contacts only after a force pass: a run's first frame has none to list.
     auto record_frame = [&] {
-      writer.write_frame(static_cast<std::int64_t>(engine.step_count()), engine.time_s(),
-                         engine.positions_B().data(), engine.velocities_B().data(),
-                         engine.angular_velocities_B().data());
+      const auto step = static_cast<std::int64_t>(engine.step_count());
+      writer.write_frame(step, engine.time_s(), engine.positions_B().data(),
+                         engine.velocities_B().data(), engine.angular_velocities_B().data());
+      if (network && engine.has_contacts()) {
+        ContactFrame cf;
+        for (const ContactRecord& c : engine.contacts()) {
+          cf.i.push_back(c.i);
+          cf.j.push_back(c.wall < 0 ? std::int64_t(c.j) : -1);
+          cf.wall.push_back(c.wall);
+          cf.overlap_m.push_back(c.overlap_m);
+          cf.force_normal_B_n.push_back(c.force_normal_B_n);
+          cf.force_tangential_B_n.push_back(c.force_tangential_B_n);
+        }
+        writer.append_contacts(step, engine.time_s(), cf);
+      }
     };
     auto record_observables = [&] {
       const auto step = static_cast<std::int64_t>(engine.step_count());
@@ -237,6 +294,11 @@ int cmd_twin(int argc, char** argv) {
                              e.centrifugal_potential_j, e.spring_normal_j,
                              e.spring_tangential_j,     e.total_j()};
         writer.append_observable(h_energy, step, t, v);
+      }
+      if (h_contacts >= 0 && engine.has_contacts()) {
+        const ContactCounts c = engine.contact_counts();
+        const std::int64_t v[2] = {std::int64_t(c.grain_grain), std::int64_t(c.grain_wall)};
+        writer.append_observable(h_contacts, step, t, v);
       }
     };
 

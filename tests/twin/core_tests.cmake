@@ -28,3 +28,7 @@ add_executable(twin_stability_test ${CMAKE_CURRENT_LIST_DIR}/stability_test.cpp)
 target_link_libraries(twin_stability_test PRIVATE Catch2::Catch2WithMain aosat_twin)
 catch_discover_tests(twin_stability_test TEST_PREFIX "twin_stability_test:"
                      PROPERTIES TIMEOUT 600 LABELS no_sanitizer)
+# Engine::contacts (contacts.cpp) and the time step's restitution check (time_step_check.cpp).
+aosat_add_test(twin_contacts_test SOURCES ${CMAKE_CURRENT_LIST_DIR}/contacts_test.cpp LIBS aosat_twin)
+aosat_add_test(twin_time_step_check_test SOURCES ${CMAKE_CURRENT_LIST_DIR}/time_step_check_test.cpp
+               LIBS aosat_twin)

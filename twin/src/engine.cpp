@@ -440,6 +440,7 @@ bool Engine::Impl::compute_forces(const KickStep* kick_after) {
   if (want > 1 && granted == want) rebalance_split(split_grains, thread_busy_s);
   touching_count = touching_total;
   wall_contacts = contacts;
+  contact_threads = granted;
   phase_s[0] += t_kick;
   phase_s[1] += t_pairs;
   phase_s[2] += t_walls;

@@ -75,12 +75,16 @@ struct PairSideJ {
   // Constructors instead of an aggregate: value-initialising resize() zeroed every new entry
   // (a memset per batch, 7 % of the instructions on the jammed bed) before it was overwritten.
   PairSideJ() {}  // NOLINT: leaves the members uninitialised on purpose
-  PairSideJ(std::uint32_t j_in, const Vec3& force_in, const Vec3& torque_in)
-      : j(j_in), force(force_in), torque(torque_in) {}
+  PairSideJ(std::uint32_t i_in, std::uint32_t j_in, const Vec3& force_in, const Vec3& torque_in)
+      : j(j_in), i(i_in), force(force_in), torque(torque_in) {}
   std::uint32_t j;
+  // The pair's first grain: not needed by the force sums, kept in what was padding (the entry
+  // stays 56 bytes) so that Engine::contacts can list the pairs after a step at no cost to it.
+  std::uint32_t i;
   Vec3 force;   // on j
   Vec3 torque;  // on j
 };
+static_assert(sizeof(PairSideJ) == 56, "PairSideJ: i must fill the padding, not grow the entry");
 
 // Resizes v to m, reserving a quarter more whenever it must grow: the per-build buffers (pair
 // list, wall slots) grow by a few entries at a time while a bed settles, and each doubling had
@@ -255,6 +259,9 @@ struct Engine::Impl {
   std::vector<std::vector<int>> vibrators_of_plane;
   std::size_t wall_contacts = 0;
   std::size_t touching_count = 0;
+  // Threads whose pair_side_j / pair_cross_j lists hold the last force pass (0: no pass since
+  // the engine was made or restored); Engine::contacts reads those lists (contacts.cpp).
+  int contact_threads = 0;
 
   // Helpers (engine.cpp, neighbour_list.cpp, walls.cpp).
   void build_pair_table();
@@ -310,6 +317,10 @@ struct Engine::Impl {
   KickStep kick_step(double h, bool close, bool open) const;
   void kick_range(const KickStep& k, std::size_t i0, std::size_t i1, int& moved);
   std::uint64_t def_fingerprint() const;
+  // Calls visit(i, j, wall, overlap_m, normal_B, force_on_i_B) for every overlapping contact of
+  // the last force pass (contacts.cpp; Engine::contacts has the conventions).
+  template <class Visit>
+  void visit_contacts(Visit&& visit) const;
   bool kick(double h, bool close, bool open);
 
   // Walls: plate centre and velocity at time t.

@@ -3,6 +3,7 @@
 #include <hdf5.h>
 
 #include <numeric>
+#include <type_traits>
 
 namespace aosat::twin {
 namespace {
@@ -85,6 +86,17 @@ void attr_ints(hid_t obj, const std::string& name, const std::vector<int>& value
   check(H5Awrite(a, H5T_NATIVE_INT, values.data()), "writing attribute " + name, 0);
 }
 
+// A scalar number attribute: file type IEEE F64LE or STD I64LE, so the value keeps every bit.
+void attr_number(hid_t obj, const std::string& name, hid_t file_type, hid_t mem_type,
+                 const void* value) {
+  if (H5Aexists(obj, name.c_str()) > 0) H5Adelete(obj, name.c_str());
+  Id space(H5Screate(H5S_SCALAR), H5Sclose);
+  Id a(check(H5Acreate2(obj, name.c_str(), file_type, space, H5P_DEFAULT, H5P_DEFAULT),
+             "creating attribute " + name),
+       H5Aclose);
+  check(H5Awrite(a, mem_type, value), "writing attribute " + name, 0);
+}
+
 // Fixed-size dataset [dims] written in one go.
 void fixed_dataset(hid_t parent, const std::string& name, hid_t file_type, hid_t mem_type,
                    const std::vector<hsize_t>& dims, const void* data, const std::string& unit) {
@@ -133,8 +145,12 @@ struct Series {
     if (!unit.empty()) attr_string(dataset, "unit", unit);
   }
 
-  void append(const void* data) {
-    std::vector<hsize_t> dims{rows + 1}, start{rows}, count{1};
+  void append(const void* data) { append_rows(data, 1); }
+
+  // Appends n rows (none: nothing is written).
+  void append_rows(const void* data, hsize_t n) {
+    if (n == 0) return;
+    std::vector<hsize_t> dims{rows + n}, start{rows}, count{n};
     for (auto d : inner) {
       dims.push_back(d);
       start.push_back(0);
@@ -145,7 +161,7 @@ struct Series {
     H5Sselect_hyperslab(fspace, H5S_SELECT_SET, start.data(), nullptr, count.data(), nullptr);
     Id mspace(H5Screate_simple(static_cast<int>(count.size()), count.data(), nullptr), H5Sclose);
     check(H5Dwrite(dataset, mem_type, mspace, fspace, H5P_DEFAULT, data), "appending a row", 0);
-    ++rows;
+    rows += n;
   }
 };
 
@@ -153,18 +169,33 @@ struct Series {
 struct Element {
   Id grp;
   Series step, time, value;
+  bool integer = false;  // value is int64 (a count), else double
   void create(hid_t parent, const std::string& name, std::vector<hsize_t> inner, int deflate,
-              const std::string& unit) {
+              const std::string& unit, bool integer_values = false) {
+    integer = integer_values;
     grp = group(parent, name);
     step.create(grp, "step", H5T_STD_I64LE, H5T_NATIVE_INT64, {}, deflate, "");
     time.create(grp, "time", H5T_IEEE_F64LE, H5T_NATIVE_DOUBLE, {}, deflate, "s");
-    value.create(grp, "value", H5T_IEEE_F64LE, H5T_NATIVE_DOUBLE, std::move(inner), deflate, unit);
+    if (integer)
+      value.create(grp, "value", H5T_STD_I64LE, H5T_NATIVE_INT64, std::move(inner), deflate, unit);
+    else
+      value.create(grp, "value", H5T_IEEE_F64LE, H5T_NATIVE_DOUBLE, std::move(inner), deflate,
+                   unit);
   }
-  void append(std::int64_t s, double t, const double* v) {
+  void append(std::int64_t s, double t, const void* v) {
     step.append(&s);
     time.append(&t);
     value.append(v);
   }
+};
+
+// /contact_network: the frames' times and where each frame's rows are, then the rows of every
+// frame one after the other.
+struct ContactNetwork {
+  Id grp;
+  Series step, time, offset, count;
+  Series i, j, wall, overlap, force_normal, force_tangential;
+  std::int64_t rows = 0;
 };
 
 }  // namespace
@@ -178,6 +209,7 @@ struct H5mdWriter::Impl {
   Id parameters_group;
   Element position, velocity, omega;
   std::vector<Element> observables;
+  std::unique_ptr<ContactNetwork> contacts;
 };
 
 H5mdWriter::H5mdWriter(const std::filesystem::path& path, const GrainSample& grains,
@@ -278,16 +310,109 @@ int H5mdWriter::add_observable(const std::string& name, const std::vector<std::s
   return static_cast<int>(m.observables.size() - 1);
 }
 
+int H5mdWriter::add_count_observable(const std::string& name, const std::vector<std::size_t>& shape,
+                                     const std::string& description) {
+  auto& m = *impl_;
+  std::vector<hsize_t> inner(shape.begin(), shape.end());
+  m.observables.emplace_back();
+  m.observables.back().create(m.observables_group, name, inner, m.options.deflate_level, "1",
+                              /*integer_values=*/true);
+  if (!description.empty()) attr_string(m.observables.back().grp, "description", description);
+  return static_cast<int>(m.observables.size() - 1);
+}
+
+namespace {
+template <class T>
+void append_to(std::vector<Element>& observables, int handle, std::int64_t step, double time_s,
+               const T* values) {
+  constexpr bool integer = std::is_same_v<T, std::int64_t>;
+  if (handle < 0 || handle >= static_cast<int>(observables.size()))
+    throw H5mdError("append_observable: unknown handle " + std::to_string(handle));
+  Element& e = observables[std::size_t(handle)];
+  if (e.integer != integer)
+    throw H5mdError("append_observable: handle " + std::to_string(handle) + " holds " +
+                    (e.integer ? "int64 counts" : "doubles") + ", given " +
+                    (integer ? "int64" : "doubles"));
+  e.append(step, time_s, values);
+}
+}  // namespace
+
 void H5mdWriter::append_observable(int handle, std::int64_t step, double time_s,
                                    const double* values) {
-  auto& m = *impl_;
-  if (handle < 0 || handle >= static_cast<int>(m.observables.size()))
-    throw H5mdError("append_observable: unknown handle " + std::to_string(handle));
-  m.observables[handle].append(step, time_s, values);
+  append_to(impl_->observables, handle, step, time_s, values);
+}
+
+void H5mdWriter::append_observable(int handle, std::int64_t step, double time_s,
+                                   const std::int64_t* values) {
+  append_to(impl_->observables, handle, step, time_s, values);
 }
 
 void H5mdWriter::set_parameter(const std::string& name, const std::string& text) {
   attr_string(impl_->parameters_group, name, text);
+}
+
+void H5mdWriter::set_number_parameter(const std::string& name, double value) {
+  attr_number(impl_->parameters_group, name, H5T_IEEE_F64LE, H5T_NATIVE_DOUBLE, &value);
+}
+
+void H5mdWriter::set_integer_parameter(const std::string& name, std::int64_t value) {
+  attr_number(impl_->parameters_group, name, H5T_STD_I64LE, H5T_NATIVE_INT64, &value);
+}
+
+void H5mdWriter::enable_contact_network(const std::vector<std::string>& wall_names) {
+  auto& m = *impl_;
+  if (m.contacts) throw H5mdError("enable_contact_network: already enabled");
+  m.contacts = std::make_unique<ContactNetwork>();
+  ContactNetwork& c = *m.contacts;
+  const int z = m.options.deflate_level;
+  c.grp = group(m.file, "contact_network");
+  attr_string(c.grp, "description",
+              "contacts per frame (overlap > 0), flat: frame k's rows are offset[k] to "
+              "offset[k] + count[k] - 1 of i, j, wall, overlap, force_normal, force_tangential");
+  attr_string(c.grp, "particles_group", "/particles/" + m.options.group);
+  attr_string(c.grp, "index",
+              "i, j: rows of the particles group's datasets (its id gives the grain's id)");
+  attr_strings(c.grp, "wall_names", wall_names.empty() ? std::vector<std::string>{""} : wall_names);
+  attr_string(c.grp, "frame", "B (body frame = chamber coordinates)");
+  c.step.create(c.grp, "step", H5T_STD_I64LE, H5T_NATIVE_INT64, {}, z, "");
+  c.time.create(c.grp, "time", H5T_IEEE_F64LE, H5T_NATIVE_DOUBLE, {}, z, "s");
+  c.offset.create(c.grp, "offset", H5T_STD_I64LE, H5T_NATIVE_INT64, {}, z, "");
+  c.count.create(c.grp, "count", H5T_STD_I64LE, H5T_NATIVE_INT64, {}, z, "");
+  c.i.create(c.grp, "i", H5T_STD_I64LE, H5T_NATIVE_INT64, {}, z, "");
+  c.j.create(c.grp, "j", H5T_STD_I64LE, H5T_NATIVE_INT64, {}, z, "");
+  c.wall.create(c.grp, "wall", H5T_STD_I32LE, H5T_NATIVE_INT32, {}, z, "");
+  c.overlap.create(c.grp, "overlap", H5T_IEEE_F64LE, H5T_NATIVE_DOUBLE, {}, z, "m");
+  c.force_normal.create(c.grp, "force_normal", H5T_IEEE_F64LE, H5T_NATIVE_DOUBLE, {3}, z, "N");
+  c.force_tangential.create(c.grp, "force_tangential", H5T_IEEE_F64LE, H5T_NATIVE_DOUBLE, {3}, z,
+                            "N");
+}
+
+void H5mdWriter::append_contacts(std::int64_t step, double time_s, const ContactFrame& f) {
+  auto& m = *impl_;
+  if (!m.contacts) throw H5mdError("append_contacts: call enable_contact_network first");
+  const std::size_t n = f.size();
+  if (f.j.size() != n || f.wall.size() != n || f.overlap_m.size() != n ||
+      f.force_normal_B_n.size() != n || f.force_tangential_B_n.size() != n)
+    throw H5mdError("append_contacts: the frame's arrays differ in length");
+  for (std::size_t k = 0; k < n; ++k)
+    if (f.i[k] < 0 || std::size_t(f.i[k]) >= m.n || f.j[k] < -1 ||
+        (f.j[k] >= 0 && std::size_t(f.j[k]) >= m.n) || ((f.j[k] < 0) != (f.wall[k] >= 0)))
+      throw H5mdError("append_contacts: contact " + std::to_string(k) + " (i " +
+                      std::to_string(f.i[k]) + ", j " + std::to_string(f.j[k]) + ", wall " +
+                      std::to_string(f.wall[k]) + ") is not a grain pair or a grain-wall contact");
+  ContactNetwork& c = *m.contacts;
+  const std::int64_t count = static_cast<std::int64_t>(n);
+  c.step.append(&step);
+  c.time.append(&time_s);
+  c.offset.append(&c.rows);
+  c.count.append(&count);
+  c.i.append_rows(f.i.data(), n);
+  c.j.append_rows(f.j.data(), n);
+  c.wall.append_rows(f.wall.data(), n);
+  c.overlap.append_rows(f.overlap_m.data(), n);
+  c.force_normal.append_rows(f.force_normal_B_n.data(), n);
+  c.force_tangential.append_rows(f.force_tangential_B_n.data(), n);
+  c.rows += count;
 }
 
 void H5mdWriter::flush() {

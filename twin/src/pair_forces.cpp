@@ -239,6 +239,7 @@ __attribute__((noinline)) std::size_t Engine::Impl::pair_flush(detail::PairBatch
     // failed store-to-load forwarding per pair (a quarter of this function on the jammed bed).
     PairSideJ& side_j = j < sides.g1 ? sj[n_own++] : sides.later.emplace_back();
     side_j.j = j;
+    side_j.i = i;
     side_j.force = Vec3(-fx, -fy, -fz);
     side_j.torque = Vec3(b.tjx[c], b.tjy[c], b.tjz[c]);
     if (tangential) hist_s[k] = Vec3(b.sx[c], b.sy[c], b.sz[c]);

@@ -292,7 +292,8 @@ Scene parse_scene(const std::string& text, const std::string& source_name,
 
   if (auto t = root.sub_if("output")) {
     t->allow_only({"frame_every_steps", "frame_every_s", "observables_every_steps", "velocity",
-                   "omega", "taxels", "penetrometer", "energy", "checkpoint_every_steps"});
+                   "omega", "taxels", "penetrometer", "energy", "checkpoint_every_steps",
+                   "contact_count", "contact_network"});
     auto& o = s.output;
     o.frame_every_steps = t->integer_or("frame_every_steps", 0);
     if (o.frame_every_steps < 0) t->fail("frame_every_steps", "must be >= 0");
@@ -306,6 +307,8 @@ Scene parse_scene(const std::string& text, const std::string& source_name,
     o.taxels = t->boolean_or("taxels", o.taxels);
     o.penetrometer = t->boolean_or("penetrometer", o.penetrometer);
     o.energy = t->boolean_or("energy", o.energy);
+    o.contact_count = t->boolean_or("contact_count", o.contact_count);
+    o.contact_network = t->boolean_or("contact_network", o.contact_network);
     o.checkpoint_every_steps = t->integer_or("checkpoint_every_steps", 0);
     if (o.checkpoint_every_steps < 0) t->fail("checkpoint_every_steps", "must be >= 0");
   }

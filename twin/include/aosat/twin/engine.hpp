@@ -76,6 +76,25 @@ struct EngineStats {
   double neighbour_s = 0.0;   // neighbour-list and wall-candidate rebuilds
 };
 
+// One contact of the last force pass (Engine::contacts): grain i against grain j or a wall.
+// Forces are those on i (on j or the wall: the opposite), split along the contact normal
+// (spring, dashpot and cohesion) and across it (tangential spring-dashpot-slider).
+struct ContactRecord {
+  GrainIndex i = 0;
+  GrainIndex j = 0;        // the other grain (i < j) when wall < 0
+  std::int32_t wall = -1;  // -1: grain-grain; else the plane (EngineDef::planes index), or
+                           // planes.size() for the penetrometer plate
+  double overlap_m = 0.0;  // > 0
+  Eigen::Vector3d normal_B = Eigen::Vector3d::Zero();          // unit, from i towards j or the wall
+  Eigen::Vector3d force_normal_B_n = Eigen::Vector3d::Zero();  // on i, along normal_B
+  Eigen::Vector3d force_tangential_B_n = Eigen::Vector3d::Zero();  // on i, normal to it
+};
+
+struct ContactCounts {
+  std::size_t grain_grain = 0;
+  std::size_t grain_wall = 0;  // planes and the plate
+};
+
 class Engine {
  public:
   // Validates def (DefError on a bad value). The time step is fixed when the first step runs
@@ -125,6 +144,16 @@ class Engine {
   double plate_resisting_force_n() const;  // along -direction_B (ICD PEN force_n, + = compression)
   double plate_extension_m() const;
   const std::vector<TaxelForce>& taxel_forces() const;  // per EngineDef::taxels
+
+  // The contacts of the last force pass (the end of the last step), grains overlapping each
+  // other or a wall (overlap > 0; a pair that only shares the dashpot of the half step before or
+  // after its contact is not one), sorted by i, then the grains j, then the walls. Gathered on
+  // demand from what the force pass keeps anyway: a step costs the same whether or not anyone
+  // asks. Throws std::logic_error before the first step after construction, restore or
+  // add_grain (has_contacts() says whether they are there).
+  std::vector<ContactRecord> contacts() const;
+  ContactCounts contact_counts() const;  // the sizes of contacts(), without building the list
+  bool has_contacts() const;
 
   EnergyTerms energy() const;
   // Grain pairs (i < j) overlapping at the current positions, sorted; from the neighbour list.

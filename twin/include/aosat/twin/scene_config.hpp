@@ -40,6 +40,8 @@ struct OutputConfig {
   bool taxels = true;
   bool penetrometer = true;
   bool energy = true;
+  bool contact_count = true;                // /observables/contact_count (grain-grain, grain-wall)
+  bool contact_network = false;             // /contact_network: every contact of every frame
   std::int64_t checkpoint_every_steps = 0;  // 0: only at the end (if --checkpoint is given)
 };
 
