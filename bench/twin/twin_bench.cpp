@@ -37,8 +37,9 @@ int usage() {
   std::fprintf(
       stderr,
       "usage: twin_bench --data FILE --model hooke|hertz --force gravity|rotframe "
-      "--steps N [--threads T] [--skin F] [--settle-out FILE --settle-steps N]\n"
+      "--steps N [--threads T] [--skin F | --skin-m M] [--settle-out FILE --settle-steps N]\n"
       "  --skin: Verlet skin as a fraction of the smallest radius (EngineDef default)\n"
+      "  --skin-m: Verlet skin in metres (LAMMPS's neighbor skin, for a run at equal skin)\n"
       "  --sort-cell M: sort the grains spatially on cells of M metres first (0: file order)\n"
       "  --settle-out: instead of timing, settle the grains (restitution 0.1, field x100 for "
       "40%% of the steps, then x30, x10, x3, x1) and write a LAMMPS data file of the "
@@ -51,6 +52,7 @@ struct Args {
   long steps = 1000, settle_steps = 0;
   int threads = 1;
   double skin_over_min_radius = EngineDef{}.skin_over_min_radius;
+  double skin_m = 0.0;         // > 0: the skin in metres (overrides skin_over_min_radius)
   bool sort = true;            // grains in spatial order (GrainSample::sort_spatially)
   double sort_cell_m = 0.004;  // about two mean grain diameters
 };
@@ -148,6 +150,8 @@ int main(int argc, char** argv) {
       a.sort_cell_m = std::atof(v), a.sort = a.sort_cell_m > 0;
     else if (k == "--skin")
       a.skin_over_min_radius = std::atof(v);
+    else if (k == "--skin-m")
+      a.skin_m = std::atof(v);
     else if (k == "--settle-out")
       a.settle_out = v;
     else if (k == "--settle-steps")
@@ -156,7 +160,8 @@ int main(int argc, char** argv) {
       return usage();
   }
   if (a.data.empty() || (a.model != "hooke" && a.model != "hertz") ||
-      (a.force != "gravity" && a.force != "rotframe") || a.steps < 1 || a.threads < 1)
+      (a.force != "gravity" && a.force != "rotframe") || a.steps < 1 || a.threads < 1 ||
+      a.skin_m < 0.0)
     return usage();
   try {
     auto d = read_lammps_data(a.data);
@@ -169,10 +174,13 @@ int main(int argc, char** argv) {
     const Eigen::Vector3d hi = Eigen::Vector3d(0.1, 0.1, 0.2) + shift;
     g.translate(shift);
     if (a.sort) g.sort_spatially(a.sort_cell_m);
+    const double r_min = *std::min_element(g.radius_m.begin(), g.radius_m.end());
+    // The engine's skin is skin_over_min_radius x the smallest radius.
+    if (a.skin_m > 0.0) a.skin_over_min_radius = a.skin_m / r_min;
     const bool settle = !a.settle_out.empty();
     EngineDef def = peer_def(a, lo, hi, settle ? kSettleFieldScale : 1.0);
     if (settle) def.materials[0].e_n = def.materials[0].e_t = kSettleRestitution;
-    def.min_radius_m = *std::min_element(g.radius_m.begin(), g.radius_m.end());
+    def.min_radius_m = r_min;
     def.max_radius_m = *std::max_element(g.radius_m.begin(), g.radius_m.end());
     Engine e(def);
     e.add_grains(grain_defs_of(g));
@@ -222,9 +230,10 @@ int main(int argc, char** argv) {
     const double ps = double(g.size()) * double(a.steps) / loop_s;
     std::printf(
         "RESULT grains=%zu steps=%ld threads=%d loop_s=%.4f psteps_per_s=%.4e rss_kib=%ld "
-        "contacts=%zu candidates=%zu rebuilds=%llu kick_s=%.3f pair_s=%.3f wall_s=%.3f "
-        "neighbour_s=%.3f state_hash=%016llx\n",
-        g.size(), a.steps, a.threads, loop_s, ps, peak_rss_kib(), e.stats().touching_pairs,
+        "skin_m=%.4e contacts=%zu candidates=%zu rebuilds=%llu kick_s=%.3f pair_s=%.3f "
+        "wall_s=%.3f neighbour_s=%.3f state_hash=%016llx\n",
+        g.size(), a.steps, a.threads, loop_s, ps, peak_rss_kib(),
+        def.skin_over_min_radius * def.min_radius_m, e.stats().touching_pairs,
         e.stats().candidate_pairs, static_cast<unsigned long long>(e.stats().neighbour_rebuilds),
         e.stats().kick_drift_s, e.stats().pair_s, e.stats().wall_s, e.stats().neighbour_s,
         static_cast<unsigned long long>(e.state_hash()));

@@ -3,7 +3,10 @@
 #include <hdf5.h>
 #include <catch2/catch.hpp>
 
+#include <unistd.h>
+
 #include <cstdlib>
+#include <cstring>
 #include <filesystem>
 #include <fstream>
 #include <string>
@@ -217,4 +220,193 @@ TEST_CASE("h5md: an unwritable path is a clear error, not a crash") {
   CHECK_THROWS_WITH(
       H5mdWriter("/nonexistent_dir/x.h5", g, Eigen::Vector3d::Zero(), Eigen::Vector3d::Ones()),
       Catch::Contains("/nonexistent_dir/x.h5") && Catch::Contains("cannot create"));
+}
+
+namespace {
+
+// A scalar attribute read back as stored: its HDF5 class and size, and the value's bytes.
+template <class T>
+T read_scalar_attr(hid_t obj, const char* name, H5T_class_t want_class, hid_t mem_type) {
+  hid_t a = H5Aopen(obj, name, H5P_DEFAULT);
+  REQUIRE(a >= 0);
+  hid_t t = H5Aget_type(a);
+  CHECK(H5Tget_class(t) == want_class);
+  CHECK(H5Tget_size(t) == sizeof(T));
+  hid_t sp = H5Aget_space(a);
+  CHECK(H5Sget_simple_extent_type(sp) == H5S_SCALAR);
+  T v{};
+  H5Aread(a, mem_type, &v);
+  H5Sclose(sp);
+  H5Tclose(t);
+  H5Aclose(a);
+  return v;
+}
+
+ContactFrame contact_frame(int n, int frame) {
+  ContactFrame c;
+  for (int k = 0; k < n; ++k) {
+    const bool wall = k % 2 == 1;
+    c.i.push_back(k);
+    c.j.push_back(wall ? -1 : k + 1 + frame);
+    c.wall.push_back(wall ? 1 : -1);
+    c.overlap_m.push_back(1e-6 * (k + 1) + 1e-9 * frame);
+    c.force_normal_B_n.emplace_back(0, 0, 1e-3 * (k + 1) / 3.0);
+    c.force_tangential_B_n.emplace_back(1e-4 / 7.0 * k, -2e-5 * frame, 0);
+  }
+  return c;
+}
+
+}  // namespace
+
+TEST_CASE("h5md: number parameters are HDF5 numbers, bit for bit") {
+  const auto path = std::filesystem::temp_directory_path() /
+                    ("aosat_h5md_numbers_" + std::to_string(::getpid()) + ".h5");
+  const double dt = 3.53e-6, tc = 1.0 / 3.0 * 1e-4;
+  {
+    H5mdWriter w(path, small_sample(), Eigen::Vector3d::Zero(), Eigen::Vector3d::Ones());
+    w.set_number_parameter("dt_s", dt);
+    w.set_number_parameter("contact_time_s", tc);
+    w.set_number_parameter("contact_time_s", tc * 2.0);  // set again: replaced
+    w.set_integer_parameter("steps", 9007199254740993);  // 2^53 + 1: not a double
+  }
+  hid_t f = H5Fopen(path.string().c_str(), H5F_ACC_RDONLY, H5P_DEFAULT);
+  REQUIRE(f >= 0);
+  hid_t p = H5Gopen2(f, "parameters", H5P_DEFAULT);
+  const double dt_back = read_scalar_attr<double>(p, "dt_s", H5T_FLOAT, H5T_NATIVE_DOUBLE);
+  CHECK(std::memcmp(&dt_back, &dt, sizeof dt) == 0);
+  const double tc_back =
+      read_scalar_attr<double>(p, "contact_time_s", H5T_FLOAT, H5T_NATIVE_DOUBLE);
+  CHECK(tc_back == tc * 2.0);
+  CHECK(read_scalar_attr<std::int64_t>(p, "steps", H5T_INTEGER, H5T_NATIVE_INT64) ==
+        9007199254740993);
+  H5Gclose(p);
+  H5Fclose(f);
+  std::filesystem::remove(path);
+}
+
+TEST_CASE("h5md: a count observable is int64 with unit 1 and its own step and time") {
+  const auto path = std::filesystem::temp_directory_path() /
+                    ("aosat_h5md_counts_" + std::to_string(::getpid()) + ".h5");
+  {
+    H5mdWriter w(path, small_sample(), Eigen::Vector3d::Zero(), Eigen::Vector3d::Ones());
+    const int h = w.add_count_observable("contact_count", {2}, "grain-grain, grain-wall");
+    const int x = w.add_observable("x", {}, "m", "");
+    for (std::int64_t k = 0; k < 3; ++k) {
+      const std::int64_t v[2] = {10 * k, (std::int64_t(1) << 40) + k};
+      w.append_observable(h, 100 * (k + 1), 0.5 * double(k + 1), v);
+    }
+    const double d = 1.0;
+    CHECK_THROWS_WITH(w.append_observable(h, 0, 0.0, &d), Catch::Contains("int64"));
+    const std::int64_t i = 1;
+    CHECK_THROWS_WITH(w.append_observable(x, 0, 0.0, &i), Catch::Contains("doubles"));
+  }
+  hid_t f = H5Fopen(path.string().c_str(), H5F_ACC_RDONLY, H5P_DEFAULT);
+  REQUIRE(f >= 0);
+  CHECK(dims_of(f, "observables/contact_count/value") == std::vector<hsize_t>{3, 2});
+  CHECK(unit_of(f, "observables/contact_count/value") == "1");
+  CHECK(unit_of(f, "observables/contact_count/time") == "s");
+  hid_t d = H5Dopen2(f, "observables/contact_count/value", H5P_DEFAULT);
+  hid_t t = H5Dget_type(d);
+  CHECK(H5Tget_class(t) == H5T_INTEGER);
+  CHECK(H5Tget_size(t) == 8);
+  H5Tclose(t);
+  H5Dclose(d);
+  CHECK(read_all<std::int64_t>(f, "observables/contact_count/value", H5T_NATIVE_INT64) ==
+        std::vector<std::int64_t>{0, 1ll << 40, 10, (1ll << 40) + 1, 20, (1ll << 40) + 2});
+  CHECK(read_all<std::int64_t>(f, "observables/contact_count/step", H5T_NATIVE_INT64) ==
+        std::vector<std::int64_t>{100, 200, 300});
+  CHECK(read_all<double>(f, "observables/contact_count/time", H5T_NATIVE_DOUBLE) ==
+        std::vector<double>{0.5, 1.0, 1.5});
+  H5Fclose(f);
+  std::filesystem::remove(path);
+}
+
+TEST_CASE("h5md: the contact network, flat with per-frame offsets, read back exactly") {
+  const auto path = std::filesystem::temp_directory_path() /
+                    ("aosat_h5md_network_" + std::to_string(::getpid()) + ".h5");
+  const std::vector<int> sizes{2, 0, 3};
+  {
+    H5mdWriter w(path, small_sample(), Eigen::Vector3d::Zero(), Eigen::Vector3d::Ones());
+    CHECK_THROWS_WITH(w.append_contacts(0, 0.0, contact_frame(1, 0)),
+                      Catch::Contains("enable_contact_network"));
+    w.enable_contact_network({"floor", "ceiling"});
+    for (std::size_t k = 0; k < sizes.size(); ++k)
+      w.append_contacts(std::int64_t(50 * k), 1e-3 * double(k), contact_frame(sizes[k], int(k)));
+    ContactFrame bad = contact_frame(1, 0);
+    bad.i[0] = 10;  // the sample has 10 grains
+    CHECK_THROWS_WITH(w.append_contacts(200, 0.2, bad), Catch::Contains("contact 0"));
+    bad = contact_frame(2, 0);
+    bad.wall[1] = -1;  // j = -1 but no wall
+    CHECK_THROWS_WITH(w.append_contacts(200, 0.2, bad), Catch::Contains("contact 1"));
+    bad = contact_frame(2, 0);
+    bad.overlap_m.pop_back();
+    CHECK_THROWS_WITH(w.append_contacts(200, 0.2, bad), Catch::Contains("length"));
+  }
+  hid_t f = H5Fopen(path.string().c_str(), H5F_ACC_RDONLY, H5P_DEFAULT);
+  REQUIRE(f >= 0);
+  CHECK(read_all<std::int64_t>(f, "contact_network/step", H5T_NATIVE_INT64) ==
+        std::vector<std::int64_t>{0, 50, 100});
+  CHECK(read_all<double>(f, "contact_network/time", H5T_NATIVE_DOUBLE) ==
+        std::vector<double>{0.0, 1e-3, 2e-3});
+  CHECK(unit_of(f, "contact_network/time") == "s");
+  CHECK(read_all<std::int64_t>(f, "contact_network/offset", H5T_NATIVE_INT64) ==
+        std::vector<std::int64_t>{0, 2, 2});
+  CHECK(read_all<std::int64_t>(f, "contact_network/count", H5T_NATIVE_INT64) ==
+        std::vector<std::int64_t>{2, 0, 3});
+  CHECK(dims_of(f, "contact_network/force_normal") == std::vector<hsize_t>{5, 3});
+  CHECK(unit_of(f, "contact_network/force_normal") == "N");
+  CHECK(unit_of(f, "contact_network/force_tangential") == "N");
+  CHECK(unit_of(f, "contact_network/overlap") == "m");
+  const auto i = read_all<std::int64_t>(f, "contact_network/i", H5T_NATIVE_INT64);
+  const auto j = read_all<std::int64_t>(f, "contact_network/j", H5T_NATIVE_INT64);
+  const auto wall = read_all<std::int32_t>(f, "contact_network/wall", H5T_NATIVE_INT32);
+  const auto ov = read_all<double>(f, "contact_network/overlap", H5T_NATIVE_DOUBLE);
+  const auto fn = read_all<double>(f, "contact_network/force_normal", H5T_NATIVE_DOUBLE);
+  const auto ft = read_all<double>(f, "contact_network/force_tangential", H5T_NATIVE_DOUBLE);
+  std::size_t row = 0;
+  for (std::size_t k = 0; k < sizes.size(); ++k) {
+    const ContactFrame c = contact_frame(sizes[k], int(k));
+    for (std::size_t q = 0; q < c.size(); ++q, ++row) {
+      CHECK(i[row] == c.i[q]);
+      CHECK(j[row] == c.j[q]);
+      CHECK(wall[row] == c.wall[q]);
+      CHECK(ov[row] == c.overlap_m[q]);
+      for (int a = 0; a < 3; ++a) {
+        CHECK(fn[3 * row + a] == c.force_normal_B_n[q][a]);
+        CHECK(ft[3 * row + a] == c.force_tangential_B_n[q][a]);
+      }
+    }
+  }
+  CHECK(row == i.size());
+  hid_t g = H5Gopen2(f, "contact_network", H5P_DEFAULT);
+  CHECK(read_string_attr(g, "particles_group") == "/particles/grains");
+  H5Gclose(g);
+  H5Fclose(f);
+
+  // The same with h5py, as docs/twin_products.md reads it.
+  if (std::system("/usr/bin/python3 -c 'import h5py' > /dev/null 2>&1") == 0) {
+    const auto script = std::filesystem::temp_directory_path() /
+                        ("aosat_h5md_network_" + std::to_string(::getpid()) + ".py");
+    {
+      std::ofstream s(script);
+      s << "import sys, h5py, numpy as np\n"
+           "f = h5py.File(sys.argv[1], 'r')\n"
+           "c = f['contact_network']\n"
+           "names = [w.decode() if isinstance(w, bytes) else w for w in c.attrs['wall_names']]\n"
+           "assert names == ['floor', 'ceiling'], names\n"
+           "k = 2\n"
+           "rows = slice(c['offset'][k], c['offset'][k] + c['count'][k])\n"
+           "assert list(c['i'][rows]) == [0, 1, 2] and list(c['j'][rows]) == [3, -1, 5]\n"
+           "assert names[c['wall'][rows][1]] == 'ceiling'\n"
+           "assert c['force_normal'][rows].shape == (3, 3)\n"
+           "assert c['force_normal'][rows][2, 2] == 1e-3 * 3 / 3.0\n"
+           "print('h5py contact network ok')\n";
+    }
+    const std::string cmd = "/usr/bin/python3 " + script.string() + " " + path.string();
+    CHECK(std::system(cmd.c_str()) == 0);
+    std::filesystem::remove(script);
+  } else {
+    WARN("h5py part skipped: /usr/bin/python3 with h5py is not available");
+  }
+  std::filesystem::remove(path);
 }
