@@ -112,7 +112,7 @@ bool same_bits(double a, double b) {
 
 }  // namespace
 
-TEST_CASE("aosat twin: /parameters numbers are the engine's, bit for bit; contacts recorded") {
+TEST_CASE("aosat twin: /parameters numbers are the engine's bit for bit, and the contacts recorded") {
   const auto dir = scratch_dir("twin-params");
   write(dir / "grains.data", kGrains);
   write(dir / "s.toml", scene("dt_s = 3.53e-6", "contact_network = true"));

@@ -113,7 +113,7 @@ TEST_CASE("contacts: a stack of two grains, m g between them and 2 m g on the fl
   CHECK(c[1].overlap_m == Approx(2.0 * mg / 1000.0).epsilon(1e-6));
 }
 
-TEST_CASE("contacts: a sheared lattice bed on two threads; each grain's contacts sum to its force",
+TEST_CASE("contacts: a sheared lattice bed on two threads: each grain's contacts sum to its force",
           "[twin][contacts]") {
   // 14^3 = 2744 grains (above the engine's parallel threshold, so two threads share the pairs),
   // on a cubic lattice 1 % closer than touching, on a floor they overlap too, moving at random:
