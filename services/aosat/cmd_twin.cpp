@@ -162,8 +162,8 @@ int cmd_twin(int argc, char** argv) {
     if (ck) restore(engine, *ck);
     if (o.threads) engine.set_threads(*o.threads);
     const double dt = engine.dt_s();
-    // What this time step costs in restitution, simulated with the engine (a few hundred steps
-    // of two grains per material pair).
+    // What this time step costs in restitution, simulated with the engine (per material pair a
+    // collision of two grains: some t_c / dt steps, a few dozen at the default factor).
     const TimeStepReport time_step = check_time_step_restitution(engine);
     if (!o.quiet || time_step.warn()) {
       std::string text = time_step.summary();
