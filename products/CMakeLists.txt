@@ -8,6 +8,7 @@ add_library(aosat_products
   src/catalogue.cpp
   src/raw_archive.cpp
   src/pass_tables.cpp
+  src/bed_catalogue.cpp
 )
 target_include_directories(aosat_products PUBLIC include PRIVATE src)
 target_link_libraries(aosat_products

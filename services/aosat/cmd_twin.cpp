@@ -27,6 +27,7 @@ namespace aosat::cli {
 namespace {
 
 const char* kUsage = R"(usage: aosat twin SCENE.toml --out TRAJ.h5 [options]
+       aosat twin --pass PASS.h5 --experiment ID [--preset NAME] ...   (aosat twin --pass --help)
 
 Runs the soft-sphere DEM twin of the spinning chamber on a scene file (configs/twin/*.toml) and
 writes the trajectory as H5MD 1.1 (docs/twin_products.md).
@@ -81,6 +82,8 @@ bool parse_double(const char* s, double& out) {
 }  // namespace
 
 int cmd_twin(int argc, char** argv) {
+  for (int i = 1; i < argc; ++i)
+    if (std::string(argv[i]) == "--pass") return cmd_twin_replay(argc, argv, AOSAT_VERSION);
   Options o;
   for (int i = 1; i < argc; ++i) {
     const std::string a = argv[i];

@@ -8,6 +8,8 @@ int cmd_emulate(int argc, char** argv);
 int cmd_ingest(int argc, char** argv);
 int cmd_info(int argc, char** argv);
 int cmd_twin(int argc, char** argv);
+// `aosat twin --pass ...` (cmd_twin_replay.cpp): the synchronised twin on a pass product.
+int cmd_twin_replay(int argc, char** argv, const char* version);
 int cmd_reconstruct(int argc, char** argv);
 
 }  // namespace aosat::cli

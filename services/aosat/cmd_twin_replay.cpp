@@ -1,0 +1,137 @@
+// `aosat twin --pass PASS.h5 --experiment ID [--preset NAME] [--materials FILE] ...`: replays one
+// experiment of a pass product in the DEM twin on the pass's own clock and writes the matched
+// product into the pass (/twin/<ID>/<run>; docs/twin_replay.md). Wiring of aosat_replay.
+#include <cstdlib>
+#include <iomanip>
+#include <iostream>
+#include <string>
+
+#include "aosat/replay/replay.hpp"
+#include "commands.hpp"
+
+namespace aosat::cli {
+namespace {
+
+const char* kUsage = R"(usage: aosat twin --pass PASS.h5 --experiment ID [options]
+
+Replays one experiment of a reconstructed pass product in the DEM twin, on the pass's own TAI
+clock: spin from /reconstruct/spin, the plate driven by the measured PEN position, the bed from
+the bed library (made on first use) trimmed to the laser bed height at the experiment start.
+Every observable is sampled at the telemetry's own sample times and written beside it into the
+pass product, /twin/<ID>/<run> (docs/twin_replay.md, docs/products.md "Twin runs").
+
+options:
+  --pass FILE         the pass product (finished, reconstructed), required
+  --experiment ID     experiment id (see 'aosat experiments PASS.h5'), required
+  --preset NAME       preview | standard | science (default preview)
+  --materials FILE    TOML with [[material]] "regolith" and "wall" (default: configs/replay.toml)
+  --bed-library DIR   settled beds (default $AOSAT_BED_LIBRARY, else ~/.cache/aosat/beds)
+  --run NAME          name of the run in the product (default "default"; replaces a run of the
+                      same name)
+  --ensemble N        replays on N different beds (default: the preset's)
+  --seed N            bed seed of the first replay (default 1)
+  --threads N         OpenMP threads
+  --quiet             no progress on stderr
+  -h, --help          this text
+
+exit status: 0 done, 1 failure (missing /reconstruct, unknown experiment, ...), 2 bad usage
+)";
+
+int usage_error(const std::string& m) {
+  std::cerr << "aosat twin: " << m << "\n(run 'aosat twin --help' for usage)\n";
+  return 2;
+}
+
+bool parse_u64(const char* s, std::uint64_t& out) {
+  char* end = nullptr;
+  const unsigned long long v = std::strtoull(s, &end, 10);
+  if (end == s || *end != '\0' || s[0] == '-') return false;
+  out = v;
+  return true;
+}
+
+std::filesystem::path default_bed_library() {
+  if (const char* e = std::getenv("AOSAT_BED_LIBRARY"); e && *e) return e;
+  if (const char* x = std::getenv("XDG_CACHE_HOME"); x && *x)
+    return std::filesystem::path(x) / "aosat" / "beds";
+  if (const char* h = std::getenv("HOME"); h && *h)
+    return std::filesystem::path(h) / ".cache" / "aosat" / "beds";
+  return "aosat-beds";
+}
+
+}  // namespace
+
+int cmd_twin_replay(int argc, char** argv, const char* version) {
+  replay::ReplayOptions o;
+  bool have_id = false;
+  for (int i = 1; i < argc; ++i) {
+    const std::string a = argv[i];
+    auto value = [&]() -> const char* { return i + 1 < argc ? argv[++i] : nullptr; };
+    if (a == "-h" || a == "--help") {
+      std::cout << kUsage;
+      return 0;
+    } else if (a == "--quiet") {
+      o.quiet = true;
+    } else if (a == "--pass" || a == "--materials" || a == "--bed-library" || a == "--run" ||
+               a == "--preset") {
+      const char* v = value();
+      if (!v) return usage_error(a + " needs a value");
+      if (a == "--pass") o.pass_h5 = v;
+      if (a == "--materials") o.materials_file = v;
+      if (a == "--bed-library") o.bed_library = v;
+      if (a == "--run") o.run_name = v;
+      if (a == "--preset") o.preset = v;
+    } else if (a == "--experiment" || a == "--ensemble" || a == "--seed" || a == "--threads") {
+      const char* v = value();
+      std::uint64_t n = 0;
+      if (!v || !parse_u64(v, n)) return usage_error(a + " needs a whole number");
+      if (a == "--experiment") {
+        if (n > 65535) return usage_error("--experiment: ids are 16-bit (ICD EVENT EXPERIMENT)");
+        o.experiment_id = std::uint32_t(n);
+        have_id = true;
+      }
+      if (a == "--ensemble") {
+        if (n < 1 || n > 64) return usage_error("--ensemble needs 1..64");
+        o.ensemble = int(n);
+      }
+      if (a == "--seed") o.seed = n;
+      if (a == "--threads") {
+        if (n < 1 || n > 1024) return usage_error("--threads needs 1..1024");
+        o.threads = int(n);
+      }
+    } else {
+      return usage_error("unknown option '" + a + "'");
+    }
+  }
+  if (o.pass_h5.empty()) return usage_error("--pass PASS.h5 is required");
+  if (!have_id) return usage_error("--experiment ID is required");
+  if (o.bed_library.empty()) o.bed_library = default_bed_library();
+  o.software_version = std::string("aosat ") + version;
+  try {
+    const replay::ReplayReport r = replay::replay_experiment(o, std::cerr);
+    std::cout << "experiment " << r.run.experiment_id << " replayed (" << r.run.preset << ", "
+              << r.run.grains << " grains, " << r.run.steps << " steps of " << r.run.dt_s
+              << " s, ensemble " << r.run.ensemble_size << ", " << std::fixed
+              << std::setprecision(1) << r.run.wall_time_s << " s, "
+              << std::setprecision(1)
+              << (r.run.wall_time_s > 0
+                      ? 100.0 * (r.run.wall_time_s - r.run.engine_wall_time_s) / r.run.wall_time_s
+                      : 0.0)
+              << " % outside the engine)\n"
+              << std::defaultfloat;
+    std::cout << "residuals (observed - twin):\n";
+    for (const auto& s : r.residuals)
+      std::cout << "  " << std::left << std::setw(14) << s.name << std::right << " points "
+                << s.points << ", gaps " << s.gaps << ", rms " << s.rms_residual << " "
+                << s.unit << ", chi2/dof " << s.chi2_per_dof << "\n";
+    std::cout << "written: " << o.pass_h5.string() << " /twin/" << r.run.experiment_id << "/"
+              << r.run.run_name << "; figure: aosat plot " << o.pass_h5.string()
+              << " --experiment " << r.run.experiment_id << " --out FIG.png\n";
+    return 0;
+  } catch (const std::exception& e) {
+    std::cerr << "aosat twin: " << e.what() << "\n";
+    return 1;
+  }
+}
+
+}  // namespace aosat::cli

@@ -1,0 +1,77 @@
+// The synchronised twin: one experiment of a pass product replayed in the DEM twin on the pass's
+// own TAI clock, its observables sampled at the telemetry's own sample times and stored beside the
+// telemetry as a matched product (/twin/<experiment_id>/<run_name>, products/twin_match.hpp).
+// Wiring of three modules that know nothing of each other: products/ (reads the pass, writes the
+// matched product and the bed catalogue), twin/ (the engine, fed a scene text built here from
+// telemetry), and the experiment's fidelity preset. docs/twin_replay.md.
+#pragma once
+
+#include <cstdint>
+#include <filesystem>
+#include <iosfwd>
+#include <stdexcept>
+#include <string>
+#include <vector>
+
+#include "aosat/products/twin_match.hpp"
+
+namespace aosat::replay {
+
+class ReplayError : public std::runtime_error {
+ public:
+  using std::runtime_error::runtime_error;
+};
+
+// A fidelity preset: what the scene of an experiment models (docs/twin_replay.md "Presets").
+struct Preset {
+  std::string name;
+  // Region: a box around the action (half-width across the plate axis, m); 0 = the whole chamber.
+  double region_half_width_m = 0.0;
+  double keep_diameter_min_m = 0.0;   // grains below this diameter are left out (0: all)
+  double stiffness_scale = 1.0;       // EngineDef contact stiffness_scale
+  double k_n_n_per_m = 40.0;          // linear normal stiffness before stiffness_scale
+  double dt_factor = 50.0;            // steps per contact time
+  // Quasi-static pushes run faster by this factor while the inertial number I = gamma_dot d /
+  // sqrt(P / rho) stays below inertial_number_max (GDR MiDi 2004); results are mapped back to
+  // the flight time axis. 1 = flight speed.
+  double inertial_number_max = 1e-3;
+  double time_scale_max = 1.0;
+  // The twin is stepped from when the plate comes within this distance of the bed top (before,
+  // the plate touches nothing the twin models and its force is exactly 0).
+  double idle_clearance_m = 0.01;
+  int ensemble = 1;                   // replays on different beds (bed-to-bed scatter)
+  double settle_s = 20.0;             // bed settling time (twin seconds) when the library makes one
+  std::string describe() const;       // one line per choice, printed and stored with the run
+};
+// "preview", "standard" or "science"; throws ReplayError listing the names otherwise.
+Preset preset_named(const std::string& name);
+
+struct ReplayOptions {
+  std::filesystem::path pass_h5;
+  std::uint32_t experiment_id = 0;
+  std::string preset = "preview";
+  std::filesystem::path materials_file;  // TOML with [[material]] "regolith" (and "wall")
+  std::filesystem::path bed_library;     // folder of settled beds + beds.sqlite
+  std::string run_name = "default";
+  std::filesystem::path trajectory_out;  // optional H5MD trajectory of the (first) replay
+  int threads = 0;
+  int ensemble = 0;  // 0: the preset's
+  std::uint64_t seed = 1;
+  bool quiet = false;
+  std::string software_version;  // stored with the run
+};
+
+struct ReplayReport {
+  products::TwinRun run;
+  std::vector<products::ResidualSummary> residuals;
+  std::filesystem::path bed_checkpoint;
+  bool bed_made = false;  // the library had no bed for this key and made one
+  double time_scale = 1.0;
+};
+
+// Replays the experiment and writes /twin/<experiment_id>/<run_name> into the pass product.
+// Throws ReplayError naming the file and what is missing (no /reconstruct/spin, unknown
+// experiment id, a bed library entry that does not fit the scene, ...); nothing is written then.
+ReplayReport replay_experiment(const ReplayOptions& options, std::ostream& progress);
+
+}  // namespace aosat::replay

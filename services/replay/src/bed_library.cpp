@@ -1,0 +1,177 @@
+// The bed library (bed_library.hpp).
+#include "bed_library.hpp"
+
+#include <chrono>
+#include <cmath>
+#include <ctime>
+#include <functional>
+#include <iomanip>
+#include <ostream>
+#include <sstream>
+
+#include "aosat/products/bed_catalogue.hpp"
+#include "aosat/products/pass_product.hpp"
+#include "aosat/twin/checkpoint.hpp"
+#include "aosat/twin/scene_config.hpp"
+
+namespace aosat::replay {
+namespace {
+
+std::string fixed(double v, int digits) {
+  std::ostringstream os;
+  os << std::fixed << std::setprecision(digits) << v;
+  return os.str();
+}
+
+std::string num(double v) {
+  std::ostringstream os;
+  os << std::setprecision(17) << v;
+  std::string s = os.str();
+  if (s.find_first_of(".eEn") == std::string::npos) s += ".0";
+  return s;
+}
+
+std::string vec3(const Eigen::Vector3d& v) {
+  return "[" + num(v.x()) + ", " + num(v.y()) + ", " + num(v.z()) + "]";
+}
+
+std::string region_text(const BedRequest& r) {
+  return fixed(r.box_lo.x(), 4) + " " + fixed(r.box_lo.y(), 4) + " " + fixed(r.box_lo.z(), 4) +
+         " " + fixed(r.box_hi.x(), 4) + " " + fixed(r.box_hi.y(), 4) + " " +
+         fixed(r.box_hi.z(), 4);
+}
+
+std::string hex_hash(const std::string& text) {
+  // FNV-1a 64: a key component, not security (std::hash is not stable across builds)
+  std::uint64_t h = 1469598103934665603ull;
+  for (unsigned char c : text) {
+    h ^= c;
+    h *= 1099511628211ull;
+  }
+  std::ostringstream os;
+  os << std::hex << std::setw(16) << std::setfill('0') << h;
+  return os.str();
+}
+
+std::string utc_now() {
+  const std::time_t t = std::time(nullptr);
+  std::tm tm{};
+  gmtime_r(&t, &tm);
+  char buf[32];
+  std::strftime(buf, sizeof buf, "%Y-%m-%dT%H:%M:%SZ", &tm);
+  return buf;
+}
+
+// Solid fraction of a settled polydisperse bed of rough grains (random loose packing, ~0.55-0.6
+// for frictional spheres: Onoda & Liniger 1990); the pour is sized 15 % above it and trimmed.
+constexpr double kSettledSolidFraction = 0.58;
+constexpr double kPourMargin = 1.15;
+// The random sequential insertion of the generator packs up to ~0.3 (grain_generator.hpp): the
+// gas region is this many times the bed's depth.
+constexpr double kGasDepthFactor = 2.6;
+constexpr double kRelaxS = 2.0;  // after trimming
+
+}  // namespace
+
+std::string bed_library_key(const BedRequest& r) {
+  return "rpm" + fixed(r.spin_rpm, 2) + "_top" + fixed(r.bed_top_z_m * 1e3, 0) + "mm_" +
+         r.preset.name + "_seed" + std::to_string(r.seed) + "_" +
+         hex_hash(region_text(r) + r.common_scene);
+}
+
+BedResult bed_for(const BedRequest& r, std::ostream* log) {
+  products::BedCatalogue cat(r.library);
+  BedResult out;
+  out.key = bed_library_key(r);
+  if (const auto hit = cat.find(out.key)) {
+    out.checkpoint = r.library / hit->checkpoint_file;
+    if (!std::filesystem::exists(out.checkpoint))
+      throw ReplayError(cat.path().string() + ": bed " + out.key + " is catalogued but its file " +
+                        out.checkpoint.string() + " is missing");
+    if (hit->region != region_text(r))
+      throw ReplayError(cat.path().string() + ": bed " + out.key + " was made for the region " +
+                        hit->region + ", not " + region_text(r));
+    out.grains = hit->grains;
+    if (log) *log << "  bed: " << out.key << " from the library (" << hit->grains << " grains)\n";
+    return out;
+  }
+  // The pour: a loose gas over the region, its mass sized from the measured bed depth.
+  const double depth = r.bed_top_z_m - r.box_lo.z();
+  const Eigen::Vector3d span = r.box_hi - r.box_lo;
+  const double target_mass = 3000.0 * kSettledSolidFraction * span.x() * span.y() * depth;
+  Eigen::Vector3d gas_hi = r.box_hi;
+  gas_hi.z() = std::min(r.box_hi.z(), r.box_lo.z() + kGasDepthFactor * kPourMargin * depth);
+  auto scene_text = [&](double physical_mass_kg) {
+    std::ostringstream s;
+    s << "[scene]\nname = \"bed_" << out.key << "\"\ndescription = \"settled bed for the replay "
+      << "library\"\nduration_s = " << num(r.preset.settle_s) << "\n";
+    if (r.threads > 0) s << "threads = " << r.threads << "\n";
+    s << "\n" << r.common_scene << "keep_diameter_min_m = " << num(r.preset.keep_diameter_min_m)
+      << "\n\n[spin]\nrpm = " << num(r.spin_rpm) << "\n\n[grains]\nsource = \"gas\"\n"
+      << "material = \"regolith\"\nphysical_mass_kg = " << num(physical_mass_kg)
+      << "\nvelocity_rms_m_s = 0.002\nseed = " << r.seed << "\nregion_min_m = " << vec3(r.box_lo)
+      << "\nregion_max_m = " << vec3(gas_hi) << "\n";
+    return s.str();
+  };
+  // the fidelity knobs drop the small grains' mass: size the physical mass on a first draw
+  double physical = kPourMargin * target_mass;
+  twin::Scene sc;
+  twin::GrainSample grains;
+  for (int pass = 0; pass < 2; ++pass) {
+    sc = twin::parse_scene(scene_text(physical), "bed scene " + out.key);
+    twin::GeneratorReport rep;
+    grains = twin::build_grains(sc, &rep);
+    if (rep.simulated_mass_kg <= 0)
+      throw ReplayError("bed " + out.key + ": the pour holds no grain (region too small?)");
+    physical *= kPourMargin * target_mass / rep.simulated_mass_kg;
+  }
+  const auto t0 = std::chrono::steady_clock::now();
+  if (log)
+    *log << "  bed: making " << out.key << ": " << grains.size() << " grains poured, settling "
+         << r.preset.settle_s << " s at " << r.spin_rpm << " rpm\n";
+  twin::Engine engine = twin::build_engine(sc, grains);
+  const std::uint64_t steps = std::uint64_t(std::ceil(r.preset.settle_s / engine.dt_s()));
+  const std::uint64_t chunk = std::max<std::uint64_t>(1, steps / 10);
+  for (std::uint64_t s = 0; s < steps; s += chunk) {
+    engine.step(std::min(chunk, steps - s));
+    if (log)
+      *log << "  bed: " << (100 * std::min(steps, s + chunk)) / steps << " % settled ("
+           << std::chrono::duration<double>(std::chrono::steady_clock::now() - t0).count()
+           << " s)\n";
+  }
+  // Trim to the measured height: grains whose top lies above it leave; the rest relax.
+  const twin::GrainSample settled = twin::grains_of(engine);
+  twin::GrainSample kept;
+  for (std::size_t i = 0; i < settled.size(); ++i) {
+    if (settled.position_B_m[i].z() + settled.radius_m[i] > r.bed_top_z_m) continue;
+    kept.push(settled.id[i], settled.material[i], settled.radius_m[i], settled.density_kg_m3[i],
+              settled.position_B_m[i], Eigen::Vector3d::Zero(), Eigen::Vector3d::Zero());
+  }
+  if (kept.size() == 0) throw ReplayError("bed " + out.key + ": no grain below the bed height");
+  twin::Engine relaxed = twin::build_engine(sc, kept);
+  relaxed.step(std::uint64_t(std::ceil(kRelaxS / relaxed.dt_s())));
+  const std::string file = out.key + ".ckpt";
+  out.checkpoint = r.library / file;
+  const std::string text = scene_text(physical);
+  twin::save_checkpoint(out.checkpoint, relaxed, text);
+  products::BedEntry e;
+  e.key = out.key;
+  e.checkpoint_file = file;
+  e.spin_rpm = r.spin_rpm;
+  e.bed_top_z_B_m = r.bed_top_z_m;
+  e.grains = kept.size();
+  e.preset = r.preset.name;
+  e.region = region_text(r);
+  e.materials_hash = hex_hash(r.common_scene);
+  e.created_utc = utc_now();
+  e.scene_text = text;
+  cat.add(e);
+  out.made = true;
+  out.grains = kept.size();
+  if (log)
+    *log << "  bed: " << kept.size() << " grains kept below " << r.bed_top_z_m << " m (of "
+         << settled.size() << "), saved as " << out.checkpoint.string() << "\n";
+  return out;
+}
+
+}  // namespace aosat::replay
