@@ -7,6 +7,9 @@ add_library(aosat_products
   src/time_format.cpp
   src/catalogue.cpp
   src/raw_archive.cpp
+  src/experiments.cpp
+  src/experiment_table.cpp
+  src/file_kind.cpp
 )
 target_include_directories(aosat_products PUBLIC include PRIVATE src)
 target_link_libraries(aosat_products

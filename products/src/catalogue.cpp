@@ -2,14 +2,17 @@
 
 #include <sqlite3.h>
 
+#include <map>
+#include <stdexcept>
+
 #include "aosat/products/time_format.hpp"
 
 namespace aosat::products {
 
 namespace {
 
-// Version 1. Times are TAI ns since 2000-01-01T12:00:00 TAI (integers, exact) plus UTC text for
-// people. Counts are INTEGER (SQLite stores up to 2^63 - 1).
+// Version 2 (kCatalogueSchemaVersion). Times are TAI ns since 2000-01-01T12:00:00 TAI (integers,
+// exact) plus UTC text for people. Counts are INTEGER (SQLite stores up to 2^63 - 1).
 constexpr const char* kSchema = R"sql(
 CREATE TABLE IF NOT EXISTS passes (
   id            TEXT PRIMARY KEY,
@@ -49,6 +52,43 @@ CREATE TABLE IF NOT EXISTS statistics (
 );
 CREATE INDEX IF NOT EXISTS passes_by_start ON passes(start_tai_ns);
 CREATE INDEX IF NOT EXISTS apids_by_apid ON apids_seen(apid);
+CREATE TABLE IF NOT EXISTS experiments (
+  pass_id           TEXT NOT NULL REFERENCES passes(id) ON DELETE CASCADE,
+  experiment_index  INTEGER NOT NULL,
+  experiment_id     INTEGER NOT NULL,
+  kind              INTEGER NOT NULL,
+  kind_name         TEXT NOT NULL,
+  start_tai_ns      INTEGER NOT NULL,
+  stop_tai_ns       INTEGER NOT NULL,
+  start_utc         TEXT NOT NULL,
+  stop_utc          TEXT NOT NULL,
+  start_sclk_ticks  INTEGER NOT NULL,
+  stop_sclk_ticks   INTEGER NOT NULL,
+  start_lost        INTEGER NOT NULL CHECK (start_lost IN (0, 1)),
+  stop_lost         INTEGER NOT NULL CHECK (stop_lost IN (0, 1)),
+  start_bound       TEXT NOT NULL CHECK (start_bound IN ('event', 'hk', 'neighbour', 'pass')),
+  stop_bound        TEXT NOT NULL CHECK (stop_bound IN ('event', 'hk', 'neighbour', 'pass')),
+  command_count     INTEGER NOT NULL,
+  PRIMARY KEY (pass_id, experiment_index)
+);
+CREATE TABLE IF NOT EXISTS experiment_commands (
+  pass_id           TEXT NOT NULL,
+  experiment_index  INTEGER NOT NULL,
+  command_index     INTEGER NOT NULL,
+  experiment_id     INTEGER NOT NULL,
+  event_type        INTEGER NOT NULL,
+  event_name        TEXT NOT NULL,
+  time_tai_ns       INTEGER NOT NULL,
+  time_utc          TEXT NOT NULL,
+  sclk_ticks        INTEGER NOT NULL,
+  event_row         INTEGER NOT NULL,
+  fields            TEXT NOT NULL,
+  PRIMARY KEY (pass_id, experiment_index, command_index),
+  FOREIGN KEY (pass_id, experiment_index) REFERENCES experiments(pass_id, experiment_index)
+    ON DELETE CASCADE
+);
+CREATE INDEX IF NOT EXISTS experiments_by_id ON experiments(experiment_id);
+CREATE INDEX IF NOT EXISTS experiments_by_start ON experiments(start_tai_ns);
 )sql";
 
 class Statement {
@@ -148,12 +188,55 @@ struct Catalogue::Impl {
     s.bind(9, r.bytes).bind(10, r.frames).bind(11, r.packets).bind(12, r.status);
     s.run(where + ": pass '" + r.pass_id + "'");
   }
+  void write_experiments(const PassRecord& r, const std::vector<Experiment>& experiments) const {
+    Statement e(db,
+                "INSERT INTO experiments (pass_id, experiment_index, experiment_id, kind, "
+                "kind_name, start_tai_ns, stop_tai_ns, start_utc, stop_utc, start_sclk_ticks, "
+                "stop_sclk_ticks, start_lost, stop_lost, start_bound, stop_bound, command_count) "
+                "VALUES (?1, ?2, ?3, ?4, ?5, ?6, ?7, ?8, ?9, ?10, ?11, ?12, ?13, ?14, ?15, ?16)",
+                where);
+    Statement c(db,
+                "INSERT INTO experiment_commands (pass_id, experiment_index, command_index, "
+                "experiment_id, event_type, event_name, time_tai_ns, time_utc, sclk_ticks, "
+                "event_row, fields) VALUES (?1, ?2, ?3, ?4, ?5, ?6, ?7, ?8, ?9, ?10, ?11)",
+                where);
+    const std::string what = where + ": pass '" + r.pass_id + "' experiments";
+    for (std::size_t i = 0; i < experiments.size(); ++i) {
+      const auto& x = experiments[i];
+      const auto index = static_cast<std::int64_t>(i);
+      e.bind(1, r.pass_id).bind(2, index).bind(3, std::int64_t{x.experiment_id});
+      e.bind(4, std::int64_t{x.kind}).bind(5, std::string(experiment_kind_name(x.kind)));
+      e.bind(6, x.start_tai_ns).bind(7, x.stop_tai_ns);
+      e.bind(8, tai_ns_to_utc_iso(x.start_tai_ns, r.tai_minus_utc_s));
+      e.bind(9, tai_ns_to_utc_iso(x.stop_tai_ns, r.tai_minus_utc_s));
+      e.bind(10, x.start_sclk_ticks).bind(11, x.stop_sclk_ticks);
+      e.bind(12, std::int64_t{x.start_lost}).bind(13, std::int64_t{x.stop_lost});
+      e.bind(14, std::string(experiment_bound_name(x.start_bound)));
+      e.bind(15, std::string(experiment_bound_name(x.stop_bound)));
+      e.bind(16, static_cast<std::uint64_t>(x.commands.size())).run(what);
+      for (std::size_t k = 0; k < x.commands.size(); ++k) {
+        const auto& cmd = x.commands[k];
+        c.bind(1, r.pass_id).bind(2, index).bind(3, static_cast<std::int64_t>(k));
+        c.bind(4, std::int64_t{x.experiment_id}).bind(5, std::int64_t{cmd.type});
+        c.bind(6, cmd.name).bind(7, cmd.t_tai_ns);
+        c.bind(8, tai_ns_to_utc_iso(cmd.t_tai_ns, r.tai_minus_utc_s));
+        c.bind(9, cmd.sclk_ticks).bind(10, cmd.event_row).bind(11, cmd.fields_json).run(what);
+      }
+    }
+  }
+  bool has_table(const std::string& table) const {
+    Statement s(db, "SELECT 1 FROM sqlite_master WHERE type = 'table' AND name = ?1", where);
+    s.bind(1, table);
+    return s.step(where);
+  }
 };
 
-Catalogue::Catalogue(const std::filesystem::path& path) : impl_(std::make_unique<Impl>()) {
+Catalogue::Catalogue(const std::filesystem::path& path, CatalogueAccess access)
+    : impl_(std::make_unique<Impl>()) {
   impl_->where = "catalogue '" + path.string() + "'";
-  if (sqlite3_open_v2(path.c_str(), &impl_->db, SQLITE_OPEN_READWRITE | SQLITE_OPEN_CREATE,
-                      nullptr) != SQLITE_OK) {
+  const bool read_only = access == CatalogueAccess::kReadOnly;
+  const int flags = read_only ? SQLITE_OPEN_READONLY : SQLITE_OPEN_READWRITE | SQLITE_OPEN_CREATE;
+  if (sqlite3_open_v2(path.c_str(), &impl_->db, flags, nullptr) != SQLITE_OK) {
     const std::string msg = impl_->db ? sqlite3_errmsg(impl_->db) : "out of memory";
     sqlite3_close(impl_->db);
     impl_->db = nullptr;
@@ -161,7 +244,14 @@ Catalogue::Catalogue(const std::filesystem::path& path) : impl_(std::make_unique
   }
   sqlite3_busy_timeout(impl_->db, 5000);  // another process may be writing a pass
   impl_->exec("PRAGMA foreign_keys = ON");
-  const int version = schema_version();
+  int version = 0;
+  try {
+    version = schema_version();  // the first read: fails here for a file that is no database
+  } catch (...) {
+    sqlite3_close(impl_->db);
+    impl_->db = nullptr;
+    throw;
+  }
   if (version > kCatalogueSchemaVersion) {
     sqlite3_close(impl_->db);
     impl_->db = nullptr;
@@ -169,6 +259,7 @@ Catalogue::Catalogue(const std::filesystem::path& path) : impl_(std::make_unique
                          " is newer than this software's " +
                          std::to_string(kCatalogueSchemaVersion));
   }
+  if (read_only) return;
   impl_->exec("BEGIN IMMEDIATE");
   try {
     impl_->exec(kSchema);
@@ -207,7 +298,8 @@ void Catalogue::record_pass(PassRecord record, const ProductSummary& product) {
   m.exec("BEGIN IMMEDIATE");
   try {
     m.write_pass(record);
-    for (const char* table : {"apids_seen", "losses", "statistics"}) {
+    for (const char* table :
+         {"apids_seen", "losses", "statistics", "experiment_commands", "experiments"}) {
       const std::string sql = std::string("DELETE FROM ") + table + " WHERE pass_id = ?1";
       Statement d(m.db, sql.c_str(), m.where);
       d.bind(1, record.pass_id).run(m.where);
@@ -232,6 +324,7 @@ void Catalogue::record_pass(PassRecord record, const ProductSummary& product) {
     st.run(m.where + ": statistics");
     st.bind(1, record.pass_id).bind(2, std::string("rejections_logged"));
     st.bind(3, product.rejections_logged).run(m.where + ": statistics");
+    m.write_experiments(record, product.experiments);
     m.exec("COMMIT");
   } catch (...) {
     sqlite3_exec(m.db, "ROLLBACK", nullptr, nullptr, nullptr);
@@ -288,6 +381,55 @@ std::optional<std::uint64_t> Catalogue::statistic(const std::string& pass_id,
   s.bind(1, pass_id).bind(2, name);
   if (!s.step(impl_->where)) return std::nullopt;
   return static_cast<std::uint64_t>(s.i64(0));
+}
+
+std::vector<Experiment> Catalogue::experiments(const std::string& pass_id) const {
+  const auto& m = *impl_;
+  if (!m.has_table("experiments") || !m.has_table("experiment_commands"))
+    throw CatalogueError(m.where + ": no experiments table (schema version " +
+                         std::to_string(schema_version()) +
+                         ", written before experiments were recorded): record the pass again");
+  Statement s(m.db,
+              "SELECT experiment_index, experiment_id, kind, start_tai_ns, stop_tai_ns, "
+              "start_sclk_ticks, stop_sclk_ticks, start_lost, stop_lost, start_bound, stop_bound "
+              "FROM experiments WHERE pass_id = ?1 ORDER BY experiment_index",
+              m.where);
+  s.bind(1, pass_id);
+  std::vector<Experiment> out;
+  std::map<std::int64_t, std::size_t> by_index;
+  while (s.step(m.where)) {
+    Experiment e;
+    e.experiment_id = static_cast<std::uint16_t>(s.i64(1));
+    e.kind = static_cast<std::uint8_t>(s.i64(2));
+    e.start_tai_ns = s.i64(3);
+    e.stop_tai_ns = s.i64(4);
+    e.start_sclk_ticks = static_cast<std::uint64_t>(s.i64(5));
+    e.stop_sclk_ticks = static_cast<std::uint64_t>(s.i64(6));
+    e.start_lost = s.i64(7) != 0;
+    e.stop_lost = s.i64(8) != 0;
+    try {
+      e.start_bound = experiment_bound_from_name(s.text(9));
+      e.stop_bound = experiment_bound_from_name(s.text(10));
+    } catch (const std::invalid_argument& err) {
+      throw CatalogueError(m.where + ": pass '" + pass_id + "': " + err.what());
+    }
+    by_index[s.i64(0)] = out.size();
+    out.push_back(std::move(e));
+  }
+  Statement c(m.db,
+              "SELECT experiment_index, event_type, event_name, time_tai_ns, sclk_ticks, "
+              "event_row, fields FROM experiment_commands WHERE pass_id = ?1 "
+              "ORDER BY experiment_index, command_index",
+              m.where);
+  c.bind(1, pass_id);
+  while (c.step(m.where)) {
+    const auto it = by_index.find(c.i64(0));
+    if (it == by_index.end()) continue;  // the foreign key makes this impossible
+    out[it->second].commands.push_back({c.text(2), static_cast<std::uint8_t>(c.i64(1)), c.i64(3),
+                                        static_cast<std::uint64_t>(c.i64(4)),
+                                        static_cast<std::uint64_t>(c.i64(5)), c.text(6)});
+  }
+  return out;
 }
 
 }  // namespace aosat::products

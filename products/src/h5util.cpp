@@ -242,6 +242,24 @@ std::vector<std::uint8_t> read_all(hid_t dataset, Handle& mem_type_out) {
   return out;
 }
 
+std::vector<std::string> read_strings(hid_t dataset) {
+  Handle ftype = type_handle(H5Dget_type(dataset), "cannot read string type");
+  if (H5Tget_class(ftype) != H5T_STRING) throw ProductError("dataset is not a string dataset");
+  const std::size_t width = H5Tget_size(ftype);
+  const hsize_t n = row_count(dataset);
+  std::vector<char> buf(n * width, '\0');
+  Handle mtype = string_type(width);
+  if (n > 0)
+    check_status(H5Dread(dataset, mtype, H5S_ALL, H5S_ALL, H5P_DEFAULT, buf.data()),
+                 "cannot read strings");
+  std::vector<std::string> out;
+  for (hsize_t i = 0; i < n; ++i) {
+    const char* p = &buf[i * width];
+    out.emplace_back(p, strnlen(p, width));
+  }
+  return out;
+}
+
 void write_fixed(hid_t loc, const std::string& name, hid_t type, const void* data, hsize_t rows,
                  hsize_t columns) {
   const int rank = columns == 0 ? 1 : 2;

@@ -101,6 +101,9 @@ std::vector<T> read_column(hid_t dataset, hid_t mem_type) {
   return out;
 }
 
+// Every row of a fixed-length string dataset, without the padding.
+std::vector<std::string> read_strings(hid_t dataset);
+
 // A fixed-size dataset written in full (no chunking).
 void write_fixed(hid_t loc, const std::string& name, hid_t type, const void* data, hsize_t rows,
                  hsize_t columns = 0);

@@ -11,6 +11,7 @@
 #include <variant>
 
 #include "aosat/products/time_format.hpp"
+#include "experiment_table.hpp"
 #include "h5util.hpp"
 
 namespace aosat::products {
@@ -777,6 +778,10 @@ void PassProduct::Impl::write_final(const std::filesystem::path& tmp) {
   for (auto& c : rejection_cols) c.flush();
   segments_written = 0;
   write_segments();
+  // The experiments, from the final rows just written (sorted, TAI from the final fit): both
+  // writers of a pass (aosat ingest, aosat-archiverd) finish through here.
+  experiment_table::write(dst, derive_experiments(experiment_table::read_inputs(
+                                   dst, any ? t_min : 0, any ? t_max : 0)));
   h5::write_attr_i64(dst, "start_tai_ns", any ? t_min : 0);
   h5::write_attr_i64(dst, "stop_tai_ns", any ? t_max : 0);
   h5::write_attr_string(dst, "start_utc",

@@ -7,6 +7,7 @@
 #include <tuple>
 
 #include "aosat/products/pass_product.hpp"
+#include "experiment_table.hpp"
 #include "h5util.hpp"
 
 namespace aosat::products {
@@ -20,23 +21,6 @@ std::uint64_t ProductSummary::samples_total() const {
 }
 
 namespace {
-
-std::vector<std::string> read_strings(hid_t ds) {
-  Handle ftype = h5::type_handle(H5Dget_type(ds), "string type");
-  const std::size_t width = H5Tget_size(ftype);
-  const hsize_t n = h5::row_count(ds);
-  std::vector<char> buf(n * width, '\0');
-  Handle mtype = h5::string_type(width);
-  if (n > 0)
-    h5::check_status(H5Dread(ds, mtype, H5S_ALL, H5S_ALL, H5P_DEFAULT, buf.data()),
-                     "cannot read strings");
-  std::vector<std::string> out;
-  for (hsize_t i = 0; i < n; ++i) {
-    const char* p = &buf[i * width];
-    out.emplace_back(p, strnlen(p, width));
-  }
-  return out;
-}
 
 Handle open_dataset(hid_t loc, const std::string& name) {
   return h5::dataset_handle(H5Dopen2(loc, name.c_str(), H5P_DEFAULT), "missing dataset " + name);
@@ -129,7 +113,7 @@ ProductSummary read_summary(const std::filesystem::path& path) {
     if (h5::link_exists(file, "/losses/cause")) {
       Handle c = open_dataset(file, "/losses/cause");
       Handle n = open_dataset(file, "/losses/count");
-      const auto causes = read_strings(c);
+      const auto causes = h5::read_strings(c);
       const auto counts = h5::read_column<std::uint64_t>(n, H5T_NATIVE_UINT64);
       for (std::size_t i = 0; i < causes.size() && i < counts.size(); ++i)
         out.rejected_by_cause[causes[i]] = counts[i];
@@ -137,7 +121,7 @@ ProductSummary read_summary(const std::filesystem::path& path) {
     if (h5::link_exists(file, "/losses/link/name")) {
       Handle c = open_dataset(file, "/losses/link/name");
       Handle n = open_dataset(file, "/losses/link/value");
-      const auto names = read_strings(c);
+      const auto names = h5::read_strings(c);
       const auto values = h5::read_column<std::uint64_t>(n, H5T_NATIVE_UINT64);
       for (std::size_t i = 0; i < names.size() && i < values.size(); ++i)
         out.link_counters[names[i]] = values[i];
@@ -150,10 +134,23 @@ ProductSummary read_summary(const std::filesystem::path& path) {
       Handle r = open_dataset(file, "/time_correlation/segments/tai0_ns");
       out.time_correlation_segments = h5::row_count(r);
     }
+    if (auto stored = experiment_table::read(file)) {
+      out.experiments = std::move(*stored);
+      out.experiments_stored = true;
+    } else {
+      out.experiments = derive_experiments(
+          experiment_table::read_inputs(file, out.start_tai_ns, out.stop_tai_ns));
+    }
   } catch (const ProductError& e) {
     throw ProductError(what + ": " + e.what());
   }
   return out;
+}
+
+std::vector<Experiment> read_experiments(const std::filesystem::path& path, bool* stored) {
+  auto s = read_summary(path);
+  if (stored != nullptr) *stored = s.experiments_stored;
+  return std::move(s.experiments);
 }
 
 }  // namespace aosat::products

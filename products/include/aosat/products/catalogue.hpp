@@ -21,7 +21,9 @@ class CatalogueError : public std::runtime_error {
   using std::runtime_error::runtime_error;
 };
 
-inline constexpr int kCatalogueSchemaVersion = 1;
+// 1: passes, apids_seen, losses, statistics. 2: + experiments, experiment_commands (a version 1
+// file opened for writing gains the new tables).
+inline constexpr int kCatalogueSchemaVersion = 2;
 
 struct PassRecord {
   std::string pass_id;
@@ -55,10 +57,16 @@ struct LossRow {
   std::uint64_t count = 0;
 };
 
+enum class CatalogueAccess {
+  kReadWrite,  // opens or creates, creating or upgrading the schema
+  kReadOnly,   // an existing catalogue, untouched (queries: aosat experiments)
+};
+
 class Catalogue {
  public:
-  // Opens or creates; throws CatalogueError naming the file.
-  explicit Catalogue(const std::filesystem::path& path);
+  // Throws CatalogueError naming the file (also for a file that is not an SQLite database).
+  explicit Catalogue(const std::filesystem::path& path,
+                     CatalogueAccess access = CatalogueAccess::kReadWrite);
   ~Catalogue();
   Catalogue(const Catalogue&) = delete;
   Catalogue& operator=(const Catalogue&) = delete;
@@ -67,8 +75,8 @@ class Catalogue {
 
   // Inserts or replaces the pass row only (e.g. status "incomplete" when ingest starts).
   void upsert_pass(PassRecord record);
-  // One transaction: the pass row, and its apids_seen, losses and statistics rows replaced by
-  // those of the product summary.
+  // One transaction: the pass row, and its apids_seen, losses, statistics, experiments and
+  // experiment_commands rows replaced by those of the product summary.
   void record_pass(PassRecord record, const ProductSummary& product);
 
   std::optional<PassRecord> find_pass(const std::string& pass_id) const;
@@ -76,6 +84,9 @@ class Catalogue {
   std::vector<ApidRow> apids_seen(const std::string& pass_id) const;
   std::vector<LossRow> losses(const std::string& pass_id) const;
   std::optional<std::uint64_t> statistic(const std::string& pass_id, const std::string& name) const;
+  // The experiments of a pass in table order, with their commands. Throws CatalogueError when
+  // the catalogue predates the experiments table (schema version 1, opened read-only).
+  std::vector<Experiment> experiments(const std::string& pass_id) const;
 
  private:
   struct Impl;

@@ -21,6 +21,7 @@
 
 #include "aosat/ingest/decode_stats.hpp"
 #include "aosat/ingest/telemetry.hpp"
+#include "aosat/products/experiments.hpp"
 
 namespace aosat::products {
 
@@ -78,7 +79,8 @@ class PassProduct {
   WrittenCounts flush();
   const WrittenCounts& written() const;
 
-  // Final layout, sorted by TAI, complete = 1. No add_* afterwards.
+  // Final layout, sorted by TAI, complete = 1, with the experiments table (/experiments, derived
+  // from the final event and HK rows by derive_experiments). No add_* afterwards.
   void finish();
 
   const std::filesystem::path& path() const;
@@ -115,11 +117,18 @@ struct ProductSummary {
   std::map<std::string, std::uint64_t> link_counters;      // DecodeStats link/app counters
   std::uint64_t rejections_logged = 0;
   std::uint64_t time_correlation_segments = 0;
+  // The experiments of the pass: the /experiments table of a finished product; derived from its
+  // streams when the product has none (an unfinished pass, or one written before the table).
+  std::vector<Experiment> experiments;
+  bool experiments_stored = false;  // read from /experiments (false: derived now)
   std::uint64_t samples_total() const;
 };
 
 // Opens read-only; falls back to a SWMR read open when a killed writer left the file flagged.
 // Throws ProductError ("cannot open product 'x.h5': ...") when it is not a readable product.
 ProductSummary read_summary(const std::filesystem::path& path);
+
+// Only the experiments (read_summary(path).experiments, with experiments_stored in *stored).
+std::vector<Experiment> read_experiments(const std::filesystem::path& path, bool* stored = nullptr);
 
 }  // namespace aosat::products
