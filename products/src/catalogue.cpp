@@ -159,6 +159,11 @@ struct Catalogue::Impl {
   std::string where;
   sqlite3* db = nullptr;
 
+  Impl() = default;
+  Impl(const Impl&) = delete;
+  Impl& operator=(const Impl&) = delete;
+  ~Impl() { sqlite3_close(db); }  // a no-op for nullptr
+
   void exec(const char* sql) const {
     char* err = nullptr;
     if (sqlite3_exec(db, sql, nullptr, nullptr, &err) != SQLITE_OK) {
@@ -233,32 +238,22 @@ struct Catalogue::Impl {
 
 Catalogue::Catalogue(const std::filesystem::path& path, CatalogueAccess access)
     : impl_(std::make_unique<Impl>()) {
+  // Every throw below leaves impl_ to close the connection (Impl::~Impl).
   impl_->where = "catalogue '" + path.string() + "'";
   const bool read_only = access == CatalogueAccess::kReadOnly;
   const int flags = read_only ? SQLITE_OPEN_READONLY : SQLITE_OPEN_READWRITE | SQLITE_OPEN_CREATE;
   if (sqlite3_open_v2(path.c_str(), &impl_->db, flags, nullptr) != SQLITE_OK) {
     const std::string msg = impl_->db ? sqlite3_errmsg(impl_->db) : "out of memory";
-    sqlite3_close(impl_->db);
-    impl_->db = nullptr;
     throw CatalogueError("cannot open " + impl_->where + ": " + msg);
   }
   sqlite3_busy_timeout(impl_->db, 5000);  // another process may be writing a pass
+  // The first statement that reads the file: a file that is no database fails here, named.
+  const int version = schema_version();
   impl_->exec("PRAGMA foreign_keys = ON");
-  int version = 0;
-  try {
-    version = schema_version();  // the first read: fails here for a file that is no database
-  } catch (...) {
-    sqlite3_close(impl_->db);
-    impl_->db = nullptr;
-    throw;
-  }
-  if (version > kCatalogueSchemaVersion) {
-    sqlite3_close(impl_->db);
-    impl_->db = nullptr;
+  if (version > kCatalogueSchemaVersion)
     throw CatalogueError(impl_->where + ": schema version " + std::to_string(version) +
                          " is newer than this software's " +
                          std::to_string(kCatalogueSchemaVersion));
-  }
   if (read_only) return;
   impl_->exec("BEGIN IMMEDIATE");
   try {
@@ -267,15 +262,11 @@ Catalogue::Catalogue(const std::filesystem::path& path, CatalogueAccess access)
     impl_->exec("COMMIT");
   } catch (...) {
     sqlite3_exec(impl_->db, "ROLLBACK", nullptr, nullptr, nullptr);
-    sqlite3_close(impl_->db);
-    impl_->db = nullptr;
     throw;
   }
 }
 
-Catalogue::~Catalogue() {
-  if (impl_ && impl_->db) sqlite3_close(impl_->db);
-}
+Catalogue::~Catalogue() = default;
 
 int Catalogue::schema_version() const {
   Statement s(impl_->db, "PRAGMA user_version", impl_->where);

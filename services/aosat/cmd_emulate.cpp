@@ -16,6 +16,7 @@
 #include <optional>
 #include <string>
 #include <thread>
+#include <variant>
 #include <vector>
 
 #include "aosat/emulator/fault_injection.hpp"
@@ -49,7 +50,7 @@ options:
   --second-pass     emulate pass 2: an orbit later, re-dumping part of pass 1's playback
   --config FILE     emulator settings ([pass] table, configs/emulator.toml format)
   --truth FILE      write the ground truth counts (packets per APID, samples per stream,
-                    images) as JSON
+                    images) and every EVENT sent as JSON
   --quiet           no progress on stderr
   -h, --help        this text
 
@@ -106,6 +107,20 @@ nlohmann::json truth_json(const emulator::PassTruth& t, const emulator::PassConf
         {"apid", stream_apid[name]}, {"samples", n}, {"samples_redump", samples_redump[name]}};
   std::map<std::string, std::uint64_t> cams;
   for (const auto& im : t.images) ++cams["cam" + std::to_string(im.camera)];
+  // Every EVENT sample sent (ICD 0x050), in queue order: what `aosat experiments` is checked
+  // against. Values are raw, in ICD field order (f32 held exactly as double).
+  json events = json::array();
+  for (const auto& s : t.samples) {
+    if (s.apid != 0x050) continue;
+    json values = json::array();
+    for (const auto& v : s.values) std::visit([&](auto x) { values.push_back(x); }, v);
+    events.push_back({{"stream", s.stream},
+                      {"sclk_ticks", s.sclk_ticks},
+                      {"t_tai_ns", s.t_tai_ns},
+                      {"vc", s.vc},
+                      {"redump", s.redump},
+                      {"values", values}});
+  }
   return {{"pass_number", t.pass_number},
           {"seed", cfg.seed},
           {"duration_s", cfg.duration_s},
@@ -114,6 +129,7 @@ nlohmann::json truth_json(const emulator::PassTruth& t, const emulator::PassConf
           {"streams", streams},
           {"images",
            {{"total", t.images.size()}, {"redumped", t.images_redumped}, {"by_camera", cams}}},
+          {"events", events},
           {"packets_total", t.packets.size()},
           {"packets_redumped", t.packets_redumped},
           {"packets_left_in_store", t.packets_left_in_store},

@@ -14,7 +14,7 @@ const std::string kAosat = AOSAT_EXE;
 
 TEST_CASE("every subcommand prints its usage with --help and exits 0", "[cli]") {
   const auto dir = scratch_dir("help");
-  for (const std::string cmd : {"emulate", "ingest", "info"}) {
+  for (const std::string cmd : {"emulate", "ingest", "info", "experiments"}) {
     const auto r = run({kAosat, cmd, "--help"}, dir);
     CHECK(r.exit_code == 0);
     CHECK(r.out.rfind("usage: aosat " + cmd, 0) == 0);
