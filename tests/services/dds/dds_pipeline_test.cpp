@@ -15,6 +15,7 @@
 #include <set>
 
 #include "aosat/dds/telemetry_bridge.hpp"
+#include "aosat/products/catalogue.hpp"
 #include "aosat/products/pass_product.hpp"
 #include "dds_test_util.hpp"
 #include "process_util.hpp"
@@ -221,6 +222,22 @@ TEST_CASE("10x pass: every sample arrives once, a mid-pass subscriber gets the w
   for (const auto& st : summary.streams) archived[st.name] = st.samples;
   CHECK(archived == truth.per_stream);
   CHECK(summary.images == truth.images.size());
+  // The archiver's end of pass writes the experiments table too (PassProduct::finish,
+  // Catalogue::record_pass): the experiment whose EXPERIMENT start and stop the station sent.
+  std::set<std::uint64_t> experiment_sclk;
+  for (const auto& k : truth.samples)
+    if (std::get<0>(k) == "EVENT_EXPERIMENT") experiment_sclk.insert(std::get<4>(k));
+  REQUIRE(experiment_sclk.size() == 2);
+  CHECK(summary.experiments_stored);
+  REQUIRE(summary.experiments.size() == 1);
+  CHECK(summary.experiments[0].start_sclk_ticks == *experiment_sclk.begin());
+  CHECK(summary.experiments[0].stop_sclk_ticks == *experiment_sclk.rbegin());
+  CHECK_FALSE(summary.experiments[0].start_lost);
+  CHECK_FALSE(summary.experiments[0].stop_lost);
+  CHECK(summary.experiments[0].commands.size() >= 5);
+  const products::Catalogue catalogue(s.dir / "out/catalogue.sqlite",
+                                      products::CatalogueAccess::kReadOnly);
+  CHECK(catalogue.experiments("TEST-PASS") == summary.experiments);
   std::ifstream rep(s.dir / "out/pass.h5.missing.json");
   const auto report = nlohmann::json::parse(rep);
   CHECK(report["missing_packet_count"] == 0);
