@@ -9,6 +9,9 @@ add_library(aosat_products
   src/raw_archive.cpp
   src/pass_tables.cpp
   src/bed_catalogue.cpp
+  src/experiments.cpp
+  src/experiment_table.cpp
+  src/file_kind.cpp
 )
 target_include_directories(aosat_products PUBLIC include PRIVATE src)
 target_link_libraries(aosat_products
