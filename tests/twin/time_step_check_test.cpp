@@ -19,6 +19,10 @@ EngineDef damped_def(NormalLaw law, double dt_factor) {
   def.contact.law = law;
   def.contact.k_n_n_per_m = 1000.0;
   def.contact.dt_factor = dt_factor;
+  // Mindlin's tangential period shortens the Hertz step by sqrt((2/7) / (4 G*/E*)) (0.58 here):
+  // at t_c/10 the normal contact would get ~21 steps (-2.1 %, still warned). The constant k_t
+  // keeps the step on the normal contact this test is about.
+  def.contact.hertz_tangential = HertzTangential::constant;
   def.planes.push_back(PlaneWallDef{"floor", {0, 0, 0}, {0, 0, 1}, 0});
   return def;
 }

@@ -319,8 +319,12 @@ SettleReport settle_bed(Engine& e, const Eigen::Vector3d& lo, const Eigen::Vecto
         rep.max_creep_m = 0;
         for (std::size_t i = 0; i < hold_start.size(); ++i)
           rep.max_creep_m = std::max(rep.max_creep_m, (e.positions_B()[i] - hold_start[i]).norm());
-        rep.settled = true;
-        break;
+        if (rep.max_creep_m < c.max_creep_factor * d_mean) {
+          rep.settled = true;
+          break;
+        }
+        rep.settled_at_s = e.time_s();  // still creeping: hold again from here
+        hold_start = e.positions_B();
       }
     } else {
       holding = false;

@@ -108,6 +108,9 @@ struct SettleCriteria {
   double hold_s = 2.0;
   double max_time_s = 600.0;
   double check_every_s = 0.2;
+  // A hold passes only if no grain moved more than this many mean diameters during it (slow
+  // creep under the speed threshold restarts the hold).
+  double max_creep_factor = 1e-3;
 };
 
 struct SettleReport {
