@@ -8,7 +8,7 @@
 
 namespace aosat::products {
 
-using detail::Handle;
+using h5::Handle;
 
 const TableColumn& Table::column(const std::string& name) const {
   const auto it = columns.find(name);
@@ -33,7 +33,7 @@ Handle open_product(const std::filesystem::path& path) {
 bool has_group(const std::filesystem::path& path, const std::string& group) {
   H5Eset_auto2(H5E_DEFAULT, nullptr, nullptr);  // our exceptions carry the message
   const Handle f = open_product(path);
-  return detail::link_exists(f, group);
+  return h5::link_exists(f, group);
 }
 
 Table read_table(const std::filesystem::path& path, const std::string& group,
@@ -44,32 +44,32 @@ Table read_table(const std::filesystem::path& path, const std::string& group,
   Table t;
   t.group = group;
   const std::string where = path.string() + ":" + group;
-  if (!detail::link_exists(f, group)) {
+  if (!h5::link_exists(f, group)) {
     if (missing_ok) return t;
     throw ProductError(where + ": no such group");
   }
   auto open = [&](const std::string& name) {
     const std::string p = group + "/" + name;
-    if (!detail::link_exists(f, p)) throw ProductError(where + ": no dataset " + name);
-    return detail::dataset_handle(H5Dopen2(f, p.c_str(), H5P_DEFAULT), where + "/" + name);
+    if (!h5::link_exists(f, p)) throw ProductError(where + ": no dataset " + name);
+    return h5::dataset_handle(H5Dopen2(f, p.c_str(), H5P_DEFAULT), where + "/" + name);
   };
   {
     const Handle d = open(time_field);
-    t.t_tai_ns = detail::read_column<std::int64_t>(d, H5T_NATIVE_INT64);
+    t.t_tai_ns = h5::read_column<std::int64_t>(d, H5T_NATIVE_INT64);
   }
   for (const auto& name : fields) {
     const Handle d = open(name);
     TableColumn c;
-    c.width = detail::column_count(d);
-    c.values = detail::read_column<double>(d, H5T_NATIVE_DOUBLE);
-    if (detail::row_count(d) != t.t_tai_ns.size())
-      throw ProductError(where + "/" + name + ": " + std::to_string(detail::row_count(d)) +
+    c.width = h5::column_count(d);
+    c.values = h5::read_column<double>(d, H5T_NATIVE_DOUBLE);
+    if (h5::row_count(d) != t.t_tai_ns.size())
+      throw ProductError(where + "/" + name + ": " + std::to_string(h5::row_count(d)) +
                          " rows against " + std::to_string(t.t_tai_ns.size()) + " times");
-    if (detail::has_attr(d, "scale_factor")) {
-      const double k = detail::read_attr_f64(d, "scale_factor");
+    if (h5::has_attr(d, "scale_factor")) {
+      const double k = h5::read_attr_f64(d, "scale_factor");
       for (double& v : c.values) v *= k;
     }
-    if (detail::has_attr(d, "units")) c.units = detail::read_attr_string(d, "units");
+    if (h5::has_attr(d, "units")) c.units = h5::read_attr_string(d, "units");
     t.columns.emplace(name, std::move(c));
   }
   return t;

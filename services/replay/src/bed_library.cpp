@@ -12,6 +12,7 @@
 #include "aosat/products/bed_catalogue.hpp"
 #include "aosat/products/pass_product.hpp"
 #include "aosat/twin/checkpoint.hpp"
+#include "aosat/twin/grain_generator.hpp"
 #include "aosat/twin/scene_config.hpp"
 
 namespace aosat::replay {
@@ -128,17 +129,19 @@ BedResult bed_for(const BedRequest& r, std::ostream* log) {
   const auto t0 = std::chrono::steady_clock::now();
   if (log)
     *log << "  bed: making " << out.key << ": " << grains.size() << " grains poured, settling "
-         << r.preset.settle_s << " s at " << r.spin_rpm << " rpm\n";
+         << "(at most " << r.preset.settle_s << " s) at " << r.spin_rpm << " rpm\n";
   twin::Engine engine = twin::build_engine(sc, grains);
-  const std::uint64_t steps = std::uint64_t(std::ceil(r.preset.settle_s / engine.dt_s()));
-  const std::uint64_t chunk = std::max<std::uint64_t>(1, steps / 10);
-  for (std::uint64_t s = 0; s < steps; s += chunk) {
-    engine.step(std::min(chunk, steps - s));
-    if (log)
-      *log << "  bed: " << (100 * std::min(steps, s + chunk)) / steps << " % settled ("
-           << std::chrono::duration<double>(std::chrono::steady_clock::now() - t0).count()
-           << " s)\n";
-  }
+  twin::SettleCriteria crit;
+  crit.max_time_s = r.preset.settle_s;
+  crit.hold_s = 2.0;
+  crit.check_every_s = 0.5;
+  const twin::SettleReport settle = twin::settle_bed(engine, r.box_lo, r.box_hi, crit);
+  if (log)
+    *log << "  bed: " << (settle.settled ? "settled after " : "NOT settled within ")
+         << (settle.settled ? settle.settled_at_s : r.preset.settle_s) << " s (mean speed "
+         << settle.mean_speed_m_s << " m/s, packing " << settle.packing_fraction << "; "
+         << std::chrono::duration<double>(std::chrono::steady_clock::now() - t0).count()
+         << " s wall)\n";
   // Trim to the measured height: grains whose top lies above it leave; the rest relax.
   const twin::GrainSample settled = twin::grains_of(engine);
   twin::GrainSample kept;

@@ -25,7 +25,7 @@ std::string Preset::describe() const {
      << "stays <= " << inertial_number_max << "; stepped from when the plate is within "
      << idle_clearance_m * 1e3 << " mm of the bed\n";
   os << "  ensemble: " << ensemble << " bed" << (ensemble == 1 ? "" : "s")
-     << "; beds settled for " << settle_s << " s\n";
+     << "; beds settled until at rest (at most " << settle_s << " s)\n";
   return os.str();
 }
 
@@ -42,7 +42,7 @@ Preset preset_named(const std::string& name) {
     p.inertial_number_max = 0.1;
     p.time_scale_max = 10.0;
     p.ensemble = 1;
-    p.settle_s = 15.0;
+    p.settle_s = 400.0;
   } else if (name == "standard") {
     p.region_half_width_m = 0.04;
     p.keep_diameter_min_m = 0.003;
@@ -51,7 +51,7 @@ Preset preset_named(const std::string& name) {
     p.inertial_number_max = 1e-2;
     p.time_scale_max = 3.0;
     p.ensemble = 3;
-    p.settle_s = 30.0;
+    p.settle_s = 600.0;
   } else if (name == "science") {
     // The reference: no reduction of region, grains, stiffness or time.
     p.region_half_width_m = 0.0;
@@ -61,7 +61,7 @@ Preset preset_named(const std::string& name) {
     p.inertial_number_max = 1e-3;
     p.time_scale_max = 1.0;
     p.ensemble = 5;
-    p.settle_s = 60.0;
+    p.settle_s = 900.0;
   } else {
     throw ReplayError("unknown preset '" + name + "' (preview, standard, science)");
   }

@@ -10,6 +10,8 @@
 #include <string>
 #include <vector>
 
+struct sqlite3;
+
 namespace aosat::products {
 
 struct BedEntry {
@@ -40,7 +42,7 @@ class BedCatalogue {
 
  private:
   std::filesystem::path path_;
-  struct sqlite3* db_ = nullptr;
+  ::sqlite3* db_ = nullptr;
 };
 
 }  // namespace aosat::products

@@ -40,7 +40,7 @@ struct Preset {
   // the plate touches nothing the twin models and its force is exactly 0).
   double idle_clearance_m = 0.01;
   int ensemble = 1;                   // replays on different beds (bed-to-bed scatter)
-  double settle_s = 20.0;             // bed settling time (twin seconds) when the library makes one
+  double settle_s = 400.0;            // longest bed settling (twin s) when the library makes one
   std::string describe() const;       // one line per choice, printed and stored with the run
 };
 // "preview", "standard" or "science"; throws ReplayError listing the names otherwise.
