@@ -3,6 +3,8 @@
 # and process it through the daemons: aosat-ingestd (raw archive, DDS out) -> aosat-archiverd
 # (HDF5 product + SQLite catalogue), all on loopback without multicast; then print where the
 # outputs are and a summary of what was decoded.
+# Then the pass is reconstructed and its penetrometer experiment replayed in the DEM twin
+# (deploy/replay_pass.sh): matched telemetry/twin product in the pass, a PNG figure beside it.
 # Usage: bash deploy/run_pass.sh [OUT_DIR]   (default out/; AOSAT_MAIN_JOB=direct skips DDS and
 # runs `aosat ingest` straight off the TCP stream, deploy/demo_pass.sh)
 set -euo pipefail
@@ -12,10 +14,12 @@ cmake -S . -B build -DCMAKE_BUILD_TYPE=RelWithDebInfo > build.cmake.log
 out="${1:-out}"
 if [ "${AOSAT_MAIN_JOB:-dds}" = "direct" ]; then
   cmake --build build -j"${AOSAT_JOBS:-2}" --target aosat
-  exec bash deploy/demo_pass.sh build/services/aosat/aosat "$out"
+  bash deploy/demo_pass.sh build/services/aosat/aosat "$out"
+  exec bash deploy/replay_pass.sh build "$(realpath -m "$out")/pass.h5"
 fi
 cmake --build build -j"${AOSAT_JOBS:-2}" --target aosat aosat-ingestd aosat-archiverd
 bash deploy/demo_pass_dds.sh build "$out"
 echo
 echo "== summary of the archived product"
 build/services/aosat/aosat info "$(realpath -m "$out")/dds/pass.h5"
+bash deploy/replay_pass.sh build "$(realpath -m "$out")/dds/pass.h5"

@@ -1,0 +1,33 @@
+#!/usr/bin/env bash
+# The main job's last stage: the pass just archived is reconstructed (spin state, tracks, bed
+# profiles), its experiments listed, the first penetrometer experiment replayed in the DEM twin
+# on the pass's own clock (preset preview: minutes on 2 cores) and its telemetry plotted against
+# the twin. Usage: bash deploy/replay_pass.sh BUILD_DIR PASS.h5 [PRESET]
+set -euo pipefail
+build="$1"
+pass="$2"
+preset="${3:-preview}"
+aosat="$build/services/aosat/aosat"
+dir="$(dirname "$pass")"
+echo
+echo "== aosat reconstruct $pass"
+"$aosat" reconstruct "$pass"
+echo
+echo "== aosat experiments $pass"
+"$aosat" experiments "$pass"
+id=$("$aosat" experiments "$pass" --json |
+     /usr/bin/python3 -c 'import json,sys; e=[x for x in json.load(sys.stdin)["experiments"] if x["kind"]==2]; print(e[0]["experiment_id"] if e else "")')
+if [ -z "$id" ]; then
+  echo "replay_pass: no penetrometer experiment in $pass: nothing to replay"
+  exit 0
+fi
+echo
+echo "== aosat twin --pass $pass --experiment $id --preset $preset"
+# The bed library lives beside the outputs unless AOSAT_BED_LIBRARY says otherwise; a second run
+# reuses the bed it made.
+"$aosat" twin --pass "$pass" --experiment "$id" --preset "$preset" \
+  --bed-library "${AOSAT_BED_LIBRARY:-$dir/beds}"
+echo
+echo "== aosat plot $pass --experiment $id"
+"$aosat" plot "$pass" --experiment "$id" --out "$dir/experiment_${id}.png"
+echo "replay_pass: figure $dir/experiment_${id}.png (telemetry against the twin, residuals under each)"
