@@ -135,6 +135,7 @@ BedResult bed_for(const BedRequest& r, std::ostream* log) {
   crit.max_time_s = r.preset.settle_s;
   crit.hold_s = 2.0;
   crit.check_every_s = 0.5;
+  crit.max_creep_factor = 1e-2;  // a stable packing is all a replay's bed needs
   const twin::SettleReport settle = twin::settle_bed(engine, r.box_lo, r.box_hi, crit);
   if (log)
     *log << "  bed: " << (settle.settled ? "settled after " : "NOT settled within ")
@@ -142,11 +143,13 @@ BedResult bed_for(const BedRequest& r, std::ostream* log) {
          << settle.mean_speed_m_s << " m/s, packing " << settle.packing_fraction << "; "
          << std::chrono::duration<double>(std::chrono::steady_clock::now() - t0).count()
          << " s wall)\n";
-  // Trim to the measured height: grains whose top lies above it leave; the rest relax.
+  // Trim to the measured height: grains whose centre lies above it leave (the tops of the grains
+  // left at the surface then straddle the height, as a laser sheet sees a surface); the rest
+  // relax.
   const twin::GrainSample settled = twin::grains_of(engine);
   twin::GrainSample kept;
   for (std::size_t i = 0; i < settled.size(); ++i) {
-    if (settled.position_B_m[i].z() + settled.radius_m[i] > r.bed_top_z_m) continue;
+    if (settled.position_B_m[i].z() > r.bed_top_z_m) continue;
     kept.push(settled.id[i], settled.material[i], settled.radius_m[i], settled.density_kg_m3[i],
               settled.position_B_m[i], Eigen::Vector3d::Zero(), Eigen::Vector3d::Zero());
   }

@@ -19,8 +19,13 @@ std::string Preset::describe() const {
        << " mm (smaller ones left out, their mass not replaced)\n";
   else
     os << "  grains: the full size distribution\n";
-  os << "  contacts: linear spring-dashpot, k_n " << k_n_n_per_m << " N/m x stiffness scale "
-     << stiffness_scale << ", dt = t_c / " << dt_factor << "\n";
+  if (overlap_fraction_max > 0)
+    os << "  contacts: linear spring-dashpot, k_n sized to the run's loads (a 10 mm grain falling "
+          "the region's height overlaps <= "
+       << overlap_fraction_max * 100 << " % of its radius), dt = t_c / " << dt_factor << "\n";
+  else
+    os << "  contacts: linear spring-dashpot, k_n " << k_n_n_per_m << " N/m x stiffness scale "
+       << stiffness_scale << ", dt = t_c / " << dt_factor << "\n";
   os << "  time: pushes up to " << time_scale_max << "x flight speed while the inertial number "
      << "stays <= " << inertial_number_max << "; stepped from when the plate is within "
      << idle_clearance_m * 1e3 << " mm of the bed\n";
@@ -35,23 +40,25 @@ Preset preset_named(const std::string& name) {
   if (name == "preview") {
     // A replay within minutes on two cores: a column around the plate, grains of 4 mm and up,
     // soft contacts, few steps per contact, pushes up to 10x faster in the dense-flow regime.
-    p.region_half_width_m = 0.025;
+    p.region_half_width_m = 0.04;
     p.keep_diameter_min_m = 0.004;
-    p.stiffness_scale = 0.25;
+    p.stiffness_scale = 1.0;
+    p.overlap_fraction_max = 0.05;
     p.dt_factor = 15.0;
     p.inertial_number_max = 0.1;
     p.time_scale_max = 10.0;
     p.ensemble = 1;
-    p.settle_s = 400.0;
+    p.settle_s = 120.0;
   } else if (name == "standard") {
-    p.region_half_width_m = 0.04;
+    p.region_half_width_m = 0.05;
     p.keep_diameter_min_m = 0.003;
-    p.stiffness_scale = 0.25;
+    p.stiffness_scale = 1.0;
+    p.overlap_fraction_max = 0.01;
     p.dt_factor = 30.0;
     p.inertial_number_max = 1e-2;
     p.time_scale_max = 3.0;
     p.ensemble = 3;
-    p.settle_s = 600.0;
+    p.settle_s = 300.0;
   } else if (name == "science") {
     // The reference: no reduction of region, grains, stiffness or time.
     p.region_half_width_m = 0.0;

@@ -303,12 +303,27 @@ ReplayReport replay_experiment(const ReplayOptions& o, std::ostream& log) {
           << " twin seconds\n";
   }
 
+  // ---- contact stiffness: the preset's, or sized to this run's loads
+  double k_n = preset.k_n_n_per_m;
+  if (preset.overlap_fraction_max > 0) {
+    double rpm_max = 0;
+    for (double r : spin_rpm) rpm_max = std::max(rpm_max, std::abs(r));
+    const double w = rpm_max * 2 * std::numbers::pi / 60;
+    const double g_max = std::max(w * w * std::abs(floor_z), 1e-9);
+    const double r_big = 0.5 * lab.grain_diameter_max_m;
+    const double m_big = lab.grain_density_kg_m3 * 4.0 / 3.0 * std::numbers::pi * r_big * r_big * r_big;
+    const double v2 = 2.0 * g_max * (box_hi.z() - box_lo.z()) + v_max * v_max;
+    const double overlap = preset.overlap_fraction_max * r_big;
+    k_n = m_big * v2 / (overlap * overlap);
+  }
+  if (!o.quiet) log << "  k_n " << k_n << " N/m\n";
+
   // ---- scene text (the same tables a hand-written scene uses: docs/twin_products.md)
   const std::string materials = o.materials_file.empty()
                                     ? cfg.default_materials
                                     : read_materials_file(o.materials_file);
   const std::string common = materials + "\n[contact]\nlaw = \"linear\"\nk_n_n_per_m = " +
-                             num(preset.k_n_n_per_m) + "\ndt_factor = " + num(preset.dt_factor) +
+                             num(k_n) + "\ndt_factor = " + num(preset.dt_factor) +
                              "\n\n[walls]\nmaterial = \"wall\"\n" +
                              (preset.region_half_width_m > 0
                                   ? "box_min_m = " + vec3(box_lo) + "\nbox_max_m = " + vec3(box_hi) + "\n"
@@ -405,8 +420,9 @@ ReplayReport replay_experiment(const ReplayOptions& o, std::ostream& log) {
     for (std::size_t i = 0; i < grains.size(); ++i) {
       const Eigen::Vector3d& r = grains.position_B_m[i];
       const double rad = grains.radius_m[i];
-      if ((r.array() - rad < box_lo.array() - 1e-9).any() ||
-          (r.array() + rad > box_hi.array() + 1e-9).any())
+      // grains touching a wall overlap it a little: allow a tenth of the radius
+      if ((r.array() - 0.9 * rad < box_lo.array()).any() ||
+          (r.array() + 0.9 * rad > box_hi.array()).any())
         throw ReplayError(bed.checkpoint.string() +
                           ": bed library entry does not fit the scene (grain " +
                           std::to_string(grains.id[i]) + " at " + vec3(r) +

@@ -30,6 +30,11 @@ struct Preset {
   double keep_diameter_min_m = 0.0;   // grains below this diameter are left out (0: all)
   double stiffness_scale = 1.0;       // EngineDef contact stiffness_scale
   double k_n_n_per_m = 40.0;          // linear normal stiffness before stiffness_scale
+  // > 0: k_n instead sized to the run's own loads, so that the largest grain falling the height
+  // of the region at the largest floor acceleration of the experiment overlaps by at most this
+  // fraction of its radius: k_n = m v^2 / (f r)^2, v^2 = 2 g h (Schwartz et al. 2012 sec. 2.2
+  // size k_n the same way, from the largest expected speed and an overlap of ~1 %).
+  double overlap_fraction_max = 0.0;
   double dt_factor = 50.0;            // steps per contact time
   // Quasi-static pushes run faster by this factor while the inertial number I = gamma_dot d /
   // sqrt(P / rho) stays below inertial_number_max (GDR MiDi 2004); results are mapped back to
