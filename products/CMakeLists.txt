@@ -7,6 +7,7 @@ add_library(aosat_products
   src/time_format.cpp
   src/catalogue.cpp
   src/raw_archive.cpp
+  src/twin_match.cpp
 )
 target_include_directories(aosat_products PUBLIC include PRIVATE src)
 target_link_libraries(aosat_products

@@ -7,6 +7,7 @@ namespace aosat::cli {
 int cmd_emulate(int argc, char** argv);
 int cmd_ingest(int argc, char** argv);
 int cmd_info(int argc, char** argv);
+int cmd_plot(int argc, char** argv);
 int cmd_twin(int argc, char** argv);
 int cmd_reconstruct(int argc, char** argv);
 

@@ -18,6 +18,7 @@ commands:
   emulate       emulate a pass: CADU stream to a file or over TCP (spacecraft side)
   ingest        decode a CADU stream (file or tcp://HOST:PORT) into a pass product
   info          summarize a pass product (counts per APID, losses, time coverage)
+  plot          draw a twin run of an experiment against its telemetry into a PNG
 )"
 #ifdef AOSAT_HAVE_TWIN
                      R"(  twin          run the DEM twin of the chamber on a scene
@@ -58,6 +59,7 @@ int main(int argc, char** argv) {
   if (command == "emulate") return cmd_emulate(sub_argc, sub_argv);
   if (command == "ingest") return cmd_ingest(sub_argc, sub_argv);
   if (command == "info") return cmd_info(sub_argc, sub_argv);
+  if (command == "plot") return cmd_plot(sub_argc, sub_argv);
 #ifdef AOSAT_HAVE_TWIN
   if (command == "twin") return cmd_twin(sub_argc, sub_argv);
 #endif

@@ -6,3 +6,5 @@ aosat_add_test(products_h5py_tests SOURCES product_h5py_test.cpp product_fixture
 aosat_add_test(products_catalogue_tests SOURCES catalogue_test.cpp LIBS aosat_products SQLite::SQLite3)
 aosat_add_test(products_raw_archive_tests SOURCES raw_archive_test.cpp LIBS aosat_products)
 aosat_add_test(products_time_format_tests SOURCES time_format_test.cpp LIBS aosat_products)
+aosat_add_test(products_twin_match_tests SOURCES twin_match_test.cpp product_fixtures.cpp
+               LIBS aosat_products hdf5::hdf5 hdf5::hdf5_hl)

@@ -16,4 +16,8 @@ if(TARGET aosat)
     target_compile_definitions(${t} PRIVATE AOSAT_EXE="$<TARGET_FILE:aosat>")
     add_dependencies(${t} aosat)
   endforeach()
+  aosat_add_test(aosat_plot_tests SOURCES aosat_plot_test.cpp
+                 LIBS aosat_products aosat_plots opencv_imgcodecs)
+  target_compile_definitions(aosat_plot_tests PRIVATE AOSAT_EXE="$<TARGET_FILE:aosat>")
+  add_dependencies(aosat_plot_tests aosat)
 endif()
