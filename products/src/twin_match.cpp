@@ -172,15 +172,18 @@ struct ChildLink {
   H5L_type_t type;
 };
 
+// In creation order; by name for a group written without a creation-order index.
 std::vector<ChildLink> children_in_creation_order(hid_t group) {
   std::vector<ChildLink> out;
-  H5Literate(
-      group, H5_INDEX_CRT_ORDER, H5_ITER_INC, nullptr,
-      [](hid_t, const char* name, const H5L_info_t* info, void* data) -> herr_t {
-        static_cast<std::vector<ChildLink>*>(data)->push_back({name, info->type});
-        return 0;
-      },
-      &out);
+  const auto collect = [](hid_t, const char* name, const H5L_info_t* info, void* data) -> herr_t {
+    static_cast<std::vector<ChildLink>*>(data)->push_back({name, info->type});
+    return 0;
+  };
+  if (H5Literate(group, H5_INDEX_CRT_ORDER, H5_ITER_INC, nullptr, collect, &out) < 0) {
+    out.clear();
+    h5::check_status(H5Literate(group, H5_INDEX_NAME, H5_ITER_INC, nullptr, collect, &out),
+                     "cannot list the series of a run");
+  }
   return out;
 }
 
