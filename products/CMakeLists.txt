@@ -7,6 +7,11 @@ add_library(aosat_products
   src/time_format.cpp
   src/catalogue.cpp
   src/raw_archive.cpp
+  src/pass_tables.cpp
+  src/bed_catalogue.cpp
+  src/experiments.cpp
+  src/experiment_table.cpp
+  src/file_kind.cpp
   src/twin_match.cpp
 )
 target_include_directories(aosat_products PUBLIC include PRIVATE src)

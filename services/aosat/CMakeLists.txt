@@ -1,7 +1,7 @@
 # The `aosat` command-line tool: one executable, one cmd_NAME.cpp per subcommand (commands.hpp).
 # cmd_twin.cpp and cmd_reconstruct.cpp belong to the twin and reconstruct modules: each is
 # compiled (and dispatched, via AOSAT_HAVE_*) only when its file and library exist.
-add_executable(aosat main.cpp cmd_ingest.cpp cmd_info.cpp cmd_plot.cpp)
+add_executable(aosat main.cpp cmd_ingest.cpp cmd_info.cpp cmd_experiments.cpp cmd_plot.cpp)
 target_link_libraries(aosat PRIVATE aosat_products aosat_plots aosat_ingest aosat_common
                       nlohmann_json::nlohmann_json tomlplusplus::tomlplusplus)
 target_compile_definitions(aosat PRIVATE AOSAT_VERSION="${PROJECT_VERSION}")
@@ -14,8 +14,8 @@ else()
   target_sources(aosat PRIVATE cmd_emulate_missing.cpp)
 endif()
 if(EXISTS "${CMAKE_CURRENT_SOURCE_DIR}/cmd_twin.cpp" AND TARGET aosat_twin)
-  target_sources(aosat PRIVATE cmd_twin.cpp)
-  target_link_libraries(aosat PRIVATE aosat_twin)
+  target_sources(aosat PRIVATE cmd_twin.cpp cmd_twin_replay.cpp)
+  target_link_libraries(aosat PRIVATE aosat_twin aosat_replay)
   target_compile_definitions(aosat PRIVATE AOSAT_HAVE_TWIN)
 endif()
 if(EXISTS "${CMAKE_CURRENT_SOURCE_DIR}/cmd_reconstruct.cpp" AND TARGET aosat_reconstruct)

@@ -179,7 +179,10 @@ void add_panels(plots::Figure& fig, const products::MatchedSeries& s,
               ", RMS(obs - twin) = " + format_number(summary.rms_residual) + " " + s.unit + ", " +
               std::to_string(summary.gaps) + " without telemetry";
   res.y_title = "(obs-twin)/sigma";
-  res.series.push_back(Series{"", t_s, z, palette::kPurple, plots::Style::kLineAndMarkers, 1, 2});
+  // Markers show where the samples are while they can be told apart; beyond a few hundred they
+  // would only thicken the line.
+  const auto style = z.size() <= 400 ? plots::Style::kLineAndMarkers : plots::Style::kLine;
+  res.series.push_back(Series{"", t_s, z, palette::kPurple, style, 1, 2});
   res.horizontal_lines = {0.0, -1.0, 1.0};
   res.legend = false;
   res.height_px = 130;

@@ -222,7 +222,18 @@ Scene parse_scene(const std::string& text, const std::string& source_name,
   }
   if (auto t = root.sub_if("penetrometer")) {
     t->allow_only({"t_s", "extension_m"});
-    if (custom_box) t->fail("t_s", "no penetrometer in a [walls] box_min_m/box_max_m scene");
+    // A smaller box (a region around the plate, as the replay presets cut) keeps the plate
+    // when the plate lies wholly inside it across.
+    if (custom_box) {
+      const auto& pen = s.lab.penetrometer;
+      const double r = 0.5 * pen.plate_diameter_m;
+      for (int a = 0; a < 2; ++a)
+        if (pen.axis_xy_B[a] - r < box_lo[a] || pen.axis_xy_B[a] + r > box_hi[a])
+          t->fail("t_s", "the penetrometer plate (axis at x, y = " +
+                             std::to_string(pen.axis_xy_B[0]) + ", " +
+                             std::to_string(pen.axis_xy_B[1]) +
+                             " m) does not fit inside [walls] box_min_m/box_max_m");
+    }
     auto ts = t->numbers("t_s");
     auto ext = t->numbers("extension_m");
     if (ts.size() != ext.size() || ts.empty())
@@ -541,7 +552,8 @@ Scene parse_scene(const std::string& text, const std::string& source_name,
 
   if (auto t = root.sub_if("output")) {
     t->allow_only({"frame_every_steps", "frame_every_s", "observables_every_steps", "velocity",
-                   "omega", "taxels", "penetrometer", "energy", "checkpoint_every_steps"});
+                   "omega", "taxels", "penetrometer", "energy", "checkpoint_every_steps",
+                   "contact_count", "contact_network"});
     auto& o = s.output;
     o.frame_every_steps = t->integer_or("frame_every_steps", 0);
     if (o.frame_every_steps < 0) t->fail("frame_every_steps", "must be >= 0");
@@ -555,6 +567,8 @@ Scene parse_scene(const std::string& text, const std::string& source_name,
     o.taxels = t->boolean_or("taxels", o.taxels);
     o.penetrometer = t->boolean_or("penetrometer", o.penetrometer);
     o.energy = t->boolean_or("energy", o.energy);
+    o.contact_count = t->boolean_or("contact_count", o.contact_count);
+    o.contact_network = t->boolean_or("contact_network", o.contact_network);
     o.checkpoint_every_steps = t->integer_or("checkpoint_every_steps", 0);
     if (o.checkpoint_every_steps < 0) t->fail("checkpoint_every_steps", "must be >= 0");
   }
