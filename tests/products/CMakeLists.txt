@@ -9,3 +9,5 @@ aosat_add_test(products_time_format_tests SOURCES time_format_test.cpp LIBS aosa
 aosat_add_test(products_experiments_tests SOURCES experiments_test.cpp LIBS aosat_products)
 aosat_add_test(products_experiment_table_tests SOURCES experiment_table_test.cpp
                product_fixtures.cpp LIBS aosat_products hdf5::hdf5 SQLite::SQLite3)
+aosat_add_test(products_twin_match_tests SOURCES twin_match_test.cpp product_fixtures.cpp
+               LIBS aosat_products hdf5::hdf5 hdf5::hdf5_hl)

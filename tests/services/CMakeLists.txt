@@ -24,4 +24,8 @@ if(TARGET aosat)
     target_compile_definitions(aosat_twin_cli_tests PRIVATE AOSAT_EXE="$<TARGET_FILE:aosat>")
     add_dependencies(aosat_twin_cli_tests aosat)
   endif()
+  aosat_add_test(aosat_plot_tests SOURCES aosat_plot_test.cpp
+                 LIBS aosat_products aosat_plots opencv_imgcodecs)
+  target_compile_definitions(aosat_plot_tests PRIVATE AOSAT_EXE="$<TARGET_FILE:aosat>")
+  add_dependencies(aosat_plot_tests aosat)
 endif()
