@@ -71,7 +71,8 @@ BedCatalogue::BedCatalogue(const std::filesystem::path& library_dir)
     : path_(library_dir / "beds.sqlite") {
   std::error_code ec;
   std::filesystem::create_directories(library_dir, ec);
-  if (ec) throw ProductError(library_dir.string() + ": cannot create the bed library: " + ec.message());
+  if (ec)
+    throw ProductError(library_dir.string() + ": cannot create the bed library: " + ec.message());
   if (sqlite3_open(path_.c_str(), &db_) != SQLITE_OK) {
     const std::string msg = db_ ? sqlite3_errmsg(db_) : "out of memory";
     sqlite3_close(db_);
@@ -116,7 +117,8 @@ void BedCatalogue::add(const BedEntry& e) {
   st.text(9, e.created_utc);
   st.text(10, e.scene_text);
   if (sqlite3_step(st.get()) != SQLITE_DONE)
-    throw ProductError(path_.string() + ": cannot record bed " + e.key + ": " + sqlite3_errmsg(db_));
+    throw ProductError(path_.string() + ": cannot record bed " + e.key + ": " +
+                       sqlite3_errmsg(db_));
 }
 
 std::vector<BedEntry> BedCatalogue::list() const {

@@ -29,6 +29,8 @@ options:
   --run NAME          name of the run in the product (default "default"; replaces a run of the
                       same name)
   --ensemble N        replays on N different beds (default: the preset's)
+  --region-half-width M  the region around the plate axis, half its width in m (default: the
+                      preset's; the plate, 10 mm in radius, must fit)
   --seed N            bed seed of the first replay (default 1)
   --threads N         OpenMP threads
   --quiet             no progress on stderr
@@ -81,6 +83,13 @@ int cmd_twin_replay(int argc, char** argv, const char* version) {
       if (a == "--bed-library") o.bed_library = v;
       if (a == "--run") o.run_name = v;
       if (a == "--preset") o.preset = v;
+    } else if (a == "--region-half-width") {
+      const char* v = value();
+      char* end = nullptr;
+      const double w = v ? std::strtod(v, &end) : 0.0;
+      if (!v || end == v || *end != '\0' || !(w > 0.0) || w > 0.2)
+        return usage_error("--region-half-width needs metres in (0, 0.2]");
+      o.region_half_width_m = w;
     } else if (a == "--experiment" || a == "--ensemble" || a == "--seed" || a == "--threads") {
       const char* v = value();
       std::uint64_t n = 0;
@@ -112,8 +121,7 @@ int cmd_twin_replay(int argc, char** argv, const char* version) {
     std::cout << "experiment " << r.run.experiment_id << " replayed (" << r.run.preset << ", "
               << r.run.grains << " grains, " << r.run.steps << " steps of " << r.run.dt_s
               << " s, ensemble " << r.run.ensemble_size << ", " << std::fixed
-              << std::setprecision(1) << r.run.wall_time_s << " s, "
-              << std::setprecision(1)
+              << std::setprecision(1) << r.run.wall_time_s << " s, " << std::setprecision(1)
               << (r.run.wall_time_s > 0
                       ? 100.0 * (r.run.wall_time_s - r.run.engine_wall_time_s) / r.run.wall_time_s
                       : 0.0)
@@ -122,11 +130,11 @@ int cmd_twin_replay(int argc, char** argv, const char* version) {
     std::cout << "residuals (observed - twin):\n";
     for (const auto& s : r.residuals)
       std::cout << "  " << std::left << std::setw(14) << s.name << std::right << " points "
-                << s.points << ", gaps " << s.gaps << ", rms " << s.rms_residual << " "
-                << s.unit << ", chi2/dof " << s.chi2_per_dof << "\n";
+                << s.points << ", gaps " << s.gaps << ", rms " << s.rms_residual << " " << s.unit
+                << ", chi2/dof " << s.chi2_per_dof << "\n";
     std::cout << "written: " << o.pass_h5.string() << " /twin/" << r.run.experiment_id << "/"
-              << r.run.run_name << "; figure: aosat plot " << o.pass_h5.string()
-              << " --experiment " << r.run.experiment_id << " --out FIG.png\n";
+              << r.run.run_name << "; figure: aosat plot " << o.pass_h5.string() << " --experiment "
+              << r.run.experiment_id << " --out FIG.png\n";
     return 0;
   } catch (const std::exception& e) {
     std::cerr << "aosat twin: " << e.what() << "\n";

@@ -23,6 +23,12 @@ if(TARGET aosat)
     aosat_add_test(aosat_twin_cli_tests SOURCES aosat_twin_cli_test.cpp LIBS aosat_twin hdf5::hdf5)
     target_compile_definitions(aosat_twin_cli_tests PRIVATE AOSAT_EXE="$<TARGET_FILE:aosat>")
     add_dependencies(aosat_twin_cli_tests aosat)
+    # `aosat twin --pass`: emulate, ingest, reconstruct, replay (a bed made and reused). The
+    # replay case settles a bed (~10 s here, minutes under ASan): it runs in the normal build.
+    aosat_add_test(aosat_twin_replay_tests SOURCES aosat_twin_replay_test.cpp
+                   LIBS aosat_products SQLite::SQLite3)
+    target_compile_definitions(aosat_twin_replay_tests PRIVATE AOSAT_EXE="$<TARGET_FILE:aosat>")
+    add_dependencies(aosat_twin_replay_tests aosat)
   endif()
   aosat_add_test(aosat_plot_tests SOURCES aosat_plot_test.cpp
                  LIBS aosat_products aosat_plots opencv_imgcodecs)

@@ -38,8 +38,7 @@ std::string vec3(const Eigen::Vector3d& v) {
 
 std::string region_text(const BedRequest& r) {
   return fixed(r.box_lo.x(), 4) + " " + fixed(r.box_lo.y(), 4) + " " + fixed(r.box_lo.z(), 4) +
-         " " + fixed(r.box_hi.x(), 4) + " " + fixed(r.box_hi.y(), 4) + " " +
-         fixed(r.box_hi.z(), 4);
+         " " + fixed(r.box_hi.x(), 4) + " " + fixed(r.box_hi.y(), 4) + " " + fixed(r.box_hi.z(), 4);
 }
 
 std::string hex_hash(const std::string& text) {
@@ -107,7 +106,8 @@ BedResult bed_for(const BedRequest& r, std::ostream* log) {
     s << "[scene]\nname = \"bed_" << out.key << "\"\ndescription = \"settled bed for the replay "
       << "library\"\nduration_s = " << num(r.preset.settle_s) << "\n";
     if (r.threads > 0) s << "threads = " << r.threads << "\n";
-    s << "\n" << r.common_scene << "keep_diameter_min_m = " << num(r.preset.keep_diameter_min_m)
+    s << "\n"
+      << r.common_scene << "keep_diameter_min_m = " << num(r.preset.keep_diameter_min_m)
       << "\n\n[spin]\nrpm = " << num(r.spin_rpm) << "\n\n[grains]\nsource = \"gas\"\n"
       << "material = \"regolith\"\nphysical_mass_kg = " << num(physical_mass_kg)
       << "\nvelocity_rms_m_s = 0.002\nseed = " << r.seed << "\nregion_min_m = " << vec3(r.box_lo)

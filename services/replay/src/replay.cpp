@@ -189,7 +189,8 @@ ReplayReport replay_experiment(const ReplayOptions& o, std::ostream& log) {
   const auto wall0 = Clock::now();
   const std::string pass_name = o.pass_h5.string();
   if (!std::filesystem::exists(o.pass_h5)) throw ReplayError(pass_name + ": no such file");
-  const Preset preset = preset_named(o.preset);
+  Preset preset = preset_named(o.preset);
+  if (o.region_half_width_m > 0) preset.region_half_width_m = o.region_half_width_m;
   const ReplayConfig cfg = load_replay_config();
   const geometry::Laboratory lab = geometry::nominal_laboratory();
 
@@ -222,8 +223,9 @@ ReplayReport replay_experiment(const ReplayOptions& o, std::ostream& log) {
                       " has fewer than two PEN samples: nothing drives the plate");
   const auto [bed_top, bed_dt] = bed_height_near(o.pass_h5, start);
   if (!std::isfinite(bed_top))
-    throw ReplayError(pass_name + ": no laser bed profile in /reconstruct/cam*: the bed height "
-                                  "the twin's bed is trimmed to is unknown");
+    throw ReplayError(pass_name +
+                      ": no laser bed profile in /reconstruct/cam*: the bed height "
+                      "the twin's bed is trimmed to is unknown");
 
   // spin about the chamber's axis, rpm, on the experiment's time axis
   std::vector<double> spin_t, spin_rpm;
@@ -279,20 +281,21 @@ ReplayReport replay_experiment(const ReplayOptions& o, std::ostream& log) {
   const double inertial_speed = std::sqrt(pressure_pa / lab.grain_density_kg_m3);
   double time_scale = 1.0;
   if (v_max > 0)
-    time_scale = std::clamp(preset.inertial_number_max * inertial_speed / v_max, 1.0,
-                            preset.time_scale_max);
+    time_scale =
+        std::clamp(preset.inertial_number_max * inertial_speed / v_max, 1.0, preset.time_scale_max);
   const double inertial_number = v_max > 0 ? v_max * time_scale / inertial_speed : 0.0;
   const double twin_duration_s = (exp_s - t0_s) / time_scale;
 
   if (!o.quiet) {
     log << "aosat twin: experiment " << ex.experiment_id << " ("
         << products::experiment_kind_name(ex.kind) << ") TAI "
-        << products::tai_ns_to_utc_iso(start, 37) << " UTC" << " .. " << products::tai_ns_to_utc_iso(stop, 37) << " UTC" << ", "
-        << exp_s << " s" << (ex.start_lost ? " [start event lost]" : "")
+        << products::tai_ns_to_utc_iso(start, 37) << " UTC"
+        << " .. " << products::tai_ns_to_utc_iso(stop, 37) << " UTC"
+        << ", " << exp_s << " s" << (ex.start_lost ? " [start event lost]" : "")
         << (ex.stop_lost ? " [stop event lost]" : "") << "\n"
         << preset.describe() << "  bed height " << bed_top << " m (laser, " << bed_dt
-        << " s from the start); spin " << interpolate(spin_t, spin_rpm, t0_s)
-        << " rpm (floor " << g_floor << " m/s^2)\n";
+        << " s from the start); spin " << interpolate(spin_t, spin_rpm, t0_s) << " rpm (floor "
+        << g_floor << " m/s^2)\n";
     if (engage_s < 0)
       log << "  the plate never comes within " << preset.idle_clearance_m
           << " m of the bed: nothing to step\n";
@@ -311,7 +314,8 @@ ReplayReport replay_experiment(const ReplayOptions& o, std::ostream& log) {
     const double w = rpm_max * 2 * std::numbers::pi / 60;
     const double g_max = std::max(w * w * std::abs(floor_z), 1e-9);
     const double r_big = 0.5 * lab.grain_diameter_max_m;
-    const double m_big = lab.grain_density_kg_m3 * 4.0 / 3.0 * std::numbers::pi * r_big * r_big * r_big;
+    const double m_big =
+        lab.grain_density_kg_m3 * 4.0 / 3.0 * std::numbers::pi * r_big * r_big * r_big;
     const double v2 = 2.0 * g_max * (box_hi.z() - box_lo.z()) + v_max * v_max;
     const double overlap = preset.overlap_fraction_max * r_big;
     k_n = m_big * v2 / (overlap * overlap);
@@ -319,17 +323,15 @@ ReplayReport replay_experiment(const ReplayOptions& o, std::ostream& log) {
   if (!o.quiet) log << "  k_n " << k_n << " N/m\n";
 
   // ---- scene text (the same tables a hand-written scene uses: docs/twin_products.md)
-  const std::string materials = o.materials_file.empty()
-                                    ? cfg.default_materials
-                                    : read_materials_file(o.materials_file);
-  const std::string common = materials + "\n[contact]\nlaw = \"linear\"\nk_n_n_per_m = " +
-                             num(k_n) + "\ndt_factor = " + num(preset.dt_factor) +
-                             "\n\n[walls]\nmaterial = \"wall\"\n" +
-                             (preset.region_half_width_m > 0
-                                  ? "box_min_m = " + vec3(box_lo) + "\nbox_max_m = " + vec3(box_hi) + "\n"
-                                  : std::string()) +
-                             "\n[fidelity]\nstiffness_scale = " + num(preset.stiffness_scale) +
-                             "\n";
+  const std::string materials =
+      o.materials_file.empty() ? cfg.default_materials : read_materials_file(o.materials_file);
+  const std::string common =
+      materials + "\n[contact]\nlaw = \"linear\"\nk_n_n_per_m = " + num(k_n) +
+      "\ndt_factor = " + num(preset.dt_factor) + "\n\n[walls]\nmaterial = \"wall\"\n" +
+      (preset.region_half_width_m > 0
+           ? "box_min_m = " + vec3(box_lo) + "\nbox_max_m = " + vec3(box_hi) + "\n"
+           : std::string()) +
+      "\n[fidelity]\nstiffness_scale = " + num(preset.stiffness_scale) + "\n";
   BedRequest bed_req;
   bed_req.library = o.bed_library;
   bed_req.preset = preset;
@@ -375,7 +377,8 @@ ReplayReport replay_experiment(const ReplayOptions& o, std::ostream& log) {
   {  // sort the laser rows by time
     std::vector<std::size_t> idx(bed_times_ns.size());
     for (std::size_t i = 0; i < idx.size(); ++i) idx[i] = i;
-    std::sort(idx.begin(), idx.end(), [&](auto a, auto b) { return bed_times_ns[a] < bed_times_ns[b]; });
+    std::sort(idx.begin(), idx.end(),
+              [&](auto a, auto b) { return bed_times_ns[a] < bed_times_ns[b]; });
     std::vector<std::int64_t> t2;
     std::vector<double> h2;
     for (auto i : idx) {
@@ -384,7 +387,8 @@ ReplayReport replay_experiment(const ReplayOptions& o, std::ostream& log) {
     }
     bed_times_ns = t2;
     bed_observed = h2;
-    for (auto t : bed_times_ns) bed_times_tau.push_back((double(t - start) * kNsToS - t0_s) / time_scale);
+    for (auto t : bed_times_ns)
+      bed_times_tau.push_back((double(t - start) * kNsToS - t0_s) / time_scale);
   }
 
   for (int member = 0; member < ensemble; ++member) {
@@ -399,12 +403,14 @@ ReplayReport replay_experiment(const ReplayOptions& o, std::ostream& log) {
           << "\"\ndescription = \"experiment " << ex.experiment_id << " ("
           << products::experiment_kind_name(ex.kind) << ") replayed from " << pass_name
           << "; twin t = 0 at TAI " << (start + std::int64_t(std::llround(t0_s * 1e9)))
-          << " ns, time scale " << num(time_scale) << "\"\nduration_s = "
-          << num(std::max(twin_duration_s, 0.0)) << "\n";
+          << " ns, time scale " << num(time_scale)
+          << "\"\nduration_s = " << num(std::max(twin_duration_s, 0.0)) << "\n";
     if (o.threads > 0) scene << "threads = " << o.threads << "\n";
-    scene << "\n" << common << "\n[penetrometer]\nt_s = " << array(pen_t_knots)
-          << "\nextension_m = " << array(pen_x_knots) << "\n\n[spin]\n[spin.series]\nt_s = "
-          << array(spin_t_twin) << "\nrpm = " << array(spin_rpm_twin)
+    scene << "\n"
+          << common << "\n[penetrometer]\nt_s = " << array(pen_t_knots)
+          << "\nextension_m = " << array(pen_x_knots)
+          << "\n\n[spin]\n[spin.series]\nt_s = " << array(spin_t_twin)
+          << "\nrpm = " << array(spin_rpm_twin)
           << "\n\n[grains]\nsource = \"checkpoint\"\nfile = \"" << bed.checkpoint.string()
           << "\"\nkeep_velocities = true\n";
     const std::string text = scene.str();
@@ -412,7 +418,8 @@ ReplayReport replay_experiment(const ReplayOptions& o, std::ostream& log) {
 
     twin::Scene sc;
     try {
-      sc = twin::parse_scene(text, "replay scene of experiment " + std::to_string(ex.experiment_id));
+      sc =
+          twin::parse_scene(text, "replay scene of experiment " + std::to_string(ex.experiment_id));
     } catch (const std::exception& e) {
       throw ReplayError(std::string("the replay scene was refused: ") + e.what());
     }
@@ -425,8 +432,8 @@ ReplayReport replay_experiment(const ReplayOptions& o, std::ostream& log) {
           (r.array() + 0.9 * rad > box_hi.array()).any())
         throw ReplayError(bed.checkpoint.string() +
                           ": bed library entry does not fit the scene (grain " +
-                          std::to_string(grains.id[i]) + " at " + vec3(r) +
-                          " outside the region " + vec3(box_lo) + " .. " + vec3(box_hi) + ")");
+                          std::to_string(grains.id[i]) + " at " + vec3(r) + " outside the region " +
+                          vec3(box_lo) + " .. " + vec3(box_hi) + ")");
     }
     twin::Engine engine = twin::build_engine(sc, grains);
     RunTrace tr;
@@ -442,7 +449,8 @@ ReplayReport replay_experiment(const ReplayOptions& o, std::ostream& log) {
     };
     std::size_t next_bed = 0;
     auto bed_sample = [&] {
-      while (next_bed < bed_times_tau.size() && bed_times_tau[next_bed] <= engine.time_s() + 0.5 * tr.dt_s) {
+      while (next_bed < bed_times_tau.size() &&
+             bed_times_tau[next_bed] <= engine.time_s() + 0.5 * tr.dt_s) {
         tr.bed_tau_s.push_back(bed_times_tau[next_bed]);
         tr.bed_top_z_m.push_back(bed_surface_z(engine, box_lo, box_hi, cfg.surface_cell_m));
         ++next_bed;
@@ -458,8 +466,8 @@ ReplayReport replay_experiment(const ReplayOptions& o, std::ostream& log) {
       bed_sample();
       if (!o.quiet && (s + 1) % chunk == 0)
         log << "  replay " << member + 1 << "/" << ensemble << ": " << (100 * (s + 1)) / n_steps
-            << " % (" << s + 1 << " of " << n_steps << " steps, " << grains.size()
-            << " grains, " << std::fixed << std::setprecision(1) << seconds_since(e0) << " s)\n"
+            << " % (" << s + 1 << " of " << n_steps << " steps, " << grains.size() << " grains, "
+            << std::fixed << std::setprecision(1) << seconds_since(e0) << " s)\n"
             << std::defaultfloat;
     }
     tr.engine_s = seconds_since(e0);
@@ -489,8 +497,12 @@ ReplayReport replay_experiment(const ReplayOptions& o, std::ostream& log) {
     for (std::size_t m = 0; m < sc.material_names.size(); ++m) {
       if (sc.material_names[m] != "regolith") continue;
       const auto& mt = sc.engine.materials[m];
-      run.material_parameters = {{"e_n", mt.e_n},   {"e_t", mt.e_t},   {"mu_s", mt.mu_s},
-                                 {"mu_r", mt.mu_r}, {"mu_t", mt.mu_t}, {"beta", mt.beta},
+      run.material_parameters = {{"e_n", mt.e_n},
+                                 {"e_t", mt.e_t},
+                                 {"mu_s", mt.mu_s},
+                                 {"mu_r", mt.mu_r},
+                                 {"mu_t", mt.mu_t},
+                                 {"beta", mt.beta},
                                  {"surface_energy_j_m2", mt.surface_energy_j_m2},
                                  {"density_kg_m3", mt.density_kg_m3}};
     }
@@ -527,8 +539,10 @@ ReplayReport replay_experiment(const ReplayOptions& o, std::ostream& log) {
   force.source = "/telemetry/PEN field force_n";
   extension.name = "pen_extension";
   extension.unit = "m";
-  extension.description = "penetrometer rod extension from home (the twin's plate follows the "
-                          "measured position, smoothed over " + num(cfg.drive_step_s) + " s)";
+  extension.description =
+      "penetrometer rod extension from home (the twin's plate follows the "
+      "measured position, smoothed over " +
+      num(cfg.drive_step_s) + " s)";
   extension.source = "/telemetry/PEN field position_mm";
   const auto& f_obs = pen.column("force_n").values;
   const auto& x_obs = pen.column("position_mm").values;
@@ -563,9 +577,10 @@ ReplayReport replay_experiment(const ReplayOptions& o, std::ostream& log) {
   }
   bed.name = "bed_height";
   bed.unit = "m";
-  bed.description = "bed surface height z_B: laser profiles (/reconstruct) against the twin's "
-                    "bed surface (median over " + num(cfg.surface_cell_m) +
-                    " m cells of the highest grain top)";
+  bed.description =
+      "bed surface height z_B: laser profiles (/reconstruct) against the twin's "
+      "bed surface (median over " +
+      num(cfg.surface_cell_m) + " m cells of the highest grain top)";
   bed.source = "/reconstruct/cam*/bed_height_z_B";
   bed.t_tai_ns = bed_times_ns;
   bed.observed = bed_observed;

@@ -21,10 +21,10 @@ struct BedEntry {
   double bed_top_z_B_m = 0.0;   // measured bed height it was trimmed to (body frame z)
   std::uint64_t grains = 0;
   std::string preset;
-  std::string region;           // box of the scene, "x0 y0 z0 x1 y1 z1" (m)
+  std::string region;  // box of the scene, "x0 y0 z0 x1 y1 z1" (m)
   std::string materials_hash;
   std::string created_utc;
-  std::string scene_text;       // the settling scene
+  std::string scene_text;  // the settling scene
 };
 
 class BedCatalogue {

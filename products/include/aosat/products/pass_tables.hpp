@@ -20,8 +20,8 @@ struct TableColumn {
   std::vector<double> values;  // rows * width
 };
 struct Table {
-  std::string group;                    // e.g. "/telemetry/PEN"
-  std::vector<std::int64_t> t_tai_ns;   // time_tai_ns (or `time_field`) of every row
+  std::string group;                   // e.g. "/telemetry/PEN"
+  std::vector<std::int64_t> t_tai_ns;  // time_tai_ns (or `time_field`) of every row
   std::map<std::string, TableColumn> columns;
   std::size_t rows() const { return t_tai_ns.size(); }
   const TableColumn& column(const std::string& name) const;  // throws ProductError if absent
@@ -35,7 +35,7 @@ bool has_group(const std::filesystem::path& path, const std::string& group);
 // "bed_time_tai_ns" in /reconstruct/cam<N>). A group that does not exist: ProductError, unless
 // missing_ok, then an empty table.
 Table read_table(const std::filesystem::path& path, const std::string& group,
-                 const std::vector<std::string>& fields, const std::string& time_field = "time_tai_ns",
-                 bool missing_ok = false);
+                 const std::vector<std::string>& fields,
+                 const std::string& time_field = "time_tai_ns", bool missing_ok = false);
 
 }  // namespace aosat::products

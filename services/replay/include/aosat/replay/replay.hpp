@@ -27,15 +27,15 @@ struct Preset {
   std::string name;
   // Region: a box around the action (half-width across the plate axis, m); 0 = the whole chamber.
   double region_half_width_m = 0.0;
-  double keep_diameter_min_m = 0.0;   // grains below this diameter are left out (0: all)
-  double stiffness_scale = 1.0;       // EngineDef contact stiffness_scale
-  double k_n_n_per_m = 40.0;          // linear normal stiffness before stiffness_scale
+  double keep_diameter_min_m = 0.0;  // grains below this diameter are left out (0: all)
+  double stiffness_scale = 1.0;      // EngineDef contact stiffness_scale
+  double k_n_n_per_m = 40.0;         // linear normal stiffness before stiffness_scale
   // > 0: k_n instead sized to the run's own loads, so that the largest grain falling the height
   // of the region at the largest floor acceleration of the experiment overlaps by at most this
   // fraction of its radius: k_n = m v^2 / (f r)^2, v^2 = 2 g h (Schwartz et al. 2012 sec. 2.2
   // size k_n the same way, from the largest expected speed and an overlap of ~1 %).
   double overlap_fraction_max = 0.0;
-  double dt_factor = 50.0;            // steps per contact time
+  double dt_factor = 50.0;  // steps per contact time
   // Quasi-static pushes run faster by this factor while the inertial number I = gamma_dot d /
   // sqrt(P / rho) stays below inertial_number_max (GDR MiDi 2004); results are mapped back to
   // the flight time axis. 1 = flight speed.
@@ -44,9 +44,9 @@ struct Preset {
   // The twin is stepped from when the plate comes within this distance of the bed top (before,
   // the plate touches nothing the twin models and its force is exactly 0).
   double idle_clearance_m = 0.01;
-  int ensemble = 1;                   // replays on different beds (bed-to-bed scatter)
-  double settle_s = 400.0;            // longest bed settling (twin s) when the library makes one
-  std::string describe() const;       // one line per choice, printed and stored with the run
+  int ensemble = 1;              // replays on different beds (bed-to-bed scatter)
+  double settle_s = 400.0;       // longest bed settling (twin s) when the library makes one
+  std::string describe() const;  // one line per choice, printed and stored with the run
 };
 // "preview", "standard" or "science"; throws ReplayError listing the names otherwise.
 Preset preset_named(const std::string& name);
@@ -60,7 +60,8 @@ struct ReplayOptions {
   std::string run_name = "default";
   std::filesystem::path trajectory_out;  // optional H5MD trajectory of the (first) replay
   int threads = 0;
-  int ensemble = 0;  // 0: the preset's
+  int ensemble = 0;                  // 0: the preset's
+  double region_half_width_m = 0.0;  // > 0: overrides the preset's region around the plate
   std::uint64_t seed = 1;
   bool quiet = false;
   std::string software_version;  // stored with the run
