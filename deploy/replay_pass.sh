@@ -16,7 +16,7 @@ echo
 echo "== aosat experiments $pass"
 "$aosat" experiments "$pass"
 id=$("$aosat" experiments "$pass" --json |
-     /usr/bin/python3 -c 'import json,sys; e=[x for x in json.load(sys.stdin)["experiments"] if x["kind"]==2]; print(e[0]["experiment_id"] if e else "")')
+     /usr/bin/python3 -c 'import json,sys; e=[x for p in json.load(sys.stdin)["passes"] for x in p["experiments"] if x["kind"]==2]; print(e[0]["experiment_id"] if e else "")')
 if [ -z "$id" ]; then
   echo "replay_pass: no penetrometer experiment in $pass: nothing to replay"
   exit 0

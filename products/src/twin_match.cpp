@@ -74,6 +74,8 @@ void check_series(const MatchedSeries& s) {
   check_size(s.twin_scatter, "twin_scatter", true);
   if (!std::is_sorted(s.t_tai_ns.begin(), s.t_tai_ns.end()))
     throw ProductError(what + ": t_tai_ns is not sorted");
+  if (s.telemetry_gaps_tai_ns.size() % 2 != 0)
+    throw ProductError(what + ": telemetry_gaps_tai_ns holds an odd count (start, stop pairs)");
 }
 
 void check_run(const TwinRun& run) {
@@ -326,6 +328,16 @@ void write_series(hid_t run_group, const MatchedSeries& s) {
                        "either value is missing or the combined sigma is not positive");
   write_series_dataset(g, "gap", H5T_NATIVE_UINT8, r.gap, s, time_ds, ch, "1",
                        "1 where there is no telemetry (observed is NaN)");
+  h5::write_attr_u64(g, "telemetry_gap_spans", s.telemetry_gaps_tai_ns.size() / 2);
+  if (!s.telemetry_gaps_tai_ns.empty()) {
+    h5::write_fixed(g, "telemetry_gaps_tai_ns", H5T_NATIVE_INT64, s.telemetry_gaps_tai_ns.data(),
+                    s.telemetry_gaps_tai_ns.size() / 2, 2);
+    Handle gd = open_dataset(g, "telemetry_gaps_tai_ns");
+    describe(gd, "ns",
+             "spans (start, stop) with no telemetry sample although the stream ran (lost "
+             "packets): nothing is stored for them; TAI nanoseconds since " +
+                 std::string(kTaiEpoch));
+  }
 }
 
 // The external link is stored relative to the product's directory (HDF5 looks for a relative
@@ -501,6 +513,10 @@ MatchedSeries read_series(hid_t run_group, const std::string& name) {
   s.twin = read_doubles(g, "twin");
   if (H5Lexists(g, "twin_scatter", H5P_DEFAULT) > 0)
     s.twin_scatter = read_doubles(g, "twin_scatter");
+  if (H5Lexists(g, "telemetry_gaps_tai_ns", H5P_DEFAULT) > 0) {
+    Handle gd = open_dataset(g, "telemetry_gaps_tai_ns");
+    s.telemetry_gaps_tai_ns = h5::read_column<std::int64_t>(gd, H5T_NATIVE_INT64);
+  }
   return s;
 }
 

@@ -1,7 +1,7 @@
 // `aosat emulate`: the spacecraft side of a pass (emulator::PassEmulator) as a CADU byte stream,
 // to a file (with its FILE.json sidecar: first-byte TAI and bit rate) or served over TCP on
 // 127.0.0.1:PORT to one client, as a ground-station front end would, optionally through the
-// fault injector (--ber).
+// fault injector (--ber, --drop).
 #include <netinet/in.h>
 #include <sys/socket.h>
 #include <unistd.h>
@@ -44,6 +44,7 @@ options:
   --duration S      pass length in seconds of emulated time (default 600)
   --seed N          seed of every random choice (default 1)
   --ber X           bit error rate injected on the stream (default 0)
+  --drop X          probability that a CADU is lost whole (a frame-count gap; default 0)
   --realtime        stream at the link bit rate (with --tcp; default: as fast as possible)
   --rate-x K        stream at K times the link bit rate (with --tcp)
   --bit-rate BPS    link bit rate, 0.25e6 .. 2e6 (default 1e6)
@@ -63,6 +64,7 @@ struct Options {
   std::optional<double> duration_s, bit_rate_bps;
   std::optional<std::uint64_t> seed;
   double ber = 0.0;
+  double drop = 0.0;
   double rate_x = 0.0;  // 0: as fast as possible
   bool second_pass = false;
   bool quiet = false;
@@ -167,7 +169,8 @@ int parse_options(int argc, char** argv, Options& o, bool& help) {
       const auto p = v ? parse_int(*v) : std::nullopt;
       if (!p || *p < 0) return usage_error(kCmd, "--seed needs a whole number >= 0");
       o.seed = static_cast<std::uint64_t>(*p);
-    } else if (a == "--duration" || a == "--ber" || a == "--rate-x" || a == "--bit-rate") {
+    } else if (a == "--duration" || a == "--ber" || a == "--drop" || a == "--rate-x" ||
+               a == "--bit-rate") {
       const auto v = args.value();
       const auto d = v ? parse_double(*v) : std::nullopt;
       if (!d) return usage_error(kCmd, a + " needs a number");
@@ -177,6 +180,9 @@ int parse_options(int argc, char** argv, Options& o, bool& help) {
       } else if (a == "--ber") {
         if (*d < 0 || *d > 0.5) return usage_error(kCmd, "--ber must be in [0, 0.5]");
         o.ber = *d;
+      } else if (a == "--drop") {
+        if (*d < 0 || *d > 0.5) return usage_error(kCmd, "--drop must be in [0, 0.5]");
+        o.drop = *d;
       } else if (a == "--rate-x") {
         if (*d <= 0) return usage_error(kCmd, "--rate-x must be > 0");
         o.rate_x = *d;
@@ -228,10 +234,11 @@ int cmd_emulate(int argc, char** argv) {
         static_cast<std::int64_t>(cfg.pass_interval_s * (cfg.pass_number - 1) * 1e9);
     emulator::PassEmulator emu(cfg);
     std::optional<emulator::FaultInjector> faults;
-    if (o.ber > 0) {
+    if (o.ber > 0 || o.drop > 0) {
       emulator::FaultConfig fc;
       fc.seed = cfg.seed ^ 0x5eedfa17ull;
       fc.bit_error_rate = o.ber;
+      fc.drop_probability = o.drop;
       faults.emplace(fc);
     }
     char pass_id[64];

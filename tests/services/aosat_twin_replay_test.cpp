@@ -8,6 +8,7 @@
 #include <catch2/catch.hpp>
 #include <cmath>
 #include <cstdlib>
+#include <fstream>
 #include <string>
 
 #include "aosat/products/experiments.hpp"
@@ -35,10 +36,12 @@ struct Scratch {
 };
 
 // A 60 s pass with its penetrometer experiment: emulated, ingested; reconstructed if asked.
-std::uint16_t make_pass(const Scratch& d, bool reconstruct) {
-  REQUIRE(
-      run({kAosat, "emulate", "--out", d / "pass.cadu", "--duration", "60", "--seed", "5"}, d.path)
-          .exit_code == 0);
+std::uint16_t make_pass(const Scratch& d, bool reconstruct,
+                        const std::vector<std::string>& emulate_extra = {}) {
+  std::vector<std::string> em = {kAosat,       "emulate", "--out",  d / "pass.cadu",
+                                 "--duration", "60",      "--seed", "5"};
+  em.insert(em.end(), emulate_extra.begin(), emulate_extra.end());
+  REQUIRE(run(em, d.path).exit_code == 0);
   REQUIRE(run({kAosat, "ingest", d / "pass.cadu", "--out", d / "pass.h5"}, d.path).exit_code == 0);
   if (reconstruct) REQUIRE(run({kAosat, "reconstruct", d / "pass.h5"}, d.path).exit_code == 0);
   const auto ex = products::read_experiments(d / "pass.h5");
@@ -53,6 +56,58 @@ std::vector<std::string> replay_args(const Scratch& d, const std::string& id) {
           d / "pass.h5",   "--experiment", id,
           "--bed-library", d / "beds",     "--region-half-width",
           "0.02",          "--threads",    "1"};
+}
+
+// The twin's plate against the telemetry's, sample by sample (see the comment inside).
+// Samples within one drive knot (0.1 s) after a telemetry gap are left out of the worst case:
+// there the telemetry's own x(t) may jump (a clock jump the time correlation places between two
+// TIMECORR points shows as a 0.5 s gap across which the plate "stood still"), which knots every
+// 0.1 s cannot follow; the mean lag still covers them.
+void check_plate_in_step(const products::MatchedSeries& ext, std::size_t rows) {
+  auto just_after_gap = [&](std::int64_t t) {
+    for (std::size_t g = 0; g + 1 < ext.telemetry_gaps_tai_ns.size(); g += 2)
+      if (t >= ext.telemetry_gaps_tai_ns[g + 1] &&
+          t < ext.telemetry_gaps_tai_ns[g + 1] + 100'000'000)
+        return true;
+    return false;
+  };
+  // The twin's plate is where the telemetry says it is at the same TAI. During the steady part of
+  // the stroke the mean lag between the two, (observed - twin) / speed, is a clock error: within
+  // one PEN sample (10 ms). At every sample the difference stays within that lag, the knots'
+  // rounding of the stroke's start and stop (speed x 0.1 s / 8, configs/replay.toml) and the
+  // position noise (4.5 sigma over ~5,000 samples).
+  double x_min = 1e9, x_max = -1e9;
+  for (double x : ext.observed) {
+    x_min = std::min(x_min, x);
+    x_max = std::max(x_max, x);
+  }
+  double speed = 0;
+  for (std::size_t i = 100; i < ext.observed.size(); i += 100)
+    speed = std::max(speed, std::abs(ext.observed[i] - ext.observed[i - 100]) /
+                                (double(ext.t_tai_ns[i] - ext.t_tai_ns[i - 100]) * 1e-9));
+  REQUIRE(speed > 0);
+  double lag_sum = 0, worst = 0;
+  std::size_t steady = 0, compared = 0;
+  for (std::size_t i = 0; i < ext.observed.size(); ++i) {
+    if (!std::isfinite(ext.twin[i])) continue;
+    const double diff = ext.observed[i] - ext.twin[i];
+    if (!just_after_gap(ext.t_tai_ns[i])) worst = std::max(worst, std::abs(diff));
+    ++compared;
+    const double x = ext.observed[i];
+    if (x > x_min + 0.1 * (x_max - x_min) && x < x_max - 0.1 * (x_max - x_min)) {
+      lag_sum += diff / speed;
+      ++steady;
+    }
+  }
+  REQUIRE(steady > 100);
+  const double lag_s = lag_sum / double(steady);
+  const double allowed = speed * 0.010 + speed * 0.1 / 8 + 4.5 * ext.observed_sigma[0];
+  INFO("plate speed " << speed << " m/s; mean lag " << lag_s * 1e3 << " ms over " << steady
+                      << " steady samples; worst |twin - telemetry| " << worst << " m of "
+                      << allowed << " allowed, over " << compared << " samples");
+  CHECK(std::abs(lag_s) <= 0.010);
+  CHECK(compared > rows * 9 / 10);
+  CHECK(worst <= allowed);
 }
 
 }  // namespace
@@ -116,43 +171,7 @@ TEST_CASE("twin replay: matched product on the PEN clock, plate in step with the
   CHECK(force.t_tai_ns == rows);
   CHECK(ext.t_tai_ns == rows);
 
-  // The twin's plate is where the telemetry says it is at the same TAI. During the steady part of
-  // the stroke the mean lag between the two, (observed - twin) / speed, is a clock error: within
-  // one PEN sample (10 ms). At every sample the difference stays within that lag, the knots'
-  // rounding of the stroke's start and stop (speed x 0.1 s / 8, configs/replay.toml) and the
-  // position noise (4.5 sigma over ~5,000 samples).
-  double x_min = 1e9, x_max = -1e9;
-  for (double x : ext.observed) {
-    x_min = std::min(x_min, x);
-    x_max = std::max(x_max, x);
-  }
-  double speed = 0;
-  for (std::size_t i = 100; i < ext.observed.size(); i += 100)
-    speed = std::max(speed, std::abs(ext.observed[i] - ext.observed[i - 100]) /
-                                (double(ext.t_tai_ns[i] - ext.t_tai_ns[i - 100]) * 1e-9));
-  REQUIRE(speed > 0);
-  double lag_sum = 0, worst = 0;
-  std::size_t steady = 0, compared = 0;
-  for (std::size_t i = 0; i < ext.observed.size(); ++i) {
-    if (!std::isfinite(ext.twin[i])) continue;
-    const double diff = ext.observed[i] - ext.twin[i];
-    worst = std::max(worst, std::abs(diff));
-    ++compared;
-    const double x = ext.observed[i];
-    if (x > x_min + 0.1 * (x_max - x_min) && x < x_max - 0.1 * (x_max - x_min)) {
-      lag_sum += diff / speed;
-      ++steady;
-    }
-  }
-  REQUIRE(steady > 100);
-  const double lag_s = lag_sum / double(steady);
-  const double allowed = speed * 0.010 + speed * 0.1 / 8 + 4.5 * ext.observed_sigma[0];
-  INFO("plate speed " << speed << " m/s; mean lag " << lag_s * 1e3 << " ms over " << steady
-                      << " steady samples; worst |twin - telemetry| " << worst << " m of "
-                      << allowed << " allowed, over " << compared << " samples");
-  CHECK(std::abs(lag_s) <= 0.010);
-  CHECK(compared > rows.size() * 9 / 10);
-  CHECK(worst <= allowed);
+  check_plate_in_step(ext, rows.size());
 
   // The plate force: exactly 0 while the plate is clear of the bed, compression once in it.
   CHECK(force.twin.front() == 0.0);
@@ -191,4 +210,44 @@ TEST_CASE("twin replay: matched product on the PEN clock, plate in step with the
   CHECK(bad.err.find("was made for the region") != std::string::npos);
   CHECK(products::list_twin_runs(d / "pass.h5").size() == 2);
   CHECK(products::read_twin_run(d / "pass.h5", id).series[0].twin == force.twin);
+}
+
+TEST_CASE("twin replay across a clock jump and lost packets: gaps marked, none filled, in step",
+          "[services][twin_replay]") {
+  if (std::getenv("AOSAT_UNDER_SANITIZER")) {
+    WARN("skipped under sanitizers (deploy/run_tests.sh runs it in the normal build)");
+    return;
+  }
+  Scratch d("twin-replay-gaps");
+  // The SCLK jumps by 0.5 s while the plate is in the bed (recording time -80 s of the pass), and
+  // one CADU in 40 is lost on the link: PEN packets go missing, played-back data arrive out of
+  // order as always.
+  {
+    std::ofstream cfg(d / "emulator.toml");
+    cfg << "[pass]\nclock_jump = true\nclock_jump_at_s = -80.0\n";
+  }
+  const std::uint16_t id = make_pass(d, true, {"--config", d / "emulator.toml", "--drop", "0.025"});
+  const auto r = run(replay_args(d, std::to_string(id)), d.path);
+  INFO(r.out << r.err);
+  REQUIRE(r.exit_code == 0);
+  const products::TwinRun tr = products::read_twin_run(d / "pass.h5", id);
+  const products::MatchedSeries& force = tr.series.at(0);
+  const products::MatchedSeries& ext = tr.series.at(1);
+  // the lost packets are marked as spans, and nothing is stored inside them
+  REQUIRE(force.telemetry_gaps_tai_ns.size() >= 2);
+  CHECK(force.telemetry_gaps_tai_ns.size() % 2 == 0);
+  CHECK(ext.telemetry_gaps_tai_ns == force.telemetry_gaps_tai_ns);
+  for (std::size_t g = 0; g + 1 < force.telemetry_gaps_tai_ns.size(); g += 2) {
+    const std::int64_t a = force.telemetry_gaps_tai_ns[g], b = force.telemetry_gaps_tai_ns[g + 1];
+    CHECK(b - a > 15'000'000);  // longer than 1.5 PEN periods
+    for (auto t : force.t_tai_ns) CHECK_FALSE((t > a && t < b));
+  }
+  // the series hold exactly the PEN rows that arrived
+  const auto ex = products::read_experiments(d / "pass.h5").at(0);
+  const auto pen = products::read_table(d / "pass.h5", "/telemetry/PEN", {"position_mm"});
+  std::vector<std::int64_t> rows;
+  for (auto t : pen.t_tai_ns)
+    if (t >= ex.start_tai_ns && t <= ex.stop_tai_ns) rows.push_back(t);
+  CHECK(force.t_tai_ns == rows);
+  check_plate_in_step(ext, rows.size());
 }

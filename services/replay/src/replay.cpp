@@ -555,6 +555,24 @@ ReplayReport replay_experiment(const ReplayOptions& o, std::ostream& log) {
     extension.observed.push_back(x_obs[i] * 1e-3);
     extension.observed_sigma.push_back(cfg.pen_position_sigma_m);
   }
+  // Spans without PEN rows (lost packets): more than 1.5 nominal periods (the median spacing)
+  // between two rows. Marked, never filled.
+  {
+    std::vector<std::int64_t> dts;
+    for (std::size_t i = 1; i < force.t_tai_ns.size(); ++i)
+      dts.push_back(force.t_tai_ns[i] - force.t_tai_ns[i - 1]);
+    if (!dts.empty()) {
+      std::vector<std::int64_t> sorted = dts;
+      std::nth_element(sorted.begin(), sorted.begin() + long(sorted.size() / 2), sorted.end());
+      const std::int64_t period = sorted[sorted.size() / 2];
+      for (std::size_t i = 0; i < dts.size(); ++i)
+        if (dts[i] > period + period / 2) {
+          force.telemetry_gaps_tai_ns.push_back(force.t_tai_ns[i]);
+          force.telemetry_gaps_tai_ns.push_back(force.t_tai_ns[i + 1]);
+        }
+    }
+    extension.telemetry_gaps_tai_ns = force.telemetry_gaps_tai_ns;
+  }
   force.twin.resize(force.t_tai_ns.size());
   extension.twin.resize(force.t_tai_ns.size());
   std::vector<double> f_sd(force.twin.size()), x_sd(force.twin.size());

@@ -29,6 +29,10 @@ struct MatchedSeries {
   std::vector<double> observed_sigma;      // its 1-sigma uncertainty (sensor noise)
   std::vector<double> twin;                // the twin at the same time (ensemble mean)
   std::vector<double> twin_scatter;        // ensemble standard deviation; empty: one run
+  // Spans (start, stop TAI ns, pairs flattened) in which the telemetry has no sample although the
+  // stream was running: lost packets, a stream gap. No entry of the arrays above is invented
+  // for them; the twin was driven across them by the commands alone.
+  std::vector<std::int64_t> telemetry_gaps_tai_ns;
 };
 
 // Residual statistics of one series, over the entries where observed and twin both exist:
