@@ -136,7 +136,9 @@ BedResult bed_for(const BedRequest& r, std::ostream* log) {
   crit.hold_s = 2.0;
   crit.check_every_s = 0.5;
   crit.max_creep_factor = 1e-2;  // a stable packing is all a replay's bed needs
+  const auto steps0 = std::chrono::steady_clock::now();
   const twin::SettleReport settle = twin::settle_bed(engine, r.box_lo, r.box_hi, crit);
+  out.engine_s += std::chrono::duration<double>(std::chrono::steady_clock::now() - steps0).count();
   if (log)
     *log << "  bed: " << (settle.settled ? "settled after " : "NOT settled within ")
          << (settle.settled ? settle.settled_at_s : r.preset.settle_s) << " s (mean speed "
@@ -155,7 +157,9 @@ BedResult bed_for(const BedRequest& r, std::ostream* log) {
   }
   if (kept.size() == 0) throw ReplayError("bed " + out.key + ": no grain below the bed height");
   twin::Engine relaxed = twin::build_engine(sc, kept);
+  const auto relax0 = std::chrono::steady_clock::now();
   relaxed.step(std::uint64_t(std::ceil(kRelaxS / relaxed.dt_s())));
+  out.engine_s += std::chrono::duration<double>(std::chrono::steady_clock::now() - relax0).count();
   const std::string file = out.key + ".ckpt";
   out.checkpoint = r.library / file;
   const std::string text = scene_text(physical);

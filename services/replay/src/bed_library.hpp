@@ -29,6 +29,7 @@ struct BedResult {
   std::string key;
   bool made = false;
   std::uint64_t grains = 0;
+  double engine_s = 0.0;  // wall time inside the engine's steps (settling, relaxing)
 };
 
 // The key of a request: spin rate to 0.01 rpm, bed height to 1 mm, region, preset, the scene's

@@ -43,6 +43,13 @@ std::string num(double v) {
   return s;
 }
 
+// For text people read (descriptions): 6 significant digits.
+std::string short_num(double v) {
+  std::ostringstream os;
+  os << std::setprecision(6) << v;
+  return os.str();
+}
+
 std::string array(const std::vector<double>& v) {
   std::string s = "[";
   for (std::size_t i = 0; i < v.size(); ++i) s += (i ? ", " : "") + num(v[i]);
@@ -361,6 +368,7 @@ ReplayReport replay_experiment(const ReplayOptions& o, std::ostream& log) {
   ReplayReport report;
   report.time_scale = time_scale;
   std::vector<RunTrace> traces;
+  double bed_engine_s = 0;  // settling a bed the library did not have: engine time too
   std::string scene_text_first;
   std::vector<double> bed_times_tau;  // laser profile times inside the experiment
   std::vector<std::int64_t> bed_times_ns;
@@ -394,6 +402,7 @@ ReplayReport replay_experiment(const ReplayOptions& o, std::ostream& log) {
   for (int member = 0; member < ensemble; ++member) {
     bed_req.seed = o.seed + std::uint64_t(member);
     const BedResult bed = bed_for(bed_req, o.quiet ? nullptr : &log);
+    bed_engine_s += bed.engine_s;
     if (member == 0) {
       report.bed_checkpoint = bed.checkpoint;
       report.bed_made = bed.made;
@@ -483,9 +492,9 @@ ReplayReport replay_experiment(const ReplayOptions& o, std::ostream& log) {
   run.start_tai_ns = start;
   run.stop_tai_ns = stop;
   run.preset = preset.name;
-  run.preset_description = preset.describe() + "  time scale " + num(time_scale) +
-                           " (inertial number " + num(inertial_number) + "), stepped from " +
-                           num(t0_s) + " s after the start";
+  run.preset_description = preset.describe() + "  time scale " + short_num(time_scale) +
+                           " (inertial number " + short_num(inertial_number) + "), stepped from " +
+                           short_num(t0_s) + " s after the start; k_n " + short_num(k_n) + " N/m";
   run.scene_toml = scene_text_first;
   run.software_version = o.software_version;
   run.ensemble_size = ensemble;
@@ -542,7 +551,7 @@ ReplayReport replay_experiment(const ReplayOptions& o, std::ostream& log) {
   extension.description =
       "penetrometer rod extension from home (the twin's plate follows the "
       "measured position, smoothed over " +
-      num(cfg.drive_step_s) + " s)";
+      short_num(cfg.drive_step_s) + " s)";
   extension.source = "/telemetry/PEN field position_mm";
   const auto& f_obs = pen.column("force_n").values;
   const auto& x_obs = pen.column("position_mm").values;
@@ -598,7 +607,7 @@ ReplayReport replay_experiment(const ReplayOptions& o, std::ostream& log) {
   bed.description =
       "bed surface height z_B: laser profiles (/reconstruct) against the twin's "
       "bed surface (median over " +
-      num(cfg.surface_cell_m) + " m cells of the highest grain top)";
+      short_num(cfg.surface_cell_m) + " m cells of the highest grain top)";
   bed.source = "/reconstruct/cam*/bed_height_z_B";
   bed.t_tai_ns = bed_times_ns;
   bed.observed = bed_observed;
@@ -616,7 +625,7 @@ ReplayReport replay_experiment(const ReplayOptions& o, std::ostream& log) {
   run.series = {force, extension};
   if (!bed.t_tai_ns.empty()) run.series.push_back(bed);
 
-  double engine_s = 0;
+  double engine_s = bed_engine_s;
   for (const auto& tr : traces) engine_s += tr.engine_s;
   run.engine_wall_time_s = engine_s;
   run.wall_time_s = seconds_since(wall0);

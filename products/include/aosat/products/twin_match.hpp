@@ -59,7 +59,7 @@ struct TwinRun {
   std::string scene_toml;            // the scene text the twin ran
   std::string software_version;
   double wall_time_s = 0.0;          // whole replay
-  double engine_wall_time_s = 0.0;   // of which inside the engine's step()
+  double engine_wall_time_s = 0.0;   // of which inside the engine's steps (bed settling included)
   std::uint64_t grains = 0, steps = 0;
   double dt_s = 0.0;
   int ensemble_size = 1;             // replays on different beds behind twin / twin_scatter
