@@ -1,31 +1,31 @@
-#!/ usr / bin / env bash
-#Twin vs LAMMPS on the peer scene(../ shared / bench / lammps / README.md), side by side in one run:
-#particle - steps per second(grains x steps / loop time, set - up excluded) for bed20k and
-#dense100k, hooke and hertz, uniform field and rotating frame, 1 and 2 cores, and then the same
-#on a jammed bed settled once by the twin and kept(in BUILD / bench_cache, reused by later runs).
-#Memory per grain = peak RSS / grains of the 1 - core runs.The twin runs at its own Verlet skin
-#(EngineDef::skin_over_min_radius, 0.3 r_min) and again at LAMMPS 's (in.chamber' s `skin`, \
-  0.5 mm):
-#the "LAMMPS skin" columns compare the two codes at equal skin.LAMMPS's rotating-frame rows
-#apply the centrifugal and Coriolis forces with `fix addforce` and atom - style variables
-#(force_rotframe.lmp), evaluated every step; the twin has them built into its kick.
-#Usage : bench / run_twin_bench.sh[BUILD_DIR](needs `apt - get install lammps`; not a project
-#dependency).Writes OUT(default bench / results / twin_vs_lammps.txt).Step counts : STEPS20K,
-#STEPS100K; REPEAT(best of); SCENES, MODELS, FORCES pick rows; JAMMED = 0 skips the jammed - bed
-#rows; SETTLE_STEPS for its preparation; EQSKIN = 0 skips the equal - skin runs.
-set - euo pipefail ROOT = $(cd "$(dirname " $0 ")/.." && pwd) BUILD = ${1 : -$ROOT / build} PEER =
-${PEER : -$ROOT /../ shared / bench / lammps} STEPS20K = ${STEPS20K : -1000} STEPS100K =
-${STEPS100K : -200} REPEAT = ${REPEAT : -2} #best of REPEAT runs(the machine is shared and noisy)
-    OUT = ${OUT : -$ROOT / bench / results / twin_vs_lammps.txt} MODELS =
-${MODELS : -hooke hertz} FORCES = ${FORCES : -gravity rotframe} EQSKIN =
-${EQSKIN : -1} BENCH = $BUILD / bench / twin / twin_bench command - v lmp > / dev / null || {
-  echo "lmp not found: apt-get install lammps" > &2;
-  exit 1;
-}
-[-x "$BENCH"] || {
-  echo "$BENCH not built: cmake --build $BUILD --target twin_bench" > &2;
-  exit 1;
-}
+#!/usr/bin/env bash
+# Twin vs LAMMPS on the peer scene (../shared/bench/lammps/README.md), side by side in one run:
+# particle-steps per second (grains x steps / loop time, set-up excluded) for bed20k and
+# dense100k, hooke and hertz, uniform field and rotating frame, 1 and 2 cores, and then the same
+# on a jammed bed settled once by the twin and kept (in BUILD/bench_cache, reused by later runs).
+# Memory per grain = peak RSS / grains of the 1-core runs. The twin runs at its own Verlet skin
+# (EngineDef::skin_over_min_radius, 0.3 r_min) and again at LAMMPS's (in.chamber's `skin`, 0.5 mm):
+# the "LAMMPS skin" columns compare the two codes at equal skin. LAMMPS's rotating-frame rows
+# apply the centrifugal and Coriolis forces with `fix addforce` and atom-style variables
+# (force_rotframe.lmp), evaluated every step; the twin has them built into its kick.
+# Usage: bench/run_twin_bench.sh [BUILD_DIR]   (needs `apt-get install lammps`; not a project
+# dependency). Writes OUT (default bench/results/twin_vs_lammps.txt). Step counts: STEPS20K,
+# STEPS100K; REPEAT (best of); SCENES, MODELS, FORCES pick rows; JAMMED=0 skips the jammed-bed
+# rows; SETTLE_STEPS for its preparation; EQSKIN=0 skips the equal-skin runs.
+set -euo pipefail
+ROOT=$(cd "$(dirname "$0")/.." && pwd)
+BUILD=${1:-$ROOT/build}
+PEER=${PEER:-$ROOT/../shared/bench/lammps}
+STEPS20K=${STEPS20K:-1000}
+STEPS100K=${STEPS100K:-200}
+REPEAT=${REPEAT:-2}  # best of REPEAT runs (the machine is shared and noisy)
+OUT=${OUT:-$ROOT/bench/results/twin_vs_lammps.txt}
+MODELS=${MODELS:-hooke hertz}
+FORCES=${FORCES:-gravity rotframe}
+EQSKIN=${EQSKIN:-1}
+BENCH=$BUILD/bench/twin/twin_bench
+command -v lmp > /dev/null || { echo "lmp not found: apt-get install lammps" >&2; exit 1; }
+[ -x "$BENCH" ] || { echo "$BENCH not built: cmake --build $BUILD --target twin_bench" >&2; exit 1; }
 WORK=$(mktemp -d)
 trap 'rm -rf "$WORK"' EXIT
 cp -r "$PEER"/* "$WORK"/
@@ -74,35 +74,24 @@ twin_run() {  # threads data model force steps [skin_m]
   echo "$line" | sed -E 's/.*psteps_per_s=([^ ]+).*rss_kib=([^ ]+).*skin_m=([^ ]+).*/\1 \2 \3/'
 }
 
-#Two 1 - thread twin runs of the same row at once, one pinned to each core; prints their summed
-#rate.Divided by the 1 - thread rate it is what this machine gives two independent copies of the
-#work(caches, memory and whatever else the host runs beside them) : the reference for the
-# 2 - thread speed - up, measured in the same spell as the runs it is compared with.
-twin_pair_run() {
-# data model force steps
+# Two 1-thread twin runs of the same row at once, one pinned to each core; prints their summed
+# rate. Divided by the 1-thread rate it is what this machine gives two independent copies of the
+# work (caches, memory and whatever else the host runs beside them): the reference for the
+# 2-thread speed-up, measured in the same spell as the runs it is compared with.
+twin_pair_run() {  # data model force steps
   local data=$1 model=$2 force=$3 steps=$4 a b
   local args=(--data "$WORK/data/$data.data" --model "$model" --force "$force" --steps "$steps" --threads 1)
   OMP_NUM_THREADS=1 taskset -c 0 "$BENCH" "${args[@]}" | grep '^RESULT' > "$WORK/pair0.txt" &
   a=$(OMP_NUM_THREADS=1 taskset -c 1 "$BENCH" "${args[@]}" | grep '^RESULT') || a=""
-  wait || {
-    echo 0;
-    return;
-  }
-  b = $(cat "$WORK/pair0.txt")[-n "$a"] && [-n "$b"] || {
-    echo 0;
-    return;
-  }
-  awk - v a = "$a" - v b = "$b" 'BEGIN{ sub(/.*psteps_per_s=/, "", a); sub(/ .*/, "", a); sub(
-                  /.*psteps_per_s = /, "", b);
-  sub(/.*/, "", b);
-  print a + b
-}
-'
+  wait || { echo 0; return; }
+  b=$(cat "$WORK/pair0.txt")
+  [ -n "$a" ] && [ -n "$b" ] || { echo 0; return; }
+  awk -v a="$a" -v b="$b" 'BEGIN{ sub(/.*psteps_per_s=/, "", a); sub(/ .*/, "", a);
+    sub(/.*psteps_per_s=/, "", b); sub(/ .*/, "", b); print a + b }'
 }
 
-skins = "" max() {
-  awk - v a = "$1" - v b = "$2" 'BEGIN{print (b > a) ? b : a}';
-}
+skins=""
+max() { awk -v a="$1" -v b="$2" 'BEGIN{print (b > a) ? b : a}'; }
 
 {
   echo "# twin vs LAMMPS ($(lmp -h 2> /dev/null | grep -m1 -o 'LAMMPS ([^)]*)' || echo LAMMPS)), peer scene ../shared/bench/lammps"
@@ -125,78 +114,42 @@ skins = "" max() {
     "" "" "" "" "" "" "" "" "" "" "" "twin at LAMMPS skin ($LSKIN m)"
 } > "$OUT.tmp"
 
-for data in $SCENES;
-do steps = $STEPS20K n = 20000 if["$data" = dense100k];
-then steps = $STEPS100K;
-n = 100000; fi
-  for model in $MODELS;
-do
-    for
-      force in $FORCES;
-do
-#Best of REPEAT, the two codes interleaved run by run so that both see the same spells of
-#load on this shared machine.
+for data in $SCENES; do
+  steps=$STEPS20K
+  n=20000
+  if [ "$data" = dense100k ]; then steps=$STEPS100K; n=100000; fi
+  for model in $MODELS; do
+    for force in $FORCES; do
+      # Best of REPEAT, the two codes interleaved run by run so that both see the same spells of
+      # load on this shared machine.
       l1=0 l2=0 t1=0 t2=0 tp=0 lrss=0 trss=0 e1=0 e2=0
-      for _ in $(seq "$REPEAT");
-do
-  read -r r rss < <(lmp_run 1 "$data" "$model" "$force" "$steps");
-l1 = $(max
-       "$l1"
-       "$r");
-lrss=$rss
-        read -r r _ < <(lmp_run 2 "$data" "$model" "$force" "$steps");
-l2=$(max "$l2" "$r")
-        read -r r rss tskin < <(twin_run 1 "$data" "$model" "$force" "$steps");
-t1 = $(max
-       "$t1"
-       "$r");
-trss=$rss
-        read -r r _ _ < <(twin_run 2 "$data" "$model" "$force" "$steps");
-t2 = $(max
-       "$t2"
-       "$r") tp =
-    $(max
-      "$tp"
-      "$(twin_pair_run " $data " " $model " " $force " " $steps ")") if["$EQSKIN" != 0];
-then
-          read -r r _ _ < <(twin_run 1 "$data" "$model" "$force" "$steps" "$LSKIN");
-e1=$(max "$e1" "$r")
-          read -r r _ _ < <(twin_run 2 "$data" "$model" "$force" "$steps" "$LSKIN");
-e2 = $(max
-       "$e2"
-       "$r") fi done skins = "$skins $data:$tskin" field = $force["$force" = gravity]&& field =
-    uniform awk - v s = "$data" - v m =
-                            "$model" - v f =
-                                "$field" - v l1 =
-                                    "$l1" - v l2 =
-                                        "$l2" - v t1 =
-                                            "$t1" - v t2 =
-                                                "$t2" - v tp =
-                                                    "$tp" - v lr =
-                                                        "$lrss" - v tr =
-                                                            "$trss" - v n =
-                                                                "$n" - v e1 =
-                                                                    "$e1" - v e2 =
-                                                                        "$e2" 'BEGIN{ r1 =
-                                                                            (l1 > 0) ? t1 / l1 : 0;
-r2 = (l2 > 0) ? t2 / l2 : 0;
-sp = (t1 > 0) ? t2 / t1 : 0;
-ls = (l1 > 0) ? l2 / l1 : 0;
-ms = (t1 > 0) ? tp / t1 : 0;
-q1 = (l1 > 0) ? e1 / l1 : 0;
-q2 = (l2 > 0) ? e2 / l2 : 0;
-printf
-    "%-10s %-6s %-8s | %9.3e %9.3e %6.2f | %9.3e %9.3e %6.2f | %7.2f %7.2f %7.2f | %8.0f %8.0f | "
-    "%9.3e %6.2f %9.3e %6.2f\n",
-    s, m, f, l1, t1, r1, l2, t2, r2, sp, ls, ms, lr * 1024 / n, tr * 1024 / n, e1, q1, e2, q2
-}
-' | tee -a "$OUT.tmp" done done done echo
-        "# twin's own skin (skin_m of its runs, 0.3 r_min):$(echo " $skins
-        " | tr ' ' '\n' | sort -u | tr '\n' ' ')" >>
-        "$OUT.tmp"["$EQSKIN" = 0] &&
-    echo "# EQSKIN=0: no runs at LAMMPS's skin (those columns are 0)" >>
-        "$OUT.tmp" echo "# load average at end: $(cut -d' ' -f1-3 /proc/loadavg)" >>
-        "$OUT.tmp"[-f "$CACHE/jammed20k.txt"] &&
-    sed 's/^/# jammed bed preparation: /' "$CACHE/jammed20k.txt" >> "$OUT.tmp" mv
-                                                                    "$OUT.tmp"
-                                                                    "$OUT" cat "$OUT"
+      for _ in $(seq "$REPEAT"); do
+        read -r r rss < <(lmp_run 1 "$data" "$model" "$force" "$steps"); l1=$(max "$l1" "$r"); lrss=$rss
+        read -r r _ < <(lmp_run 2 "$data" "$model" "$force" "$steps"); l2=$(max "$l2" "$r")
+        read -r r rss tskin < <(twin_run 1 "$data" "$model" "$force" "$steps"); t1=$(max "$t1" "$r"); trss=$rss
+        read -r r _ _ < <(twin_run 2 "$data" "$model" "$force" "$steps"); t2=$(max "$t2" "$r")
+        tp=$(max "$tp" "$(twin_pair_run "$data" "$model" "$force" "$steps")")
+        if [ "$EQSKIN" != 0 ]; then
+          read -r r _ _ < <(twin_run 1 "$data" "$model" "$force" "$steps" "$LSKIN"); e1=$(max "$e1" "$r")
+          read -r r _ _ < <(twin_run 2 "$data" "$model" "$force" "$steps" "$LSKIN"); e2=$(max "$e2" "$r")
+        fi
+      done
+      skins="$skins $data:$tskin"
+      field=$force
+      [ "$force" = gravity ] && field=uniform
+      awk -v s="$data" -v m="$model" -v f="$field" -v l1="$l1" -v l2="$l2" -v t1="$t1" -v t2="$t2" \
+          -v tp="$tp" -v lr="$lrss" -v tr="$trss" -v n="$n" -v e1="$e1" -v e2="$e2" 'BEGIN{
+        r1 = (l1 > 0) ? t1 / l1 : 0; r2 = (l2 > 0) ? t2 / l2 : 0; sp = (t1 > 0) ? t2 / t1 : 0;
+        ls = (l1 > 0) ? l2 / l1 : 0; ms = (t1 > 0) ? tp / t1 : 0;
+        q1 = (l1 > 0) ? e1 / l1 : 0; q2 = (l2 > 0) ? e2 / l2 : 0;
+        printf "%-10s %-6s %-8s | %9.3e %9.3e %6.2f | %9.3e %9.3e %6.2f | %7.2f %7.2f %7.2f | %8.0f %8.0f | %9.3e %6.2f %9.3e %6.2f\n",
+          s, m, f, l1, t1, r1, l2, t2, r2, sp, ls, ms, lr * 1024 / n, tr * 1024 / n, e1, q1, e2, q2 }' | tee -a "$OUT.tmp"
+    done
+  done
+done
+echo "# twin's own skin (skin_m of its runs, 0.3 r_min):$(echo "$skins" | tr ' ' '\n' | sort -u | tr '\n' ' ')" >> "$OUT.tmp"
+[ "$EQSKIN" = 0 ] && echo "# EQSKIN=0: no runs at LAMMPS's skin (those columns are 0)" >> "$OUT.tmp"
+echo "# load average at end: $(cut -d' ' -f1-3 /proc/loadavg)" >> "$OUT.tmp"
+[ -f "$CACHE/jammed20k.txt" ] && sed 's/^/# jammed bed preparation: /' "$CACHE/jammed20k.txt" >> "$OUT.tmp"
+mv "$OUT.tmp" "$OUT"
+cat "$OUT"

@@ -156,6 +156,8 @@ TEST_CASE("twin replay: matched product on the PEN clock, plate in step with the
   CHECK(run1.start_tai_ns == ex.start_tai_ns);
   CHECK(run1.stop_tai_ns == ex.stop_tai_ns);
   CHECK(run1.scene_toml.find("[penetrometer]") != std::string::npos);
+  // the whole reconstructed omega_BN_B goes to the twin, not just the rate about +X
+  CHECK(run1.scene_toml.find("omega_y_rad_s = [") != std::string::npos);
   CHECK(run1.material_parameters.at("mu_s") == 0.6);
   REQUIRE(run1.series.size() >= 2);
   const products::MatchedSeries& force = run1.series[0];

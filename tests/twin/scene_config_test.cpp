@@ -117,6 +117,31 @@ coriolis = false
   for (double r : g.radius_m) CHECK(2 * r >= 0.004 - 1e-15);  // 2 mm kept minimum, x2 coarse
 }
 
+TEST_CASE("scene: a spin series of whole omega vectors reaches the engine exactly") {
+  const Scene s = parse_scene(kMinimal +
+                                  "[spin.series]\nt_s = [0.0, 2.0]\n"
+                                  "omega_x_rad_s = [0.026, 0.052]\n"
+                                  "omega_y_rad_s = [1e-4, -2e-4]\n"
+                                  "omega_z_rad_s = [0.0, 3e-5]\n",
+                              "s.toml");
+  REQUIRE(s.engine.spin.t_s.size() == 2);
+  CHECK(s.engine.spin.omega_BN_B_rad_s[0] == Eigen::Vector3d(0.026, 1e-4, 0.0));
+  CHECK(s.engine.spin.omega_BN_B_rad_s[1] == Eigen::Vector3d(0.052, -2e-4, 3e-5));
+  // piecewise linear between the samples, omega_dot the slope
+  const auto mid = s.engine.spin.at(1.0);
+  CHECK(mid.omega_BN_B_rad_s.y() == Approx(-0.5e-4).epsilon(1e-12));
+  CHECK(mid.omega_dot_BN_B_rad_s2.x() == Approx(0.013).epsilon(1e-12));
+  CHECK_THAT(error_of(kMinimal + "[spin.series]\nt_s = [0.0, 1.0]\nrpm = [1.0, 1.0]\n"
+                                 "omega_x_rad_s = [0.1, 0.1]\n"),
+             Catch::Contains("spin.series.rpm") && Catch::Contains("either rpm or omega"));
+  CHECK_THAT(error_of(kMinimal + "[spin.series]\nt_s = [0.0, 1.0]\nomega_x_rad_s = [0.1, 0.1]\n"
+                                 "omega_y_rad_s = [0.0, 0.0]\n"),
+             Catch::Contains("spin.series.omega_z_rad_s") && Catch::Contains("all three"));
+  CHECK_THAT(error_of(kMinimal + "[spin.series]\nt_s = [0.0, 1.0]\nomega_x_rad_s = [0.1]\n"
+                                 "omega_y_rad_s = [0.0, 0.0]\nomega_z_rad_s = [0.0, 0.0]\n"),
+             Catch::Contains("spin.series.omega_x_rad_s") && Catch::Contains("one value per"));
+}
+
 TEST_CASE("scene: unknown keys and bad values name file, line and key") {
   CHECK_THAT(error_of(kMinimal + "\n[spin]\nrpm = 1.0\nrmp = 2.0\n"),
              Catch::Contains("s.toml:12") && Catch::Contains("spin.rmp") &&

@@ -1,5 +1,6 @@
 #include "aosat/twin/scene_config.hpp"
 
+#include <cmath>
 #include <fstream>
 #include <limits>
 #include <sstream>
@@ -229,10 +230,10 @@ Scene parse_scene(const std::string& text, const std::string& source_name,
       const double r = 0.5 * pen.plate_diameter_m;
       for (int a = 0; a < 2; ++a)
         if (pen.axis_xy_B[a] - r < box_lo[a] || pen.axis_xy_B[a] + r > box_hi[a])
-          t->fail("t_s", "the penetrometer plate (axis at x, y = " +
-                             std::to_string(pen.axis_xy_B[0]) + ", " +
-                             std::to_string(pen.axis_xy_B[1]) +
-                             " m) does not fit inside [walls] box_min_m/box_max_m");
+          t->fail("t_s",
+                  "the penetrometer plate (axis at x, y = " + std::to_string(pen.axis_xy_B[0]) +
+                      ", " + std::to_string(pen.axis_xy_B[1]) +
+                      " m) does not fit inside [walls] box_min_m/box_max_m");
     }
     auto ts = t->numbers("t_s");
     auto ext = t->numbers("extension_m");
@@ -431,16 +432,36 @@ Scene parse_scene(const std::string& text, const std::string& source_name,
     if (t->has("rpm")) {
       s.engine.spin = SpinStateSeries::constant_rpm(t->number_in("rpm", -100, 100), unit);
     } else if (auto ser = t->sub_if("series")) {
-      ser->allow_only({"t_s", "rpm"});
+      // rpm about the axis, or the whole omega_BN_B vector per sample (a reconstructed spin
+      // state, nutation included): omega_x_rad_s, omega_y_rad_s, omega_z_rad_s.
+      ser->allow_only({"t_s", "rpm", "omega_x_rad_s", "omega_y_rad_s", "omega_z_rad_s"});
       auto ts = ser->numbers("t_s");
-      auto rpm = ser->numbers("rpm");
-      if (ts.empty() || ts.size() != rpm.size())
-        ser->fail("rpm", "needs one value per t_s entry (" + std::to_string(ts.size()) + ")");
       for (std::size_t i = 1; i < ts.size(); ++i)
         if (!(ts[i] > ts[i - 1])) ser->fail("t_s", "times must be strictly increasing");
+      const char* comp[3] = {"omega_x_rad_s", "omega_y_rad_s", "omega_z_rad_s"};
+      const bool vector = ser->has(comp[0]) || ser->has(comp[1]) || ser->has(comp[2]);
+      if (vector && ser->has("rpm")) ser->fail("rpm", "give either rpm or omega_*_rad_s");
       SpinStateSeries series;
       series.t_s = ts;
-      for (double r : rpm) series.omega_BN_B_rad_s.push_back(rpm_to_rad_s(r) * unit);
+      if (vector) {
+        std::vector<double> w[3];
+        for (int a = 0; a < 3; ++a) {
+          if (!ser->has(comp[a])) ser->fail(comp[a], "needs all three of omega_x/y/z_rad_s");
+          w[a] = ser->numbers(comp[a]);
+          if (ts.empty() || w[a].size() != ts.size())
+            ser->fail(comp[a], "needs one value per t_s entry (" + std::to_string(ts.size()) + ")");
+          for (double v : w[a])
+            if (!std::isfinite(v) || std::abs(v) > 100.0)
+              ser->fail(comp[a], "must be finite and within +-100 rad/s");
+        }
+        for (std::size_t i = 0; i < ts.size(); ++i)
+          series.omega_BN_B_rad_s.emplace_back(w[0][i], w[1][i], w[2][i]);
+      } else {
+        auto rpm = ser->numbers("rpm");
+        if (ts.empty() || ts.size() != rpm.size())
+          ser->fail("rpm", "needs one value per t_s entry (" + std::to_string(ts.size()) + ")");
+        for (double r : rpm) series.omega_BN_B_rad_s.push_back(rpm_to_rad_s(r) * unit);
+      }
       s.engine.spin = series;
     }
   }

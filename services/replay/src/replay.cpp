@@ -235,7 +235,8 @@ ReplayReport replay_experiment(const ReplayOptions& o, std::ostream& log) {
                       "the twin's bed is trimmed to is unknown");
 
   // spin about the chamber's axis, rpm, on the experiment's time axis
-  std::vector<double> spin_t, spin_rpm;
+  std::vector<double> spin_t, spin_rpm;  // rpm about the chamber's axis (logs, bed key, k_n)
+  std::vector<Eigen::Vector3d> spin_w;   // the whole omega_BN_B, handed to the twin
   {
     const auto& w = spin.column("omega_BN_B").values;
     const double to_rpm = 60.0 / (2.0 * std::numbers::pi);
@@ -246,6 +247,7 @@ ReplayReport replay_experiment(const ReplayOptions& o, std::ostream& log) {
       const Eigen::Vector3d om(w[3 * i], w[3 * i + 1], w[3 * i + 2]);
       spin_t.push_back(t);
       spin_rpm.push_back(om.dot(lab.spin_axis_B) * to_rpm);
+      spin_w.push_back(om);
     }
     if (spin_t.empty())
       throw ReplayError(pass_name + ": /reconstruct/spin has no sample within experiment " +
@@ -349,7 +351,7 @@ ReplayReport replay_experiment(const ReplayOptions& o, std::ostream& log) {
   bed_req.spin_rpm = interpolate(spin_t, spin_rpm, t0_s);
   bed_req.threads = o.threads;
 
-  std::vector<double> pen_t_knots, pen_x_knots, spin_t_twin, spin_rpm_twin;
+  std::vector<double> pen_t_knots, pen_x_knots, spin_t_twin, spin_wx, spin_wy, spin_wz;
   for (std::size_t k = 0; k < drive.t_rel_s.size(); ++k) {
     const double tau = (drive.t_rel_s[k] - t0_s) / time_scale;
     if (tau < 0 && k + 1 < drive.t_rel_s.size() && drive.t_rel_s[k + 1] < t0_s) continue;
@@ -361,7 +363,9 @@ ReplayReport replay_experiment(const ReplayOptions& o, std::ostream& log) {
     const double tau = (spin_t[k] - t0_s) / time_scale;
     if (!spin_t_twin.empty() && tau <= spin_t_twin.back()) continue;
     spin_t_twin.push_back(tau);
-    spin_rpm_twin.push_back(spin_rpm[k]);
+    spin_wx.push_back(spin_w[k].x());
+    spin_wy.push_back(spin_w[k].y());
+    spin_wz.push_back(spin_w[k].z());
   }
 
   const int ensemble = o.ensemble > 0 ? o.ensemble : preset.ensemble;
@@ -419,7 +423,8 @@ ReplayReport replay_experiment(const ReplayOptions& o, std::ostream& log) {
           << common << "\n[penetrometer]\nt_s = " << array(pen_t_knots)
           << "\nextension_m = " << array(pen_x_knots)
           << "\n\n[spin]\n[spin.series]\nt_s = " << array(spin_t_twin)
-          << "\nrpm = " << array(spin_rpm_twin)
+          << "\nomega_x_rad_s = " << array(spin_wx) << "\nomega_y_rad_s = " << array(spin_wy)
+          << "\nomega_z_rad_s = " << array(spin_wz)
           << "\n\n[grains]\nsource = \"checkpoint\"\nfile = \"" << bed.checkpoint.string()
           << "\"\nkeep_velocities = true\n";
     const std::string text = scene.str();
