@@ -1,6 +1,7 @@
 // `aosat twin --pass PASS.h5 --experiment ID [--preset NAME] [--materials FILE] ...`: replays one
 // experiment of a pass product in the DEM twin on the pass's own clock and writes the matched
 // product into the pass (/twin/<ID>/<run>; docs/twin_replay.md). Wiring of aosat_replay.
+#include <cmath>
 #include <cstdlib>
 #include <iomanip>
 #include <iostream>
@@ -32,6 +33,13 @@ options:
   --region-half-width M  the region around the plate axis, half its width in m (default: the
                       preset's; the plate, 10 mm in radius, must fit)
   --seed N            bed seed of the first replay (default 1)
+  --trajectory FILE   also write the first replay's H5MD trajectory to FILE (grain positions and
+                      velocities, the plate's force and extension), linked from the run as
+                      /twin/<ID>/<run>/trajectory; its /parameters twin_t0_tai_ns and time_scale
+                      put frame time tau at TAI twin_t0_tai_ns + time_scale * tau
+                      (docs/twin_replay.md "One clock")
+  --frame-every S     twin time between trajectory frames, s (default 1; the first and the last
+                      step are always written)
   --threads N         OpenMP threads
   --quiet             no progress on stderr
   -h, --help          this text
@@ -75,7 +83,7 @@ int cmd_twin_replay(int argc, char** argv, const char* version) {
     } else if (a == "--quiet") {
       o.quiet = true;
     } else if (a == "--pass" || a == "--materials" || a == "--bed-library" || a == "--run" ||
-               a == "--preset") {
+               a == "--preset" || a == "--trajectory") {
       const char* v = value();
       if (!v) return usage_error(a + " needs a value");
       if (a == "--pass") o.pass_h5 = v;
@@ -83,6 +91,7 @@ int cmd_twin_replay(int argc, char** argv, const char* version) {
       if (a == "--bed-library") o.bed_library = v;
       if (a == "--run") o.run_name = v;
       if (a == "--preset") o.preset = v;
+      if (a == "--trajectory") o.trajectory_out = v;
     } else if (a == "--region-half-width") {
       const char* v = value();
       char* end = nullptr;
@@ -90,6 +99,13 @@ int cmd_twin_replay(int argc, char** argv, const char* version) {
       if (!v || end == v || *end != '\0' || !(w > 0.0) || w > 0.2)
         return usage_error("--region-half-width needs metres in (0, 0.2]");
       o.region_half_width_m = w;
+    } else if (a == "--frame-every") {
+      const char* v = value();
+      char* end = nullptr;
+      const double s = v ? std::strtod(v, &end) : 0.0;
+      if (!v || end == v || *end != '\0' || !(s > 0.0) || !std::isfinite(s))
+        return usage_error("--frame-every needs seconds > 0");
+      o.trajectory_frame_every_s = s;
     } else if (a == "--experiment" || a == "--ensemble" || a == "--seed" || a == "--threads") {
       const char* v = value();
       std::uint64_t n = 0;
@@ -135,6 +151,7 @@ int cmd_twin_replay(int argc, char** argv, const char* version) {
     std::cout << "written: " << o.pass_h5.string() << " /twin/" << r.run.experiment_id << "/"
               << r.run.run_name << "; figure: aosat plot " << o.pass_h5.string() << " --experiment "
               << r.run.experiment_id << " --out FIG.png\n";
+    if (!o.trajectory_out.empty()) std::cout << "trajectory: " << o.trajectory_out.string() << "\n";
     return 0;
   } catch (const std::exception& e) {
     std::cerr << "aosat twin: " << e.what() << "\n";

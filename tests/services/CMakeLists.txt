@@ -26,7 +26,7 @@ if(TARGET aosat)
     # `aosat twin --pass`: emulate, ingest, reconstruct, replay (a bed made and reused). The
     # replay case settles a bed (~10 s here, minutes under ASan): it runs in the normal build.
     aosat_add_test(aosat_twin_replay_tests SOURCES aosat_twin_replay_test.cpp
-                   LIBS aosat_products SQLite::SQLite3)
+                   LIBS aosat_products SQLite::SQLite3 hdf5::hdf5)
     target_compile_definitions(aosat_twin_replay_tests PRIVATE AOSAT_EXE="$<TARGET_FILE:aosat>")
     add_dependencies(aosat_twin_replay_tests aosat)
   endif()

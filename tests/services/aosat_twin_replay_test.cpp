@@ -3,6 +3,7 @@
 // the telemetry says it was at the same TAI, the bed library made once and reused, and bad input
 // (no /reconstruct, unknown experiment, a library entry that does not fit) refused with exit 1,
 // nothing written.
+#include <hdf5.h>
 #include <sqlite3.h>
 
 #include <catch2/catch.hpp>
@@ -110,6 +111,28 @@ void check_plate_in_step(const products::MatchedSeries& ext, std::size_t rows) {
   CHECK(worst <= allowed);
 }
 
+// The frame count (first dimension) of a dataset of an H5MD trajectory, 0 when it is not there.
+hsize_t frames_of(hid_t file, const char* dataset) {
+  if (H5Lexists(file, dataset, H5P_DEFAULT) <= 0) return 0;
+  const hid_t ds = H5Dopen2(file, dataset, H5P_DEFAULT);
+  const hid_t sp = H5Dget_space(ds);
+  hsize_t dims[3] = {0, 0, 0};
+  H5Sget_simple_extent_dims(sp, dims, nullptr);
+  H5Sclose(sp);
+  H5Dclose(ds);
+  return dims[0];
+}
+
+template <typename T>
+T parameter(hid_t file, const char* name, hid_t mem_type) {
+  T v{};
+  const hid_t a = H5Aopen_by_name(file, "/parameters", name, H5P_DEFAULT, H5P_DEFAULT);
+  REQUIRE(a >= 0);
+  REQUIRE(H5Aread(a, mem_type, &v) >= 0);
+  H5Aclose(a);
+  return v;
+}
+
 }  // namespace
 
 TEST_CASE("twin replay: refused without /reconstruct or with an unknown experiment",
@@ -195,6 +218,53 @@ TEST_CASE("twin replay: matched product on the PEN clock, plate in step with the
   const auto runs = products::list_twin_runs(d / "pass.h5");
   CHECK(runs.size() == 2);
 
+  // With --trajectory the first replay's H5MD trajectory is written from twin t = 0 and linked
+  // from the run; its /parameters put twin t = 0 on the pass's TAI clock. The replay itself is
+  // unchanged by it.
+  {
+    auto targs = replay_args(d, std::to_string(id));
+    targs.insert(targs.end(), {"--run", "traj", "--trajectory", d / "traj.h5"});
+    const auto rt = run(targs, d.path);
+    INFO(rt.out << rt.err);
+    REQUIRE(rt.exit_code == 0);
+    REQUIRE(std::filesystem::exists(d / "traj.h5"));
+    const products::TwinRun trun = products::read_twin_run(d / "pass.h5", id, "traj");
+    CHECK(trun.trajectory_file == d / "traj.h5");
+    CHECK(trun.series[0].twin == force.twin);
+
+    const hid_t traj = H5Fopen((d / "traj.h5").c_str(), H5F_ACC_RDONLY, H5P_DEFAULT);
+    REQUIRE(traj >= 0);
+    // a frame every llround(1 s / dt) steps from step 0, and the last step
+    const auto every = parameter<std::int64_t>(traj, "frame_every_steps", H5T_NATIVE_INT64);
+    CHECK(every == std::max<std::int64_t>(1, std::llround(1.0 / trun.dt_s)));
+    const auto steps = std::int64_t(trun.steps);
+    const auto frames = hsize_t(1 + steps / every + (steps % every ? 1 : 0));
+    CHECK(frames >= 2);
+    CHECK(frames_of(traj, "/particles/grains/position/value") == frames);
+    CHECK(frames_of(traj, "/observables/penetrometer_extension/value") == frames);
+    CHECK(parameter<std::int64_t>(traj, "experiment_id", H5T_NATIVE_INT64) == id);
+    // Twin t = 0 is the TAI of the scene's description; the last frame, n_steps dt of twin time
+    // on, is the experiment's stop to within one step (of flight time, time_scale dt).
+    const auto t0_tai_ns = parameter<std::int64_t>(traj, "twin_t0_tai_ns", H5T_NATIVE_INT64);
+    const double scale = parameter<double>(traj, "time_scale", H5T_NATIVE_DOUBLE);
+    CHECK(trun.scene_toml.find("twin t = 0 at TAI " + std::to_string(t0_tai_ns) + " ns") !=
+          std::string::npos);
+    CHECK(t0_tai_ns >= trun.start_tai_ns);
+    CHECK(t0_tai_ns < trun.stop_tai_ns);
+    REQUIRE(scale >= 1.0);
+    const double last_tai_ns = double(t0_tai_ns) + scale * double(steps) * trun.dt_s * 1e9;
+    CHECK(last_tai_ns >= double(trun.stop_tai_ns) - 1.0);
+    CHECK(last_tai_ns <= double(trun.stop_tai_ns) + scale * trun.dt_s * 1e9 + 1.0);
+    H5Fclose(traj);
+
+    const hid_t pass = H5Fopen((d / "pass.h5").c_str(), H5F_ACC_RDONLY, H5P_DEFAULT);
+    REQUIRE(pass >= 0);
+    const std::string linked =
+        "/twin/" + std::to_string(id) + "/traj/trajectory/particles/grains/position/value";
+    CHECK(H5Oexists_by_name(pass, linked.c_str(), H5P_DEFAULT) > 0);
+    H5Fclose(pass);
+  }
+
   // A catalogued bed that does not fit the scene (here: made for another region) is refused,
   // naming the entry; the product's runs are unchanged.
   {
@@ -208,7 +278,7 @@ TEST_CASE("twin replay: matched product on the PEN clock, plate in step with the
   INFO(bad.err);
   CHECK(bad.exit_code == 1);
   CHECK(bad.err.find("was made for the region") != std::string::npos);
-  CHECK(products::list_twin_runs(d / "pass.h5").size() == 2);
+  CHECK(products::list_twin_runs(d / "pass.h5").size() == 3);
   CHECK(products::read_twin_run(d / "pass.h5", id).series[0].twin == force.twin);
 }
 

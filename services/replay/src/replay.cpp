@@ -7,6 +7,7 @@
 #include <chrono>
 #include <cmath>
 #include <iomanip>
+#include <memory>
 #include <numbers>
 #include <ostream>
 #include <sstream>
@@ -19,6 +20,7 @@
 #include "aosat/products/time_format.hpp"
 #include "aosat/twin/checkpoint.hpp"
 #include "aosat/twin/engine.hpp"
+#include "aosat/twin/h5md_writer.hpp"
 #include "aosat/twin/scene_config.hpp"
 #include "bed_library.hpp"
 #include "replay_config.hpp"
@@ -399,6 +401,8 @@ ReplayReport replay_experiment(const ReplayOptions& o, std::ostream& log) {
       bed_times_tau.push_back((double(t - start) * kNsToS - t0_s) / time_scale);
   }
 
+  // Twin time 0 on the pass's TAI clock (docs/twin_replay.md "One clock").
+  const std::int64_t twin_t0_tai_ns = start + std::int64_t(std::llround(t0_s * 1e9));
   for (int member = 0; member < ensemble; ++member) {
     bed_req.seed = o.seed + std::uint64_t(member);
     const BedResult bed = bed_for(bed_req, o.quiet ? nullptr : &log);
@@ -411,8 +415,7 @@ ReplayReport replay_experiment(const ReplayOptions& o, std::ostream& log) {
     scene << "[scene]\nname = \"replay_" << ex.experiment_id << "_" << preset.name
           << "\"\ndescription = \"experiment " << ex.experiment_id << " ("
           << products::experiment_kind_name(ex.kind) << ") replayed from " << pass_name
-          << "; twin t = 0 at TAI " << (start + std::int64_t(std::llround(t0_s * 1e9)))
-          << " ns, time scale " << num(time_scale)
+          << "; twin t = 0 at TAI " << twin_t0_tai_ns << " ns, time scale " << num(time_scale)
           << "\"\nduration_s = " << num(std::max(twin_duration_s, 0.0)) << "\n";
     if (o.threads > 0) scene << "threads = " << o.threads << "\n";
     scene << "\n"
@@ -465,14 +468,66 @@ ReplayReport replay_experiment(const ReplayOptions& o, std::ostream& log) {
         ++next_bed;
       }
     };
+    // The trajectory of the first replay (H5MD, docs/twin_products.md): a frame every
+    // frame_every steps and the last one, the plate observables at each frame, and in
+    // /parameters what maps its twin times to the pass's TAI clock.
+    std::unique_ptr<twin::H5mdWriter> traj;
+    std::int64_t frame_every = 1;
+    int h_plate_force = -1, h_plate_n = -1, h_plate_x = -1;
+    if (member == 0 && !o.trajectory_out.empty()) {
+      frame_every = std::max<std::int64_t>(1, std::llround(o.trajectory_frame_every_s / tr.dt_s));
+      twin::H5mdOptions hopt;
+      hopt.creator = "aosat twin --pass";
+      if (!o.software_version.empty()) hopt.creator_version = o.software_version;
+      try {
+        traj = std::make_unique<twin::H5mdWriter>(o.trajectory_out, grains, sc.box_min_B_m,
+                                                  sc.box_max_B_m, hopt);
+      } catch (const std::exception& e) {
+        throw ReplayError("cannot write the trajectory " + o.trajectory_out.string() + ": " +
+                          e.what());
+      }
+      traj->set_parameter("scene_toml", text);
+      traj->set_parameter("pass_file", pass_name);
+      traj->set_integer_parameter("experiment_id", std::int64_t(ex.experiment_id));
+      traj->set_integer_parameter("experiment_start_tai_ns", start);
+      traj->set_integer_parameter("twin_t0_tai_ns", twin_t0_tai_ns);
+      traj->set_number_parameter("time_scale", time_scale);
+      traj->set_parameter("tai_epoch", products::kTaiEpoch);
+      traj->set_parameter("time_mapping",
+                          "a frame at twin time tau (s) is at TAI twin_t0_tai_ns + time_scale * "
+                          "tau * 1e9 ns (docs/twin_replay.md \"One clock\")");
+      traj->set_number_parameter("dt_s", tr.dt_s);
+      traj->set_integer_parameter("steps", std::int64_t(n_steps));
+      traj->set_integer_parameter("frame_every_steps", frame_every);
+      traj->set_integer_parameter("ensemble_member", 0);
+      traj->set_integer_parameter("bed_seed", std::int64_t(bed_req.seed));
+      h_plate_force = traj->add_observable("penetrometer_force", {3}, "N",
+                                           "force of the grains on the plate, B frame");
+      h_plate_n = traj->add_observable("penetrometer_resisting_force", {}, "N",
+                                       "along -direction (ICD PEN force_n, + = compression)");
+      h_plate_x = traj->add_observable("penetrometer_extension", {}, "m", "rod extension");
+    }
+    auto write_frame = [&] {
+      const auto step = static_cast<std::int64_t>(engine.step_count());
+      const double t = engine.time_s();
+      traj->write_frame(step, t, engine.positions_B().data(), engine.velocities_B().data(),
+                        nullptr);
+      const Eigen::Vector3d f = engine.plate_force_B();
+      const double fn = engine.plate_resisting_force_n(), x = engine.plate_extension_m();
+      traj->append_observable(h_plate_force, step, t, f.data());
+      traj->append_observable(h_plate_n, step, t, &fn);
+      traj->append_observable(h_plate_x, step, t, &x);
+    };
     record();
     bed_sample();
+    if (traj) write_frame();
     const auto e0 = Clock::now();
     const std::uint64_t chunk = std::max<std::uint64_t>(1, n_steps / 20);
     for (std::uint64_t s = 0; s < n_steps; ++s) {
       engine.step();
       record();
       bed_sample();
+      if (traj && ((s + 1) % std::uint64_t(frame_every) == 0 || s + 1 == n_steps)) write_frame();
       if (!o.quiet && (s + 1) % chunk == 0)
         log << "  replay " << member + 1 << "/" << ensemble << ": " << (100 * (s + 1)) / n_steps
             << " % (" << s + 1 << " of " << n_steps << " steps, " << grains.size() << " grains, "
@@ -481,6 +536,10 @@ ReplayReport replay_experiment(const ReplayOptions& o, std::ostream& log) {
     }
     tr.engine_s = seconds_since(e0);
     tr.steps = n_steps;
+    if (traj) {
+      traj->flush();
+      traj.reset();  // closed before the product links to it
+    }
     traces.push_back(std::move(tr));
   }
 
@@ -498,6 +557,7 @@ ReplayReport replay_experiment(const ReplayOptions& o, std::ostream& log) {
   run.scene_toml = scene_text_first;
   run.software_version = o.software_version;
   run.ensemble_size = ensemble;
+  run.trajectory_file = o.trajectory_out.string();
   run.grains = traces.front().grains;
   run.steps = traces.front().steps;
   run.dt_s = traces.front().dt_s;

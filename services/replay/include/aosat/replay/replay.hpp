@@ -58,7 +58,9 @@ struct ReplayOptions {
   std::filesystem::path materials_file;  // TOML with [[material]] "regolith" (and "wall")
   std::filesystem::path bed_library;     // folder of settled beds + beds.sqlite
   std::string run_name = "default";
-  std::filesystem::path trajectory_out;  // optional H5MD trajectory of the (first) replay
+  // optional H5MD trajectory of the first replay (ensemble member 0), linked from the run
+  std::filesystem::path trajectory_out;
+  double trajectory_frame_every_s = 1.0;  // twin time between its frames (s)
   int threads = 0;
   int ensemble = 0;                  // 0: the preset's
   double region_half_width_m = 0.0;  // > 0: overrides the preset's region around the plate
