@@ -14,6 +14,7 @@
 #include "aosat/twin/checkpoint.hpp"
 #include "aosat/twin/grain_generator.hpp"
 #include "aosat/twin/scene_config.hpp"
+#include "toml_text.hpp"
 
 namespace aosat::replay {
 namespace {
@@ -24,17 +25,8 @@ std::string fixed(double v, int digits) {
   return os.str();
 }
 
-std::string num(double v) {
-  std::ostringstream os;
-  os << std::setprecision(17) << v;
-  std::string s = os.str();
-  if (s.find_first_of(".eEn") == std::string::npos) s += ".0";
-  return s;
-}
-
-std::string vec3(const Eigen::Vector3d& v) {
-  return "[" + num(v.x()) + ", " + num(v.y()) + ", " + num(v.z()) + "]";
-}
+using toml_text::num;
+using toml_text::vec3;
 
 std::string region_text(const BedRequest& r) {
   return fixed(r.box_lo.x(), 4) + " " + fixed(r.box_lo.y(), 4) + " " + fixed(r.box_lo.z(), 4) +

@@ -24,6 +24,7 @@
 #include "aosat/twin/scene_config.hpp"
 #include "bed_library.hpp"
 #include "replay_config.hpp"
+#include "toml_text.hpp"
 
 namespace aosat::replay {
 namespace {
@@ -36,15 +37,6 @@ double seconds_since(Clock::time_point t0) {
   return std::chrono::duration<double>(Clock::now() - t0).count();
 }
 
-// A number written so that TOML reads back the same double.
-std::string num(double v) {
-  std::ostringstream os;
-  os << std::setprecision(17) << v;
-  std::string s = os.str();
-  if (s.find_first_of(".eEn") == std::string::npos) s += ".0";
-  return s;
-}
-
 // For text people read (descriptions): 6 significant digits.
 std::string short_num(double v) {
   std::ostringstream os;
@@ -52,15 +44,9 @@ std::string short_num(double v) {
   return os.str();
 }
 
-std::string array(const std::vector<double>& v) {
-  std::string s = "[";
-  for (std::size_t i = 0; i < v.size(); ++i) s += (i ? ", " : "") + num(v[i]);
-  return s + "]";
-}
-
-std::string vec3(const Eigen::Vector3d& v) {
-  return "[" + num(v.x()) + ", " + num(v.y()) + ", " + num(v.z()) + "]";
-}
+using toml_text::array;
+using toml_text::num;
+using toml_text::vec3;
 
 double interpolate(const std::vector<double>& t, const std::vector<double>& y, double at) {
   if (t.empty()) return std::nan("");
