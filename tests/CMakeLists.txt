@@ -4,6 +4,8 @@ function(aosat_add_test name)
   cmake_parse_arguments(T "" "" "SOURCES;LIBS" ${ARGN})
   add_executable(${name} ${T_SOURCES})
   target_link_libraries(${name} PRIVATE Catch2::Catch2WithMain ${T_LIBS})
+  # tests/support: helpers shared by the whole suite (temp_dir.hpp: the one temporary-path helper)
+  target_include_directories(${name} PRIVATE "${CMAKE_CURRENT_FUNCTION_LIST_DIR}/support")
   target_compile_definitions(${name} PRIVATE
     AOSAT_CONFIG_DIR="${AOSAT_CONFIG_DIR}"
     AOSAT_SOURCE_DIR="${PROJECT_SOURCE_DIR}"
