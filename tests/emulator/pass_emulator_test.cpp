@@ -6,6 +6,7 @@
 
 #include "aosat/common/toml_config.hpp"
 #include "aosat/emulator/pass_emulator.hpp"
+#include "temp_dir.hpp"
 
 using namespace aosat::emulator;
 
@@ -168,7 +169,7 @@ TEST_CASE("ground truth: spin states, grains in view, laser line on the bed", "[
 TEST_CASE("the same seed gives the same stream; write_to_file writes it", "[emulator]") {
   PassEmulator a(tiny()), b(tiny());
   const auto bytes = a.run_to_bytes();
-  const auto path = std::filesystem::temp_directory_path() / "aosat_pass_emulator_test.cadu";
+  const auto path = aosat::testing::process_temp_root() / "aosat_pass_emulator_test.cadu";
   b.write_to_file(path);
   std::ifstream in(path, std::ios::binary);
   std::vector<std::uint8_t> file((std::istreambuf_iterator<char>(in)), {});

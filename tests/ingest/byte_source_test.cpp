@@ -11,6 +11,7 @@
 #include <fstream>
 #include <thread>
 #include <vector>
+#include "temp_dir.hpp"
 
 using namespace aosat::ingest;
 
@@ -29,10 +30,11 @@ std::vector<std::uint8_t> drain(ByteSource& s, std::size_t chunk) {
 }  // namespace
 
 TEST_CASE("FileSource reads a file exactly, in any chunk size", "[byte_source]") {
-  const auto path = std::filesystem::temp_directory_path() /
+  const auto path = aosat::testing::process_temp_root() /
                     ("aosat-bytesource-" + std::to_string(::getpid()) + ".cadu");
   const auto data = pattern(100'003);
-  std::ofstream(path, std::ios::binary).write(reinterpret_cast<const char*>(data.data()), data.size());
+  std::ofstream(path, std::ios::binary)
+      .write(reinterpret_cast<const char*>(data.data()), data.size());
   for (std::size_t chunk : {1u, 1279u, 65536u}) {
     FileSource f(path.string());
     CHECK(f.size_bytes() == data.size());
@@ -54,7 +56,8 @@ TEST_CASE("tcp:// addresses parse strictly", "[byte_source]") {
   CHECK(host == "127.0.0.1");
   CHECK(port == 5000);
   CHECK_FALSE(parse_tcp_address("pass.cadu", host, port));
-  CHECK_THROWS_WITH(parse_tcp_address("tcp://host", host, port), Catch::Contains("tcp://HOST:PORT"));
+  CHECK_THROWS_WITH(parse_tcp_address("tcp://host", host, port),
+                    Catch::Contains("tcp://HOST:PORT"));
   CHECK_THROWS_WITH(parse_tcp_address("tcp://host:99999", host, port), Catch::Contains("99999"));
   CHECK_THROWS_WITH(parse_tcp_address("tcp://host:12ab", host, port), Catch::Contains("12ab"));
 }

@@ -10,6 +10,7 @@
 #include <filesystem>
 #include <limits>
 #include <opencv2/imgcodecs.hpp>
+#include "temp_dir.hpp"
 
 using namespace aosat::plots;
 
@@ -21,7 +22,7 @@ const double kNaN = std::numeric_limits<double>::quiet_NaN();
 struct ScratchDir {
   std::filesystem::path path;
   explicit ScratchDir(const std::string& name)
-      : path(std::filesystem::temp_directory_path() /
+      : path(aosat::testing::process_temp_root() /
              ("aosat-plots-test-" + std::to_string(::getpid()) + "-" + name)) {
     std::filesystem::remove_all(path);
     std::filesystem::create_directories(path);

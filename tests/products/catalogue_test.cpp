@@ -6,12 +6,13 @@
 
 #include <catch2/catch.hpp>
 #include <filesystem>
+#include "temp_dir.hpp"
 
 using namespace aosat::products;
 
 namespace {
 std::filesystem::path temp_db(const std::string& name) {
-  auto p = std::filesystem::temp_directory_path() /
+  auto p = aosat::testing::process_temp_root() /
            ("aosat-catalogue-" + std::to_string(::getpid()) + "-" + name);
   std::filesystem::remove(p);
   return p;

@@ -1,6 +1,7 @@
 #include "product_fixtures.hpp"
 
 #include <unistd.h>
+#include "temp_dir.hpp"
 
 namespace aosat::products::testing {
 
@@ -61,8 +62,8 @@ ingest::Sample door_sample(int i) {
 
 std::filesystem::path temp_path(const std::string& name) {
   static int counter = 0;
-  auto dir = std::filesystem::temp_directory_path() /
-             ("aosat-products-test-" + std::to_string(::getpid()));
+  auto dir =
+      aosat::testing::process_temp_root() / ("aosat-products-test-" + std::to_string(::getpid()));
   std::filesystem::create_directories(dir);
   return dir / (std::to_string(counter++) + "-" + name);
 }

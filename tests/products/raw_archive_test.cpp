@@ -7,12 +7,13 @@
 #include <fstream>
 #include <iterator>
 #include <vector>
+#include "temp_dir.hpp"
 
 using namespace aosat::products;
 
 namespace {
 std::filesystem::path temp_file(const std::string& name) {
-  return std::filesystem::temp_directory_path() /
+  return aosat::testing::process_temp_root() /
          ("aosat-raw-" + std::to_string(::getpid()) + "-" + name);
 }
 }  // namespace

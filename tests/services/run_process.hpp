@@ -13,6 +13,8 @@
 #include <string>
 #include <vector>
 
+#include "temp_dir.hpp"
+
 namespace aosat::testing {
 
 struct Result {
@@ -22,7 +24,7 @@ struct Result {
 };
 
 inline std::filesystem::path scratch_dir(const std::string& name) {
-  const auto d = std::filesystem::temp_directory_path() /
+  const auto d = aosat::testing::process_temp_root() /
                  ("aosat-cli-test-" + std::to_string(::getpid()) + "-" + name);
   std::filesystem::remove_all(d);
   std::filesystem::create_directories(d);

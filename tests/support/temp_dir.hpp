@@ -9,6 +9,7 @@
 #include <atomic>
 #include <cstdlib>
 #include <filesystem>
+#include <fstream>
 #include <iostream>
 #include <random>
 #include <string>
@@ -46,5 +47,18 @@ class TempDir {
  private:
   std::filesystem::path path_;
 };
+
+// The folder of this test process: created on first use, removed with everything in it when the
+// process exits normally. For helpers that hand out file paths (`root / name`) rather than own a
+// TempDir; unique per process, so fixed file names inside it never collide under ctest -j.
+inline const std::filesystem::path& process_temp_root() {
+  static const TempDir root([] {
+    std::ifstream comm("/proc/self/comm");  // the test binary's name, to find a kept folder
+    std::string name;
+    std::getline(comm, name);
+    return name.empty() ? std::string("test") : name;
+  }());
+  return root.path();
+}
 
 }  // namespace aosat::testing

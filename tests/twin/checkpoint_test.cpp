@@ -6,6 +6,7 @@
 
 #include "aosat/twin/checkpoint.hpp"
 #include "aosat/twin/scene_config.hpp"
+#include "temp_dir.hpp"
 
 using namespace aosat::twin;
 
@@ -38,7 +39,7 @@ grain_count = 300
 )";
 
 std::filesystem::path tmp(const char* name) {
-  return std::filesystem::temp_directory_path() / name;
+  return aosat::testing::process_temp_root() / name;
 }
 }  // namespace
 

@@ -13,6 +13,7 @@
 #include <vector>
 
 #include "aosat/twin/h5md_writer.hpp"
+#include "temp_dir.hpp"
 
 using namespace aosat::twin;
 
@@ -82,7 +83,7 @@ GrainSample small_sample() {
 }
 
 std::filesystem::path write_small(const char* name) {
-  auto path = std::filesystem::temp_directory_path() / name;
+  auto path = aosat::testing::process_temp_root() / name;
   auto g = small_sample();
   H5mdOptions opt;
   opt.write_omega = true;
@@ -189,7 +190,7 @@ TEST_CASE("h5md: h5py opens the file and sees the same values") {
     return;
   }
   auto path = write_small("aosat_h5md_h5py.h5");
-  const auto script = std::filesystem::temp_directory_path() / "aosat_h5md_check.py";
+  const auto script = aosat::testing::process_temp_root() / "aosat_h5md_check.py";
   {
     std::ofstream s(script);
     s << "import sys, h5py, numpy as np\n"
@@ -259,7 +260,7 @@ ContactFrame contact_frame(int n, int frame) {
 }  // namespace
 
 TEST_CASE("h5md: number parameters are HDF5 numbers, bit for bit") {
-  const auto path = std::filesystem::temp_directory_path() /
+  const auto path = aosat::testing::process_temp_root() /
                     ("aosat_h5md_numbers_" + std::to_string(::getpid()) + ".h5");
   const double dt = 3.53e-6, tc = 1.0 / 3.0 * 1e-4;
   {
@@ -285,7 +286,7 @@ TEST_CASE("h5md: number parameters are HDF5 numbers, bit for bit") {
 }
 
 TEST_CASE("h5md: a count observable is int64 with unit 1 and its own step and time") {
-  const auto path = std::filesystem::temp_directory_path() /
+  const auto path = aosat::testing::process_temp_root() /
                     ("aosat_h5md_counts_" + std::to_string(::getpid()) + ".h5");
   {
     H5mdWriter w(path, small_sample(), Eigen::Vector3d::Zero(), Eigen::Vector3d::Ones());
@@ -322,7 +323,7 @@ TEST_CASE("h5md: a count observable is int64 with unit 1 and its own step and ti
 }
 
 TEST_CASE("h5md: the contact network, flat with per-frame offsets, read back exactly") {
-  const auto path = std::filesystem::temp_directory_path() /
+  const auto path = aosat::testing::process_temp_root() /
                     ("aosat_h5md_network_" + std::to_string(::getpid()) + ".h5");
   const std::vector<int> sizes{2, 0, 3};
   {
@@ -385,7 +386,7 @@ TEST_CASE("h5md: the contact network, flat with per-frame offsets, read back exa
 
   // The same with h5py, as docs/twin_products.md reads it.
   if (std::system("/usr/bin/python3 -c 'import h5py' > /dev/null 2>&1") == 0) {
-    const auto script = std::filesystem::temp_directory_path() /
+    const auto script = aosat::testing::process_temp_root() /
                         ("aosat_h5md_network_" + std::to_string(::getpid()) + ".py");
     {
       std::ofstream s(script);

@@ -7,6 +7,7 @@
 #include <numbers>
 
 #include "aosat/twin/lammps_data.hpp"
+#include "temp_dir.hpp"
 
 using namespace aosat::twin;
 
@@ -57,7 +58,7 @@ TEST_CASE("lammps data: sphere atoms and velocities are read, sorted by id, SI u
 
 TEST_CASE("lammps data: write then read is an exact round trip") {
   auto d = parse_lammps_data(kSmall, "small.data");
-  const auto path = std::filesystem::temp_directory_path() / "aosat_lammps_roundtrip.data";
+  const auto path = aosat::testing::process_temp_root() / "aosat_lammps_roundtrip.data";
   write_lammps_data(path, d.grains, d.box_lo_m, d.box_hi_m, d.atom_types);
   auto e = read_lammps_data(path);
   REQUIRE(e.grains.size() == d.grains.size());

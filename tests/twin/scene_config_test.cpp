@@ -11,6 +11,7 @@
 #include "aosat/common/toml_config.hpp"
 #include "aosat/twin/lammps_data.hpp"
 #include "aosat/twin/scene_config.hpp"
+#include "temp_dir.hpp"
 
 using namespace aosat::twin;
 
@@ -430,7 +431,7 @@ TEST_CASE("scene: bad device values name the table and key") {
 }
 
 TEST_CASE("scene: a file grain on the far side of the door is refused with its id") {
-  const auto path = std::filesystem::temp_directory_path() /
+  const auto path = aosat::testing::process_temp_root() /
                     ("aosat_scene_door_" + std::to_string(::getpid()) + ".data");
   GrainSample g;
   g.push(1, 0, 0.002, 3000.0, {0, 0, -0.15}, {0, 0, 0});  // below the door: stowed
@@ -454,7 +455,7 @@ file = ")" + path.string() +
 }
 
 TEST_CASE("scene: sort_cell_m puts file grains in the engine's spatial order") {
-  const auto path = std::filesystem::temp_directory_path() /
+  const auto path = aosat::testing::process_temp_root() /
                     ("aosat_scene_sort_" + std::to_string(::getpid()) + ".data");
   GrainSample g;
   for (int k = 0; k < 40; ++k)  // apart along x, in reverse order

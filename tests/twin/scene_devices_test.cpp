@@ -12,6 +12,7 @@
 
 #include "aosat/twin/lammps_data.hpp"
 #include "aosat/twin/scene_config.hpp"
+#include "temp_dir.hpp"
 
 using namespace aosat::twin;
 
@@ -25,7 +26,7 @@ struct DeviceScene {
   GrainSample grains;
 
   DeviceScene(const std::string& name, const GrainSample& g, const std::string& tables) {
-    file = std::filesystem::temp_directory_path() /
+    file = aosat::testing::process_temp_root() /
            ("aosat_scene_devices_" + name + "_" + std::to_string(::getpid()) + ".data");
     write_lammps_data(file, g, Eigen::Vector3d(-0.1, -0.1, -0.16), Eigen::Vector3d(0.1, 0.1, 0.04));
     // Soft contacts (k_n = 10 N/m) for a long time step: dt = t_c / 50 = 42 us for two beads.

@@ -19,6 +19,7 @@
 #include "aosat/products/pass_product.hpp"
 #include "dds_test_util.hpp"
 #include "process_util.hpp"
+#include "temp_dir.hpp"
 
 namespace fs = std::filesystem;
 using namespace aosat;
@@ -92,7 +93,8 @@ struct Setup {
   fs::path dir;
   std::uint32_t domain;
   explicit Setup(const std::string& name)
-      : dir(fs::temp_directory_path() / ("aosat_" + name + "_" + std::to_string(getpid()))),
+      : dir(aosat::testing::process_temp_root() /
+            ("aosat_" + name + "_" + std::to_string(getpid()))),
         domain(private_domain_id()) {
     fs::remove_all(dir);
     fs::create_directories(dir);

@@ -7,6 +7,7 @@
 
 #include "aosat/dds/qos_config.hpp"
 #include "aosat/dds/topics.hpp"
+#include "temp_dir.hpp"
 
 using namespace aosat::dds;
 
@@ -90,7 +91,7 @@ TEST_CASE("bad QoS configs are rejected naming file, line and key", "[dds][qos]"
 
 TEST_CASE("[dds] table: relative files resolve against the config's folder, missing ones named",
           "[dds][qos]") {
-  const auto dir = std::filesystem::temp_directory_path() / "aosat_dds_qos_config_test";
+  const auto dir = aosat::testing::process_temp_root() / "aosat_dds_qos_config_test";
   std::filesystem::create_directories(dir);
   std::ofstream(dir / "cyclone.xml") << "<CycloneDDS/>";
   {

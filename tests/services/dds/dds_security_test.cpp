@@ -11,6 +11,7 @@
 
 #include "dds_test_util.hpp"
 #include "process_util.hpp"
+#include "temp_dir.hpp"
 
 namespace fs = std::filesystem;
 using namespace aosat::dds::test;
@@ -49,7 +50,7 @@ long received(const Child& c) {
 TEST_CASE("with security on, participants without a valid identity neither read nor inject",
           "[dds][security][multiprocess]") {
   const fs::path dir =
-      fs::temp_directory_path() / ("aosat_dds_security_" + std::to_string(getpid()));
+      aosat::testing::process_temp_root() / ("aosat_dds_security_" + std::to_string(getpid()));
   fs::remove_all(dir);
   fs::create_directories(dir);
   const std::uint32_t domain = private_domain_id();
