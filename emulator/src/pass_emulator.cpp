@@ -63,8 +63,9 @@ void PassConfig::validate() const {
 PassConfig parse_pass_config(const std::string& toml_text, const std::string& source_name) {
   const toml::table root = config::parse(toml_text, source_name);
   const config::Table top(root, source_name);
-  top.allow_only({"pass"});
+  top.allow_only({"pass", "anomalies"});
   PassConfig c;
+  if (const auto a = top.sub_if("anomalies")) c.anomalies = parse_anomaly_injection(*a);
   const auto t = top.sub_if("pass");
   if (!t) return c;
   t->allow_only({"seed",
@@ -223,7 +224,9 @@ struct PassEmulator::Impl {
     cmd.omega0_rad_s = w0;
     cmd.target_rad_s = cfg.spin_cmd_rpm * kRpmToRadS;
     cmd.ramp_rad_s2 = cfg.spin_ramp_rpm_s * kRpmToRadS;
-    if (cmd.t0_s > truth.spin.segments.front().t0_s) truth.spin.segments.push_back(cmd);
+    // Injected anomaly: the command is sent (event, HK) but the spin does not follow it.
+    if (cmd.t0_s > truth.spin.segments.front().t0_s && !cfg.anomalies.spin_cmd_ignored)
+      truth.spin.segments.push_back(cmd);
     const Eigen::Vector3d axis(uni(rng) - 0.5, uni(rng) - 0.5, uni(rng) - 0.5);
     truth.spin.q_BN0 = Eigen::Quaterniond(Eigen::AngleAxisd(uni(rng) * M_PI, axis.normalized()));
     // Bed: about 7 cm of regolith (surface near z = -0.09 m) with three gentle undulations. A
@@ -275,6 +278,16 @@ struct PassEmulator::Impl {
     return ev;
   }
 
+  // Injected anomaly: the stuck gyro axis repeats the first value it held in the window.
+  std::optional<float> stuck_value;
+  void stick_gyro_axis(int imu, double t_s, ImuSample& sample) {
+    const auto& a = cfg.anomalies;
+    if (!a.imu_stuck || *a.imu_stuck != imu || t_s < a.imu_stuck_from_s || t_s >= a.imu_stuck_to_s)
+      return;
+    if (!stuck_value) stuck_value = sample.gyro[a.imu_stuck_axis];
+    sample.gyro[a.imu_stuck_axis] = *stuck_value;
+  }
+
   std::vector<std::pair<double, EventRecord>> events;
   std::vector<EncodedPacket> event_packets;  // one per event, shared by VC 0 and the store
 
@@ -298,6 +311,7 @@ struct PassEmulator::Impl {
         for (int i = 0; i < kGroupSamples; ++i) {
           const double ti = sample_time(t, static_cast<std::size_t>(i));
           s.push_back(ins.imu(imu, ti));
+          stick_gyro_axis(imu, ti, s.back());
           if (imu == 0) {
             SpinState st;
             st.t_tai_ns = clk.tai_ns(ti);
@@ -400,6 +414,9 @@ struct PassEmulator::Impl {
       r.battery_v = static_cast<float>(7.2 + 1.2 * soc + 0.01 * gauss(rng));
       const double base[6] = {18.0, 18.5, 19.0, 18.2, 24.0, 21.0};
       for (int i = 0; i < 6; ++i) r.temp_c[i] = static_cast<float>(base[i] + 0.05 * gauss(rng));
+      const auto& inj = cfg.anomalies;  // injected: a temperature beyond its limit
+      if (inj.hk_temp_channel && t >= inj.hk_temp_from_s && t < inj.hk_temp_to_s)
+        r.temp_c[*inj.hk_temp_channel] += static_cast<float>(inj.hk_temp_offset_c);
       r.spin_cmd_rpm = static_cast<float>(t >= cfg.spin_cmd_at_s ? cfg.spin_cmd_rpm : cfg.spin_rpm);
       r.store_used_mb =
           static_cast<float>(std::max(0.0, 40.0 * (1.0 - (t - t_begin) / cfg.duration_s)));
@@ -544,7 +561,13 @@ struct PassEmulator::Impl {
       vc = kVcImages;
     else if (has2)
       vc = kVcScience;
+    const std::size_t frame_start = out.size();
     encoder.emit_frame(vc, out);
+    // Injected burst of frame loss: the CADU is sent but never received.
+    const auto& inj = cfg.anomalies;
+    if (inj.drop_burst_s > 0 && t >= inj.drop_burst_from_s &&
+        t < inj.drop_burst_from_s + inj.drop_burst_s)
+      out.resize(frame_start);
     ++truth.cadus;
     if (vc == kVcIdle) ++truth.idle_cadus;
     ++frame_index;

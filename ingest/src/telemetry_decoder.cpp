@@ -114,10 +114,14 @@ struct TelemetryDecoder::Impl {
     return fitter.fit().valid() ? fitter.fit().to_tai_ns(sclk) : 0;
   }
 
-  // Reads `fields` at data[pos], appending raw values; false + failure on range or length.
+  // Reads `fields` at data[pos], appending raw values; false + failure on length, and on a value
+  // outside the dictionary's min/max only for fields that decide the packet's structure (sample
+  // count, array length, event type: `structural`). Any other value outside its range is kept:
+  // the product flags its row (out_of_range column) and the anomaly checks report it (issue 20:
+  // "kept and flagged, never dropped").
   bool read_fields(const std::vector<FieldDef>& fields, const std::uint8_t* data, std::size_t size,
-                   std::size_t& pos, std::vector<FieldValue>& out,
-                   std::optional<Failure>& failure) {
+                   std::size_t& pos, std::vector<FieldValue>& out, std::optional<Failure>& failure,
+                   bool structural = false) {
     for (const auto& f : fields) {
       const std::size_t w = scalar_width(f.type);
       if (pos + w * f.count > size) {
@@ -127,7 +131,7 @@ struct TelemetryDecoder::Impl {
       for (std::uint32_t i = 0; i < f.count; ++i) {
         FieldValue v = read_value(f.type, data + pos);
         pos += w;
-        if (!in_range(f, v)) {
+        if (structural && !in_range(f, v)) {
           failure = Failure{RejectCause::kBadField, describe_range(f, v)};
           return false;
         }
@@ -238,7 +242,7 @@ struct TelemetryDecoder::Impl {
       }
       case PacketKind::kSampled: {
         std::vector<FieldValue> hdr;
-        if (!read_fields({*def.count, *def.period}, d, size, pos, hdr, failure)) return;
+        if (!read_fields({*def.count, *def.period}, d, size, pos, hdr, failure, true)) return;
         const std::uint64_t n = as_u64(hdr[0]);
         const std::uint64_t period_us = as_u64(hdr[1]);
         if (pos + n * def.element_bytes != size) {
@@ -260,7 +264,7 @@ struct TelemetryDecoder::Impl {
       }
       case PacketKind::kArray: {
         Sample s{sclk, 0, from, {}};
-        if (!read_fields({*def.count}, d, size, pos, s.values, failure)) return;
+        if (!read_fields({*def.count}, d, size, pos, s.values, failure, true)) return;
         const std::uint64_t n = as_u64(s.values[0]);
         if (n != def.length) {
           failure = Failure{RejectCause::kBadField, def.count->name + "=" + std::to_string(n) +
@@ -282,14 +286,9 @@ struct TelemetryDecoder::Impl {
         for (std::uint64_t e = 0; e < n; ++e) {
           for (std::size_t k = 0; k < def.fields.size(); ++k) {
             const FieldDef& f = def.fields[k];
-            FieldValue v = read_value(f.type, d + pos);
+            // Kept whatever its range (flagged by the product, see read_fields).
+            s.values[base + k * n + e] = read_value(f.type, d + pos);
             pos += scalar_width(f.type);
-            if (!in_range(f, v)) {
-              failure = Failure{RejectCause::kBadField,
-                                describe_range(f, v) + " (element " + std::to_string(e) + ")"};
-              return;
-            }
-            s.values[base + k * n + e] = v;
           }
         }
         out.emplace_back(def.stream, std::move(s));
@@ -298,7 +297,7 @@ struct TelemetryDecoder::Impl {
       }
       case PacketKind::kTagged: {
         std::vector<FieldValue> tag;
-        if (!read_fields({*def.tag}, d, size, pos, tag, failure)) return;
+        if (!read_fields({*def.tag}, d, size, pos, tag, failure, true)) return;
         const auto it = def.cases.find(static_cast<std::uint8_t>(as_u64(tag[0])));
         if (it == def.cases.end()) {
           failure = Failure{RejectCause::kBadField,

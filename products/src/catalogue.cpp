@@ -11,7 +11,7 @@ namespace aosat::products {
 
 namespace {
 
-// Version 2 (kCatalogueSchemaVersion). Times are TAI ns since 2000-01-01T12:00:00 TAI (integers,
+// Version 3 (kCatalogueSchemaVersion). Times are TAI ns since 2000-01-01T12:00:00 TAI (integers,
 // exact) plus UTC text for people. Counts are INTEGER (SQLite stores up to 2^63 - 1).
 constexpr const char* kSchema = R"sql(
 CREATE TABLE IF NOT EXISTS passes (
@@ -89,6 +89,28 @@ CREATE TABLE IF NOT EXISTS experiment_commands (
 );
 CREATE INDEX IF NOT EXISTS experiments_by_id ON experiments(experiment_id);
 CREATE INDEX IF NOT EXISTS experiments_by_start ON experiments(start_tai_ns);
+CREATE TABLE IF NOT EXISTS anomalies (
+  id                TEXT PRIMARY KEY,
+  pass_id           TEXT NOT NULL REFERENCES passes(id) ON DELETE CASCADE,
+  rule              TEXT NOT NULL,
+  kind              TEXT NOT NULL,
+  severity          TEXT NOT NULL CHECK (severity IN ('warning', 'critical')),
+  stream            TEXT NOT NULL,
+  field             TEXT NOT NULL,
+  start_tai_ns      INTEGER NOT NULL,
+  stop_tai_ns       INTEGER NOT NULL,
+  start_utc         TEXT NOT NULL,
+  stop_utc          TEXT NOT NULL,
+  samples           INTEGER NOT NULL,
+  value             REAL,
+  limit_value       REAL,
+  unit              TEXT NOT NULL,
+  message           TEXT NOT NULL,
+  acknowledged      INTEGER NOT NULL DEFAULT 0 CHECK (acknowledged IN (0, 1)),
+  acknowledged_by   TEXT NOT NULL DEFAULT '',
+  acknowledged_utc  TEXT NOT NULL DEFAULT ''
+);
+CREATE INDEX IF NOT EXISTS anomalies_by_pass ON anomalies(pass_id, start_tai_ns);
 )sql";
 
 class Statement {
@@ -109,6 +131,10 @@ class Statement {
     return *this;
   }
   Statement& bind(int i, std::uint64_t v) { return bind(i, static_cast<std::int64_t>(v)); }
+  Statement& bind(int i, double v) {
+    sqlite3_bind_double(stmt_, i, v);
+    return *this;
+  }
   // Runs to completion (writes) or returns true while rows remain (reads).
   bool step(const std::string& where) {
     const int rc = sqlite3_step(stmt_);
@@ -122,6 +148,7 @@ class Statement {
     sqlite3_clear_bindings(stmt_);
   }
   std::int64_t i64(int col) const { return sqlite3_column_int64(stmt_, col); }
+  double f64(int col) const { return sqlite3_column_double(stmt_, col); }
   std::string text(int col) const {
     const auto* p = sqlite3_column_text(stmt_, col);
     return p != nullptr ? reinterpret_cast<const char*>(p) : "";
@@ -421,6 +448,111 @@ std::vector<Experiment> Catalogue::experiments(const std::string& pass_id) const
                                         static_cast<std::uint64_t>(c.i64(5)), c.text(6)});
   }
   return out;
+}
+
+void Catalogue::record_anomalies(const std::string& pass_id, const std::vector<Anomaly>& anomalies,
+                                 std::int64_t tai_minus_utc_s) {
+  auto& m = *impl_;
+  m.exec("BEGIN IMMEDIATE");
+  try {
+    {
+      Statement p(m.db, "SELECT 1 FROM passes WHERE id = ?1", m.where);
+      p.bind(1, pass_id);
+      if (!p.step(m.where))
+        throw CatalogueError(m.where + ": pass '" + pass_id +
+                             "' is not recorded (ingest it with --catalogue first)");
+    }
+    // A second check of the pass replaces its rows; an acknowledgement survives for an anomaly
+    // raised again (same rule, stream, field and start).
+    std::map<std::string, std::pair<std::string, std::string>> acks;
+    const auto key = [](const std::string& rule, const std::string& stream,
+                        const std::string& field, std::int64_t start) {
+      return rule + "\x1f" + stream + "\x1f" + field + "\x1f" + std::to_string(start);
+    };
+    {
+      Statement a(m.db,
+                  "SELECT rule, stream, field, start_tai_ns, acknowledged_by, acknowledged_utc "
+                  "FROM anomalies WHERE pass_id = ?1 AND acknowledged = 1",
+                  m.where);
+      a.bind(1, pass_id);
+      while (a.step(m.where)) acks[key(a.text(0), a.text(1), a.text(2), a.i64(3))] = {a.text(4), a.text(5)};
+    }
+    Statement d(m.db, "DELETE FROM anomalies WHERE pass_id = ?1", m.where);
+    d.bind(1, pass_id).run(m.where);
+    Statement ins(m.db,
+                  "INSERT INTO anomalies (id, pass_id, rule, kind, severity, stream, field, "
+                  "start_tai_ns, stop_tai_ns, start_utc, stop_utc, samples, value, limit_value, "
+                  "unit, message, acknowledged, acknowledged_by, acknowledged_utc) VALUES (?1, ?2, "
+                  "?3, ?4, ?5, ?6, ?7, ?8, ?9, ?10, ?11, ?12, ?13, ?14, ?15, ?16, ?17, ?18, ?19)",
+                  m.where);
+    const std::string what = m.where + ": pass '" + pass_id + "' anomalies";
+    for (const auto& x : anomalies) {
+      const auto ack = acks.find(key(x.rule, x.stream, x.field, x.start_tai_ns));
+      ins.bind(1, x.id).bind(2, pass_id).bind(3, x.rule).bind(4, x.kind).bind(5, x.severity);
+      ins.bind(6, x.stream).bind(7, x.field).bind(8, x.start_tai_ns).bind(9, x.stop_tai_ns);
+      ins.bind(10, tai_ns_to_utc_iso(x.start_tai_ns, tai_minus_utc_s));
+      ins.bind(11, tai_ns_to_utc_iso(x.stop_tai_ns, tai_minus_utc_s));
+      ins.bind(12, x.samples).bind(13, x.value).bind(14, x.limit).bind(15, x.unit);
+      ins.bind(16, x.message).bind(17, std::int64_t{ack != acks.end() ? 1 : 0});
+      ins.bind(18, ack != acks.end() ? ack->second.first : std::string());
+      ins.bind(19, ack != acks.end() ? ack->second.second : std::string()).run(what);
+    }
+    m.exec("COMMIT");
+  } catch (...) {
+    sqlite3_exec(m.db, "ROLLBACK", nullptr, nullptr, nullptr);
+    throw;
+  }
+}
+
+std::vector<AnomalyRecord> Catalogue::anomalies(const std::string& pass_id) const {
+  const auto& m = *impl_;
+  if (!m.has_table("anomalies"))
+    throw CatalogueError(m.where + ": no anomalies table (schema version " +
+                         std::to_string(schema_version()) +
+                         "): open it for writing once, or run 'aosat check --catalogue' on it");
+  const std::string sql =
+      std::string("SELECT id, pass_id, rule, kind, severity, stream, field, start_tai_ns, "
+                  "stop_tai_ns, samples, value, limit_value, unit, message, acknowledged, "
+                  "acknowledged_by, acknowledged_utc, start_utc FROM anomalies ") +
+      (pass_id.empty() ? "" : "WHERE pass_id = ?1 ") + "ORDER BY pass_id, start_tai_ns, id";
+  Statement s(m.db, sql.c_str(), m.where);
+  if (!pass_id.empty()) s.bind(1, pass_id);
+  std::vector<AnomalyRecord> out;
+  while (s.step(m.where)) {
+    AnomalyRecord r;
+    r.anomaly.id = s.text(0);
+    r.pass_id = s.text(1);
+    r.anomaly.rule = s.text(2);
+    r.anomaly.kind = s.text(3);
+    r.anomaly.severity = s.text(4);
+    r.anomaly.stream = s.text(5);
+    r.anomaly.field = s.text(6);
+    r.anomaly.start_tai_ns = s.i64(7);
+    r.anomaly.stop_tai_ns = s.i64(8);
+    r.anomaly.samples = static_cast<std::uint64_t>(s.i64(9));
+    r.anomaly.value = s.f64(10);
+    r.anomaly.limit = s.f64(11);
+    r.anomaly.unit = s.text(12);
+    r.anomaly.message = s.text(13);
+    r.acknowledged = s.i64(14) != 0;
+    r.acknowledged_by = s.text(15);
+    r.acknowledged_utc = s.text(16);
+    r.start_utc = s.text(17);
+    out.push_back(std::move(r));
+  }
+  return out;
+}
+
+bool Catalogue::acknowledge_anomaly(const std::string& id, const std::string& by,
+                                    const std::string& utc) {
+  auto& m = *impl_;
+  if (!m.has_table("anomalies")) return false;
+  Statement s(m.db,
+              "UPDATE anomalies SET acknowledged = 1, acknowledged_by = ?2, acknowledged_utc = ?3 "
+              "WHERE id = ?1",
+              m.where);
+  s.bind(1, id).bind(2, by).bind(3, utc).run(m.where + ": acknowledge '" + id + "'");
+  return sqlite3_changes(m.db) > 0;
 }
 
 }  // namespace aosat::products

@@ -8,6 +8,7 @@
 #include <algorithm>
 #include <cstring>
 #include <numeric>
+#include <optional>
 #include <variant>
 
 #include "aosat/products/time_format.hpp"
@@ -54,6 +55,8 @@ struct ColumnSpec {
   std::string long_name;
   double scale_factor = 1.0;
   bool has_scale = false;
+  std::optional<double> dictionary_min;  // the dictionary's valid raw range (outside: flagged)
+  std::optional<double> dictionary_max;
 };
 
 // The provenance columns every stream and image table carries, in this order; the first is the
@@ -88,6 +91,10 @@ void describe_column(hid_t ds, const ColumnSpec& spec) {
   if (spec.name == "time_tai_ns" || spec.name == "t_ert_ns")
     h5::write_attr_string(ds, "epoch", kTaiEpoch);
   if (spec.has_scale) h5::write_attr_f64(ds, "scale_factor", spec.scale_factor);
+  // Not CF valid_min/valid_max: CF readers would mask the flagged values as missing, and they
+  // are data (issue 20: kept and flagged, never dropped).
+  if (spec.dictionary_min) h5::write_attr_f64(ds, "dictionary_min", *spec.dictionary_min);
+  if (spec.dictionary_max) h5::write_attr_f64(ds, "dictionary_max", *spec.dictionary_max);
 }
 
 Column make_column(hid_t group, const ColumnSpec& spec, bool compress = true) {
@@ -171,8 +178,12 @@ std::vector<ColumnSpec> stream_specs(const ingest::StreamDef& def) {
     ColumnSpec s{f.name, h5::native_type(f.type), f.count > 1 ? hsize_t{f.count} : hsize_t{0},
                  f.unit, f.description,           f.scale,
                  true};
+    s.dictionary_min = f.min;
+    s.dictionary_max = f.max;
     specs.push_back(std::move(s));
   }
+  specs.push_back({"out_of_range", H5T_NATIVE_UINT8, 0, "1",
+                   "1: a value of the row lies outside its field's dictionary_min/max (kept)"});
   return specs;
 }
 
@@ -505,11 +516,18 @@ void PassProduct::add_sample(const ingest::StreamDef& stream, const ingest::Samp
   s.cols[4].push(static_cast<std::uint8_t>(sample.from.playback ? 1 : 0));
   s.cols[5].push(sample.from.sequence_count);
   std::size_t v = 0;
+  std::uint8_t out_of_range = 0;
   for (std::size_t f = 0; f < s.def.fields.size(); ++f) {
     const auto& fd = s.def.fields[f];
-    for (std::uint32_t k = 0; k < fd.count; ++k)
+    for (std::uint32_t k = 0; k < fd.count; ++k) {
+      if (fd.min || fd.max) {
+        const double x = std::visit([](auto r) { return static_cast<double>(r); }, sample.values[v]);
+        if ((fd.min && !(x >= *fd.min)) || (fd.max && !(x <= *fd.max))) out_of_range = 1;
+      }
       push_field_value(s.cols[6 + f], fd.type, sample.values[v++]);
+    }
   }
+  s.cols[6 + s.def.fields.size()].push(out_of_range);
   ++s.pending_rows;
   m.pending_bytes += 40 + sample.values.size() * 8;
   if (m.pending_bytes > kAutoFlushBytes) m.flush_all();

@@ -3,6 +3,8 @@
 
 #include <hdf5.h>
 
+#include <algorithm>
+
 #include "aosat/products/pass_product.hpp"
 #include "h5util.hpp"
 
@@ -34,6 +36,43 @@ bool has_group(const std::filesystem::path& path, const std::string& group) {
   H5Eset_auto2(H5E_DEFAULT, nullptr, nullptr);  // our exceptions carry the message
   const Handle f = open_product(path);
   return h5::link_exists(f, group);
+}
+
+std::vector<std::string> dataset_names(const std::filesystem::path& path,
+                                       const std::string& group) {
+  H5Eset_auto2(H5E_DEFAULT, nullptr, nullptr);
+  const Handle f = open_product(path);
+  std::vector<std::string> out;
+  if (!h5::link_exists(f, group)) return out;
+  const Handle g = h5::group_handle(H5Gopen2(f, group.c_str(), H5P_DEFAULT), path.string() + ":" + group);
+  for (const auto& name : h5::child_names(g)) {
+    H5O_info_t info;
+    if (H5Oget_info_by_name(g, name.c_str(), &info, H5P_DEFAULT) >= 0 &&
+        info.type == H5O_TYPE_DATASET)
+      out.push_back(name);
+  }
+  std::sort(out.begin(), out.end());
+  return out;
+}
+
+std::vector<RejectionEntry> read_rejection_log(const std::filesystem::path& path) {
+  H5Eset_auto2(H5E_DEFAULT, nullptr, nullptr);
+  const Handle f = open_product(path);
+  const std::string g = "/losses/rejections";
+  const std::string where = path.string() + ":" + g;
+  if (!h5::link_exists(f, g)) throw ProductError(where + ": no such group");
+  auto open = [&](const std::string& name) {
+    if (!h5::link_exists(f, g + "/" + name)) throw ProductError(where + ": no dataset " + name);
+    return h5::dataset_handle(H5Dopen2(f, (g + "/" + name).c_str(), H5P_DEFAULT), where);
+  };
+  const auto causes = h5::read_strings(open("cause"));
+  const auto contexts = h5::read_strings(open("context"));
+  const auto t = h5::read_column<std::int64_t>(open("t_ert_ns"), H5T_NATIVE_INT64);
+  if (causes.size() != t.size() || contexts.size() != t.size())
+    throw ProductError(where + ": cause, context and t_ert_ns differ in length");
+  std::vector<RejectionEntry> out;
+  for (std::size_t i = 0; i < t.size(); ++i) out.push_back({causes[i], contexts[i], t[i]});
+  return out;
 }
 
 Table read_table(const std::filesystem::path& path, const std::string& group,
@@ -70,6 +109,13 @@ Table read_table(const std::filesystem::path& path, const std::string& group,
       for (double& v : c.values) v *= k;
     }
     if (h5::has_attr(d, "units")) c.units = h5::read_attr_string(d, "units");
+    const double k = h5::has_attr(d, "scale_factor") ? h5::read_attr_f64(d, "scale_factor") : 1.0;
+    if (h5::has_attr(d, "dictionary_min"))
+      c.dictionary_min = h5::read_attr_f64(d, "dictionary_min") * k;
+    if (h5::has_attr(d, "dictionary_max"))
+      c.dictionary_max = h5::read_attr_f64(d, "dictionary_max") * k;
+    if (c.dictionary_min && c.dictionary_max && *c.dictionary_min > *c.dictionary_max)
+      std::swap(c.dictionary_min, c.dictionary_max);  // a negative scale_factor
     t.columns.emplace(name, std::move(c));
   }
   return t;

@@ -13,5 +13,8 @@ int cmd_twin(int argc, char** argv);
 // `aosat twin --pass ...` (cmd_twin_replay.cpp): the synchronised twin on a pass product.
 int cmd_twin_replay(int argc, char** argv, const char* version);
 int cmd_reconstruct(int argc, char** argv);
+// `aosat check` / `aosat anomalies` (cmd_check.cpp, cmd_anomalies.cpp): the anomaly checks.
+int cmd_check(int argc, char** argv, const char* version);
+int cmd_anomalies(int argc, char** argv);
 
 }  // namespace aosat::cli

@@ -215,11 +215,6 @@ TEST_CASE("rejections are counted by cause and decoding goes on", "[decoder][rej
     p.bytes[12] = 9;
     expect(RejectCause::kBadField, p, "unknown type 9");
   }
-  SECTION("bad_field: value outside its range (vibrator id 12)") {
-    auto p = packet(kVibrator, 0);
-    p.bytes[13] = 12;
-    expect(RejectCause::kBadField, p, "id=12 outside [0, 11]");
-  }
   SECTION("bad_field: n_taxels != 142") {
     expect(RejectCause::kBadField, make_packet(0x040, 3, 0, 1, skin_payload(141, 141)),
            "n_taxels=141");
@@ -233,6 +228,27 @@ TEST_CASE("rejections are counted by cause and decoding goes on", "[decoder][rej
     fx.dec.on_packet(packet(kPen));
     expect(RejectCause::kDuplicate, packet(kPen), "same APID, SCLK and content");
   }
+}
+
+TEST_CASE("a value outside its dictionary range is kept, not rejected (issue 20)",
+          "[decoder][range]") {
+  Fixture fx;
+  // VIBRATOR id = 12 is outside the dictionary's [0, 11]: not a field that decides the packet's
+  // structure, so the event is delivered with the value as sent (the product flags its row).
+  auto p = packet(kVibrator, 0);
+  p.bytes[13] = 12;
+  fx.dec.on_packet(p);
+  CHECK(fx.sink.rejects.empty());
+  CHECK(fx.dec.stats().rejects(RejectCause::kBadField) == 0);
+  REQUIRE(fx.sink.samples.size() == 1);
+  CHECK(fx.sink.samples[0].stream == "EVENT_VIBRATOR");
+  CHECK(u(fx.sink.samples[0].sample.values[0]) == 12);
+  // The event type (tag) and the sample count still decide structure: still rejected.
+  auto q = packet(kImu);
+  q.bytes[12] = 40;
+  fx.dec.on_packet(q);
+  CHECK(fx.dec.stats().rejects(RejectCause::kBadField) == 1);
+  CHECK(fx.sink.samples.size() == 1);
 }
 
 TEST_CASE("idle packets are skipped and counted", "[decoder]") {

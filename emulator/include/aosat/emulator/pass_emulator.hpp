@@ -12,6 +12,7 @@
 #include <string>
 #include <vector>
 
+#include "aosat/emulator/anomaly_injection.hpp"
 #include "aosat/emulator/fault_injection.hpp"
 #include "aosat/emulator/truth.hpp"
 
@@ -49,12 +50,14 @@ struct PassConfig {
   // Channel faults applied to the CADU stream as it is produced (FaultInjector, seeded);
   // truncate_to_bytes is not supported here (cut the stream yourself).
   std::optional<FaultConfig> faults;
+  // Anomalies injected on purpose for the checks (anomaly_injection.hpp; [anomalies] table).
+  AnomalyInjection anomalies;
 
   void validate() const;  // throws std::invalid_argument naming the parameter and the bound
 };
 
-// Reads configs/emulator.toml ([pass] table, every key optional, unknown keys rejected with
-// file:line:key); values not given keep PassConfig's defaults.
+// Reads configs/emulator.toml ([pass] table, every key optional, and the optional [anomalies]
+// table; unknown keys rejected with file:line:key); values not given keep PassConfig's defaults.
 PassConfig load_pass_config(const std::filesystem::path& toml_file);
 PassConfig parse_pass_config(const std::string& toml_text, const std::string& source_name);
 

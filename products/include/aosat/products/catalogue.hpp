@@ -12,6 +12,7 @@
 #include <string>
 #include <vector>
 
+#include "aosat/products/anomalies.hpp"
 #include "aosat/products/pass_product.hpp"
 
 namespace aosat::products {
@@ -21,9 +22,9 @@ class CatalogueError : public std::runtime_error {
   using std::runtime_error::runtime_error;
 };
 
-// 1: passes, apids_seen, losses, statistics. 2: + experiments, experiment_commands (a version 1
-// file opened for writing gains the new tables).
-inline constexpr int kCatalogueSchemaVersion = 2;
+// 1: passes, apids_seen, losses, statistics. 2: + experiments, experiment_commands. 3: +
+// anomalies (with acknowledgement). An older file opened for writing gains the new tables.
+inline constexpr int kCatalogueSchemaVersion = 3;
 
 struct PassRecord {
   std::string pass_id;
@@ -57,6 +58,16 @@ struct LossRow {
   std::uint64_t count = 0;
 };
 
+// One row of the anomalies table: the anomaly and its acknowledgement.
+struct AnomalyRecord {
+  std::string pass_id;
+  Anomaly anomaly;
+  std::string start_utc;
+  bool acknowledged = false;
+  std::string acknowledged_by;
+  std::string acknowledged_utc;
+};
+
 enum class CatalogueAccess {
   kReadWrite,  // opens or creates, creating or upgrading the schema
   kReadOnly,   // an existing catalogue, untouched (queries: aosat experiments)
@@ -87,6 +98,17 @@ class Catalogue {
   // The experiments of a pass in table order, with their commands. Throws CatalogueError when
   // the catalogue predates the experiments table (schema version 1, opened read-only).
   std::vector<Experiment> experiments(const std::string& pass_id) const;
+
+  // One transaction: the pass's anomalies replaced by these (the pass must be recorded, else
+  // CatalogueError); an acknowledgement is kept for an anomaly raised again (same rule, stream,
+  // field and start).
+  void record_anomalies(const std::string& pass_id, const std::vector<Anomaly>& anomalies,
+                        std::int64_t tai_minus_utc_s);
+  // Every pass's anomalies ("" ) or one pass's, by pass and start. CatalogueError when the
+  // catalogue predates the table (opened read-only).
+  std::vector<AnomalyRecord> anomalies(const std::string& pass_id = "") const;
+  // Marks anomaly `id` acknowledged by `by` at `utc`; false when no anomaly has that id.
+  bool acknowledge_anomaly(const std::string& id, const std::string& by, const std::string& utc);
 
  private:
   struct Impl;

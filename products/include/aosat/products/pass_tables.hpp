@@ -6,6 +6,7 @@
 #include <cstdint>
 #include <filesystem>
 #include <map>
+#include <optional>
 #include <string>
 #include <vector>
 
@@ -18,6 +19,9 @@ struct TableColumn {
   std::size_t width = 1;
   std::string units;
   std::vector<double> values;  // rows * width
+  // The telemetry dictionary's valid range of the field, in the same physical unit (raw bound
+  // x scale_factor), when the product records one (attributes dictionary_min / dictionary_max).
+  std::optional<double> dictionary_min, dictionary_max;
 };
 struct Table {
   std::string group;                   // e.g. "/telemetry/PEN"
@@ -29,6 +33,18 @@ struct Table {
 
 // True if the product at path has the group (e.g. "/reconstruct/spin").
 bool has_group(const std::filesystem::path& path, const std::string& group);
+
+// The rejection log of the product (/losses/rejections: the first kMaxRejectionLog rejections).
+struct RejectionEntry {
+  std::string cause;  // e.g. "frame_gap"
+  std::string context;
+  std::int64_t t_ert_ns = 0;  // Earth reception time (TAI ns)
+};
+std::vector<RejectionEntry> read_rejection_log(const std::filesystem::path& path);
+
+// Names of the datasets directly in `group` (e.g. a stream's columns), sorted; empty when the
+// group does not exist.
+std::vector<std::string> dataset_names(const std::filesystem::path& path, const std::string& group);
 
 // Reads `fields` of `group` (every one must exist, else ProductError naming file, group and
 // field). time_field: the int64 TAI column of that group ("time_tai_ns", or e.g.
