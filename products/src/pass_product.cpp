@@ -55,8 +55,8 @@ struct ColumnSpec {
   std::string long_name;
   double scale_factor = 1.0;
   bool has_scale = false;
-  std::optional<double> dictionary_min;  // the dictionary's valid raw range (outside: flagged)
-  std::optional<double> dictionary_max;
+  std::optional<double> dictionary_min = std::nullopt;  // the dictionary's valid raw range (outside: flagged)
+  std::optional<double> dictionary_max = std::nullopt;
 };
 
 // The provenance columns every stream and image table carries, in this order; the first is the
