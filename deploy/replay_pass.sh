@@ -1,6 +1,7 @@
 #!/usr/bin/env bash
 # The main job's last stage: the pass just archived is reconstructed (spin state, tracks, bed
-# profiles), its experiments listed, the first penetrometer experiment replayed in the DEM twin
+# profiles), checked for anomalies (docs/checks.md: /anomalies and the catalogue's table, the
+# anomalies raised printed as a table), its experiments listed, the first penetrometer experiment replayed in the DEM twin
 # on the pass's own clock (preset preview: minutes on 2 cores) and its telemetry plotted against
 # the twin. Usage: bash deploy/replay_pass.sh BUILD_DIR PASS.h5 [PRESET]
 set -euo pipefail
@@ -12,6 +13,17 @@ dir="$(dirname "$pass")"
 echo
 echo "== aosat reconstruct $pass"
 "$aosat" reconstruct "$pass"
+echo
+# After reconstruct, so the spin rule uses /reconstruct/spin. The catalogue beside the product
+# (aosat-archiverd's) gets the anomalies table rows.
+cat="$dir/catalogue.sqlite"
+if [ -f "$cat" ]; then
+  echo "== aosat check $pass --catalogue $cat"
+  "$aosat" check "$pass" --catalogue "$cat"
+else
+  echo "== aosat check $pass"
+  "$aosat" check "$pass"
+fi
 echo
 echo "== aosat experiments $pass"
 "$aosat" experiments "$pass"

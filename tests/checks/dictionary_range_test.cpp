@@ -16,6 +16,7 @@ std::vector<ingest::StreamDef> streams() {
   ingest::StreamDef hk{"HK", 0x010, std::nullopt, {}};
   hk.fields.push_back({"mode", ingest::ScalarType::kU8, 1, "1", 1.0, 0.0, 3.0, ""});
   hk.fields.push_back({"battery_soc", ingest::ScalarType::kF32, 1, "1", 1.0, 0.0, 1.0, ""});
+  hk.fields.push_back({"experiment_id", ingest::ScalarType::kU16, 1, "1", 1.0, {}, {}, ""});
   ingest::StreamDef vib{"EVENT_VIBRATOR", 0x050, std::uint8_t{1}, {}};
   vib.fields.push_back({"id", ingest::ScalarType::kU8, 1, "1", 1.0, 0.0, 11.0, ""});
   return {hk, vib};
@@ -40,7 +41,7 @@ TEST_CASE("rows outside the dictionary's range are kept, flagged and raised once
       s.sclk_ticks = static_cast<std::uint64_t>(i) << 16;
       s.t_tai_ns = t_of(i);
       const double soc = (i >= 3 && i <= 5) ? 1.0 + 0.1 * i : 0.8;  // 1.3, 1.4, 1.5
-      s.values = {std::uint64_t{i == 7 ? 9u : 2u}, soc};
+      s.values = {std::uint64_t{i == 7 ? 9u : 2u}, soc, std::uint64_t{0}};
       p.add_sample(defs[0], s);
     }
     ingest::Sample e;
