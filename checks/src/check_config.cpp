@@ -33,9 +33,9 @@ std::optional<double> opt_number(const config::Table& t, std::string_view key,
 }
 
 FieldRule parse_field(const config::Table& t, const std::string& source) {
-  t.allow_only({"name", "stream", "field", "elements", "warning_min", "warning_max",
-                "critical_min", "critical_max", "max_rate_per_s", "rate_severity",
-                "stuck_samples", "stuck_s", "stuck_severity", "max_gap_s", "gap_severity"});
+  t.allow_only({"name", "stream", "field", "elements", "warning_min", "warning_max", "critical_min",
+                "critical_max", "max_rate_per_s", "rate_severity", "stuck_samples", "stuck_s",
+                "stuck_severity", "max_gap_s", "gap_severity"});
   FieldRule r;
   r.stream = t.string("stream");
   r.field = t.string("field");
@@ -147,7 +147,8 @@ CheckConfig parse_check_config(const std::string& text, const std::string& sourc
     p.dictionary_range_enabled = t->boolean_or("enabled", p.dictionary_range_enabled);
     p.dictionary_range_severity = severity(*t, "severity", p.dictionary_range_severity);
   }
-  for (const auto& f : top.array_of_tables("field")) c.fields.push_back(parse_field(f, source_name));
+  for (const auto& f : top.array_of_tables("field"))
+    c.fields.push_back(parse_field(f, source_name));
   for (std::size_t i = 0; i < c.fields.size(); ++i)
     for (std::size_t j = 0; j < i; ++j)
       if (c.fields[i].name == c.fields[j].name)

@@ -7,8 +7,8 @@
 #include <algorithm>
 #include <cmath>
 #include <cstdio>
-#include <map>
 #include <limits>
+#include <map>
 #include <set>
 
 #include "aosat/checks/checks.hpp"
@@ -135,8 +135,8 @@ void check_field(Context& cx, const FieldRule& r) {
   }
   for (std::size_t e : elements) {
     if (e >= col.width)
-      throw CheckError(r.where + ": rule '" + r.name + "': element " + std::to_string(e) +
-                       " of " + r.field + " (it has " + std::to_string(col.width) + ")");
+      throw CheckError(r.where + ": rule '" + r.name + "': element " + std::to_string(e) + " of " +
+                       r.field + " (it has " + std::to_string(col.width) + ")");
     const std::string fname = col.width > 1 ? r.field + "[" + std::to_string(e) + "]" : r.field;
     const auto v = [&](std::size_t i) { return col.values[i * col.width + e]; };
     const auto t = [&](std::size_t i) { return table.t_tai_ns[i]; };
@@ -186,11 +186,11 @@ void check_field(Context& cx, const FieldRule& r) {
           a.samples = len;
           a.value = v(i);
           a.limit = by_count ? static_cast<double>(*r.stuck_samples) : *r.stuck_s;
-          a.message = label + " stuck at " + num(v(i)) + " " + col.units + " for " +
-                      std::to_string(len) + " samples (" + num(dur) + " s; limit " +
-                      (by_count ? std::to_string(*r.stuck_samples) + " samples"
-                                : num(*r.stuck_s) + " s") +
-                      ")";
+          a.message =
+              label + " stuck at " + num(v(i)) + " " + col.units + " for " + std::to_string(len) +
+              " samples (" + num(dur) + " s; limit " +
+              (by_count ? std::to_string(*r.stuck_samples) + " samples" : num(*r.stuck_s) + " s") +
+              ")";
           cx.out().push_back(a);
         }
         i = j;
@@ -238,9 +238,9 @@ void check_dictionary_range(Context& cx) {
       for (double f : flags.column("out_of_range").values) any = any || f != 0;
       if (!any) continue;
       // Which field: those with a dictionary range, compared in physical units.
-      static const std::set<std::string> provenance = {"time_tai_ns",    "sclk_ticks", "t_ert_ns",
-                                                       "vc",             "playback",
-                                                       "sequence_count", "out_of_range"};
+      static const std::set<std::string> provenance = {
+          "time_tai_ns", "sclk_ticks",     "t_ert_ns",    "vc",
+          "playback",    "sequence_count", "out_of_range"};
       std::vector<std::string> fields;
       for (const auto& nme : names)
         if (!provenance.count(nme)) fields.push_back(nme);
@@ -290,8 +290,8 @@ void check_link(Context& cx) {
     cx.report.evaluated.push_back(rule);
     const double fraction = lost + got > 0 ? lost / (lost + got) : 0.0;
     if (const auto sev = grade(fraction, p.frame_loss_warning, p.frame_loss_critical)) {
-      const double limit = *sev == Severity::kCritical ? *p.frame_loss_critical
-                                                       : *p.frame_loss_warning;
+      const double limit =
+          *sev == Severity::kCritical ? *p.frame_loss_critical : *p.frame_loss_warning;
       // Where: the frame_gap rejections' reception times, merged when closer than merge_s.
       std::vector<std::int64_t> t;
       for (const auto& r : products::read_rejection_log(cx.h5))
@@ -348,7 +348,8 @@ void check_time_correlation(Context& cx) {
   const auto& p = cx.config.pass;
   const std::string group = "/time_correlation/segments";
   const auto seg = products::read_table(
-      cx.h5, group, {"sclk0_ticks", "rate", "sclk_first_ticks", "sclk_last_ticks", "rms_residual_ns", "points"},
+      cx.h5, group,
+      {"sclk0_ticks", "rate", "sclk_first_ticks", "sclk_last_ticks", "rms_residual_ns", "points"},
       "tai0_ns", true);
   if (seg.rows() == 0) {
     cx.skip("time_residual", "no time correlation in the product");
@@ -357,9 +358,8 @@ void check_time_correlation(Context& cx) {
   }
   const auto c = [&](const char* name, std::size_t i) { return seg.column(name).values[i]; };
   const auto tai_at = [&](std::size_t i, double sclk) {
-    return seg.t_tai_ns[i] +
-           static_cast<std::int64_t>(std::llround((sclk - c("sclk0_ticks", i)) / 65536.0 *
-                                                  c("rate", i) * 1e9));
+    return seg.t_tai_ns[i] + static_cast<std::int64_t>(std::llround((sclk - c("sclk0_ticks", i)) /
+                                                                    65536.0 * c("rate", i) * 1e9));
   };
   std::vector<std::size_t> order(seg.rows());
   for (std::size_t i = 0; i < order.size(); ++i) order[i] = i;
@@ -376,9 +376,10 @@ void check_time_correlation(Context& cx) {
     a.stop_tai_ns = tai_at(i, c("sclk_last_ticks", i));
     a.samples = static_cast<std::uint64_t>(c("points", i));
     a.value = rms;
-    a.limit = *sev == Severity::kCritical ? *p.time_residual_critical_ns : *p.time_residual_warning_ns;
-    a.message = "time correlation residual " + num(rms) + " ns RMS over " +
-                num(c("points", i)) + " TIMECORR points (limit " + num(a.limit) + " ns)";
+    a.limit =
+        *sev == Severity::kCritical ? *p.time_residual_critical_ns : *p.time_residual_warning_ns;
+    a.message = "time correlation residual " + num(rms) + " ns RMS over " + num(c("points", i)) +
+                " TIMECORR points (limit " + num(a.limit) + " ns)";
     cx.out().push_back(a);
   }
   if (!p.clock_jump) return cx.skip("clock_jump", "disabled in the config");
@@ -392,9 +393,8 @@ void check_time_correlation(Context& cx) {
     a.stop_tai_ns = tai_at(after, c("sclk_first_ticks", after));
     a.samples = 1;
     // The step: SCLK of the new segment's first point against the old segment extrapolated.
-    const double predicted =
-        c("sclk0_ticks", before) +
-        (a.stop_tai_ns - seg.t_tai_ns[before]) * 1e-9 / c("rate", before) * 65536.0;
+    const double predicted = c("sclk0_ticks", before) + (a.stop_tai_ns - seg.t_tai_ns[before]) *
+                                                            1e-9 / c("rate", before) * 65536.0;
     a.value = (c("sclk_first_ticks", after) - predicted) / 65536.0;
     a.limit = 0.0;
     a.message = "SCLK jumped by " + num(a.value) + " s (a new time-correlation segment starts)";
@@ -408,8 +408,8 @@ void check_spin(Context& cx) {
   const auto& p = cx.config.pass;
   const std::string rule = "spin_command";
   if (!p.spin_enabled) return cx.skip(rule, "disabled in the config");
-  const auto cmds = products::read_table(cx.h5, "/events/EVENT_SPIN_CMD", {"target_rpm"},
-                                         "time_tai_ns", true);
+  const auto cmds =
+      products::read_table(cx.h5, "/events/EVENT_SPIN_CMD", {"target_rpm"}, "time_tai_ns", true);
   if (cmds.rows() == 0) return cx.skip(rule, "no SPIN_CMD event in the pass");
   // The spin rate: the reconstructed state when the pass was reconstructed, else IMU A's gyro
   // (the same body rate, noisier, with its bias: well inside the tolerance).
@@ -439,7 +439,8 @@ void check_spin(Context& cx) {
     std::vector<double> before;
     std::size_t first_after = w.rows();
     for (std::size_t i = 0; i < w.rows(); ++i) {
-      if (w.t_tai_ns[i] <= t_cmd && w.t_tai_ns[i] > t_cmd - 1'000'000'000) before.push_back(omega(i));
+      if (w.t_tai_ns[i] <= t_cmd && w.t_tai_ns[i] > t_cmd - 1'000'000'000)
+        before.push_back(omega(i));
       if (w.t_tai_ns[i] > t_cmd && first_after == w.rows()) first_after = i;
     }
     double w0 = target;
@@ -484,8 +485,7 @@ void check_penetrometer(Context& cx) {
     // With the rod at home the plate touches nothing: the load cell must read ~0 (an offset,
     // or force where there can be none).
     Merger m(cx.out(), proto(rule, "pen_home_force", "PEN", "force_n", "N"),
-             "penetrometer force with the rod at home (position <= " + num(p.pen_home_mm) +
-                 " mm)");
+             "penetrometer force with the rod at home (position <= " + num(p.pen_home_mm) + " mm)");
     for (std::size_t i = 0; i < t.rows(); ++i)
       if (pos[i] <= p.pen_home_mm && std::abs(force[i]) > p.pen_home_force_n)
         m.add(i, t.t_tai_ns[i], force[i], force[i] > 0 ? p.pen_home_force_n : -p.pen_home_force_n,
@@ -524,7 +524,8 @@ void check_imu_pair(Context& cx) {
   auto fill = [&](const products::Table& t, bool second) {
     const auto& g = t.column("gyro").values;
     for (std::size_t i = 0; i < t.rows(); ++i) {
-      Acc& acc = second ? bins[(t.t_tai_ns[i] - t0) / win].second : bins[(t.t_tai_ns[i] - t0) / win].first;
+      Acc& acc =
+          second ? bins[(t.t_tai_ns[i] - t0) / win].second : bins[(t.t_tai_ns[i] - t0) / win].first;
       for (int k = 0; k < 3; ++k) acc.sum[k] += g[i * 3 + k];
       ++acc.n;
     }
@@ -541,7 +542,8 @@ void check_imu_pair(Context& cx) {
       if (pair.first.n == 0 || pair.second.n == 0) continue;
       const double d = pair.first.sum[k] / pair.first.n - pair.second.sum[k] / pair.second.n;
       if (std::abs(d) <= p.imu_max_gyro_difference_rad_s) continue;
-      m.add(row, t0 + bin * win, d, d > 0 ? p.imu_max_gyro_difference_rad_s : -p.imu_max_gyro_difference_rad_s,
+      m.add(row, t0 + bin * win, d,
+            d > 0 ? p.imu_max_gyro_difference_rad_s : -p.imu_max_gyro_difference_rad_s,
             std::abs(d) - p.imu_max_gyro_difference_rad_s, p.imu_pair_severity);
     }
   }
@@ -560,10 +562,17 @@ void check_twin(Context& cx) {
     for (const auto& s : run.series) {
       for (std::size_t ch = 0; ch < s.channels; ++ch) {
         const std::string label =
-            s.name + (s.channels > 1 ? "[" + (ch < s.channel_names.size() ? s.channel_names[ch] : std::to_string(ch)) + "]" : "");
-        Merger m(cx.out(), proto(rule, "twin_residual", "twin/" + std::to_string(run.experiment_id) + "/" + run.run_name, label, "sigma"),
-                 "experiment " + std::to_string(run.experiment_id) + " twin run '" + run.run_name + "' " + label +
-                     " beyond " + num(p.twin_n_sigma) + " sigma of the telemetry");
+            s.name +
+            (s.channels > 1
+                 ? "[" + (ch < s.channel_names.size() ? s.channel_names[ch] : std::to_string(ch)) +
+                       "]"
+                 : "");
+        Merger m(
+            cx.out(),
+            proto(rule, "twin_residual",
+                  "twin/" + std::to_string(run.experiment_id) + "/" + run.run_name, label, "sigma"),
+            "experiment " + std::to_string(run.experiment_id) + " twin run '" + run.run_name +
+                "' " + label + " beyond " + num(p.twin_n_sigma) + " sigma of the telemetry");
         for (std::size_t i = 0; i < s.t_tai_ns.size(); ++i) {
           const std::size_t j = i * s.channels + ch;
           if (j >= s.observed.size() || j >= s.twin.size()) break;

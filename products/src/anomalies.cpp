@@ -94,8 +94,8 @@ void write_anomalies(const std::filesystem::path& pass_h5, const std::vector<Ano
         g, "stop_tai_ns", H5T_NATIVE_INT64, anomalies,
         [](const Anomaly& a) { return a.stop_tai_ns; }, "ns", "last violating sample (TAI)");
     write_numbers<std::uint64_t>(
-        g, "samples", H5T_NATIVE_UINT64, anomalies, [](const Anomaly& a) { return a.samples; },
-        "1", "violating samples merged into the anomaly");
+        g, "samples", H5T_NATIVE_UINT64, anomalies, [](const Anomaly& a) { return a.samples; }, "1",
+        "violating samples merged into the anomaly");
     write_numbers<double>(
         g, "value", H5T_NATIVE_DOUBLE, anomalies, [](const Anomaly& a) { return a.value; },
         "see unit", "worst value over the range");

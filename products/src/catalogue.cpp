@@ -475,7 +475,8 @@ void Catalogue::record_anomalies(const std::string& pass_id, const std::vector<A
                   "FROM anomalies WHERE pass_id = ?1 AND acknowledged = 1",
                   m.where);
       a.bind(1, pass_id);
-      while (a.step(m.where)) acks[key(a.text(0), a.text(1), a.text(2), a.i64(3))] = {a.text(4), a.text(5)};
+      while (a.step(m.where))
+        acks[key(a.text(0), a.text(1), a.text(2), a.i64(3))] = {a.text(4), a.text(5)};
     }
     Statement d(m.db, "DELETE FROM anomalies WHERE pass_id = ?1", m.where);
     d.bind(1, pass_id).run(m.where);
@@ -511,9 +512,10 @@ std::vector<AnomalyRecord> Catalogue::anomalies(const std::string& pass_id) cons
                          std::to_string(schema_version()) +
                          "): open it for writing once, or run 'aosat check --catalogue' on it");
   const std::string sql =
-      std::string("SELECT id, pass_id, rule, kind, severity, stream, field, start_tai_ns, "
-                  "stop_tai_ns, samples, value, limit_value, unit, message, acknowledged, "
-                  "acknowledged_by, acknowledged_utc, start_utc FROM anomalies ") +
+      std::string(
+          "SELECT id, pass_id, rule, kind, severity, stream, field, start_tai_ns, "
+          "stop_tai_ns, samples, value, limit_value, unit, message, acknowledged, "
+          "acknowledged_by, acknowledged_utc, start_utc FROM anomalies ") +
       (pass_id.empty() ? "" : "WHERE pass_id = ?1 ") + "ORDER BY pass_id, start_tai_ns, id";
   Statement s(m.db, sql.c_str(), m.where);
   if (!pass_id.empty()) s.bind(1, pass_id);

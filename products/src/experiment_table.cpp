@@ -22,9 +22,8 @@ constexpr std::size_t kNameBytes = 16;
 
 // The columns every stream carries besides its dictionary fields (docs/products.md).
 const std::set<std::string>& provenance_columns() {
-  static const std::set<std::string> names = {"time_tai_ns", "t_ert_ns",       "sclk_ticks",
-                                              "vc",          "sequence_count", "playback",
-                                              "out_of_range"};
+  static const std::set<std::string> names = {"time_tai_ns",    "t_ert_ns", "sclk_ticks",  "vc",
+                                              "sequence_count", "playback", "out_of_range"};
   return names;
 }
 

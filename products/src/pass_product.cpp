@@ -55,7 +55,8 @@ struct ColumnSpec {
   std::string long_name;
   double scale_factor = 1.0;
   bool has_scale = false;
-  std::optional<double> dictionary_min = std::nullopt;  // the dictionary's valid raw range (outside: flagged)
+  // The dictionary's valid raw range (a value outside is kept and its row flagged).
+  std::optional<double> dictionary_min = std::nullopt;
   std::optional<double> dictionary_max = std::nullopt;
 };
 
@@ -521,7 +522,8 @@ void PassProduct::add_sample(const ingest::StreamDef& stream, const ingest::Samp
     const auto& fd = s.def.fields[f];
     for (std::uint32_t k = 0; k < fd.count; ++k) {
       if (fd.min || fd.max) {
-        const double x = std::visit([](auto r) { return static_cast<double>(r); }, sample.values[v]);
+        const double x =
+            std::visit([](auto r) { return static_cast<double>(r); }, sample.values[v]);
         if ((fd.min && !(x >= *fd.min)) || (fd.max && !(x <= *fd.max))) out_of_range = 1;
       }
       push_field_value(s.cols[6 + f], fd.type, sample.values[v++]);

@@ -44,7 +44,8 @@ std::vector<std::string> dataset_names(const std::filesystem::path& path,
   const Handle f = open_product(path);
   std::vector<std::string> out;
   if (!h5::link_exists(f, group)) return out;
-  const Handle g = h5::group_handle(H5Gopen2(f, group.c_str(), H5P_DEFAULT), path.string() + ":" + group);
+  const Handle g =
+      h5::group_handle(H5Gopen2(f, group.c_str(), H5P_DEFAULT), path.string() + ":" + group);
   for (const auto& name : h5::child_names(g)) {
     H5O_info_t info;
     if (H5Oget_info_by_name(g, name.c_str(), &info, H5P_DEFAULT) >= 0 &&

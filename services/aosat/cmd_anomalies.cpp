@@ -8,12 +8,12 @@
 #include <nlohmann/json.hpp>
 #include <string>
 
+#include "anomaly_table.hpp"
 #include "aosat/products/anomalies.hpp"
 #include "aosat/products/catalogue.hpp"
 #include "aosat/products/file_kind.hpp"
 #include "aosat/products/pass_product.hpp"
 #include "aosat/products/time_format.hpp"
-#include "anomaly_table.hpp"
 #include "cli_util.hpp"
 #include "commands.hpp"
 

@@ -7,12 +7,12 @@
 #include <nlohmann/json.hpp>
 #include <string>
 
+#include "anomaly_table.hpp"
 #include "aosat/checks/checks.hpp"
 #include "aosat/common/toml_config.hpp"
 #include "aosat/products/anomalies.hpp"
 #include "aosat/products/catalogue.hpp"
 #include "aosat/products/pass_product.hpp"
-#include "anomaly_table.hpp"
 #include "cli_util.hpp"
 #include "commands.hpp"
 
@@ -71,8 +71,8 @@ int cmd_check(int argc, char** argv, const char* version) {
   }
   if (pass.empty()) return usage_error(kCmd, "no pass product given");
   try {
-    const checks::CheckConfig config =
-        config_path.empty() ? checks::default_check_config() : checks::load_check_config(config_path);
+    const checks::CheckConfig config = config_path.empty() ? checks::default_check_config()
+                                                           : checks::load_check_config(config_path);
     const checks::CheckReport report = checks::run_checks(pass, config);
     products::AnomalyRunInfo info;
     info.config = config.source;
@@ -85,12 +85,9 @@ int cmd_check(int argc, char** argv, const char* version) {
       cat.record_anomalies(summary.pass_id, report.anomalies, summary.tai_minus_utc_s);
     }
     if (json) {
-      nlohmann::json out = {{"pass_id", summary.pass_id},
-                            {"product_path", pass},
-                            {"config", config.source},
-                            {"evaluated", report.evaluated},
-                            {"skipped", report.skipped},
-                            {"anomalies", nlohmann::json::array()}};
+      nlohmann::json out = {{"pass_id", summary.pass_id}, {"product_path", pass},
+                            {"config", config.source},    {"evaluated", report.evaluated},
+                            {"skipped", report.skipped},  {"anomalies", nlohmann::json::array()}};
       for (const auto& a : report.anomalies)
         out["anomalies"].push_back(anomaly_json(a, summary.tai_minus_utc_s));
       std::cout << out.dump(2) << "\n";

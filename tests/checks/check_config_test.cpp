@@ -80,8 +80,9 @@ TEST_CASE("check config errors name file, line and key", "[checks][config]") {
   CHECK_THAT(error_of("[[field]]\nstream = \"HK\"\nfield = \"temp_c\"\nwarning_max = 40\n"
                       "critical_max = 30\n"),
              Catch::Contains("rules.toml:5") && Catch::Contains("critical_max"));
-  CHECK_THAT(error_of("[[field]]\nname = \"a\"\nstream = \"HK\"\nfield = \"mode\"\nmax_gap_s = 2\n"
-                      "[[field]]\nname = \"a\"\nstream = \"HK\"\nfield = \"mode\"\nmax_gap_s = 3\n"),
-             Catch::Contains("rules.toml:6") && Catch::Contains("declared twice"));
+  CHECK_THAT(
+      error_of("[[field]]\nname = \"a\"\nstream = \"HK\"\nfield = \"mode\"\nmax_gap_s = 2\n"
+               "[[field]]\nname = \"a\"\nstream = \"HK\"\nfield = \"mode\"\nmax_gap_s = 3\n"),
+      Catch::Contains("rules.toml:6") && Catch::Contains("declared twice"));
   CHECK_THAT(error_of("[twin\n"), Catch::Contains("rules.toml:1"));
 }

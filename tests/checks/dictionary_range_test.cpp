@@ -23,7 +23,9 @@ std::vector<ingest::StreamDef> streams() {
 }
 
 constexpr std::int64_t kT0 = 850435200'000'000'000;
-std::int64_t t_of(int i) { return kT0 + i * 1'000'000'000LL; }
+std::int64_t t_of(int i) {
+  return kT0 + i * 1'000'000'000LL;
+}
 
 }  // namespace
 

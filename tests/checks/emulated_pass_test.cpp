@@ -24,7 +24,9 @@ namespace {
 const std::string kAosat = AOSAT_EXE;
 // PassConfig's default pass_start_tai_ns: emulator pass time t is TAI kStart + t s.
 constexpr std::int64_t kStart = 850435200'000'000'000;
-std::int64_t tai(double t_s) { return kStart + static_cast<std::int64_t>(std::llround(t_s * 1e9)); }
+std::int64_t tai(double t_s) {
+  return kStart + static_cast<std::int64_t>(std::llround(t_s * 1e9));
+}
 
 // 60 s pass; science recorded over [-70, -10] s with a SPIN_CMD 0.25 -> 0.3 RPM at -60 s (a 10 s
 // ramp) so the spin rule is evaluated on every pass.
@@ -81,23 +83,26 @@ std::map<std::string, int> rule_counts(const json& check) {
   return n;
 }
 
-std::int64_t start_of(const json& a) { return a.at("start_tai_ns").get<std::int64_t>(); }
-std::int64_t stop_of(const json& a) { return a.at("stop_tai_ns").get<std::int64_t>(); }
+std::int64_t start_of(const json& a) {
+  return a.at("start_tai_ns").get<std::int64_t>();
+}
+std::int64_t stop_of(const json& a) {
+  return a.at("stop_tai_ns").get<std::int64_t>();
+}
 
 constexpr std::int64_t kMs = 1'000'000;
 
 }  // namespace
 
-TEST_CASE("a clean emulated pass raises no anomaly, every rule evaluated",
-          "[checks][emulated]") {
+TEST_CASE("a clean emulated pass raises no anomaly, every rule evaluated", "[checks][emulated]") {
   aosat::testing::TempDir dir("checks-clean");
   const auto p = check_pass(dir, "clean", "");
   INFO(p.check.dump(1));
   CHECK(p.check.at("anomalies").empty());
   const auto& evaluated = p.check.at("evaluated");
-  for (const char* rule : {"hk_temp_avionics", "imu_a_gyro", "frame_loss", "rs_corrected",
-                           "time_residual", "clock_jump", "spin_command", "pen_force_stroke",
-                           "imu_a_vs_b", "dictionary_range"})
+  for (const char* rule :
+       {"hk_temp_avionics", "imu_a_gyro", "frame_loss", "rs_corrected", "time_residual",
+        "clock_jump", "spin_command", "pen_force_stroke", "imu_a_vs_b", "dictionary_range"})
     CHECK(std::find(evaluated.begin(), evaluated.end(), rule) != evaluated.end());
   // No /twin in a pass that was never replayed: said, not silently passed.
   CHECK(p.check.at("skipped").dump().find("twin_residual: no /twin") != std::string::npos);
@@ -182,8 +187,9 @@ TEST_CASE("a clock jump raises clock_jump once between the TIMECORR points aroun
   const auto cfg = d / "emulator.toml";
   std::ofstream(cfg) << kBase << "clock_jump = true\nclock_jump_at_s = 35.0\nclock_jump_s = 0.5\n";
   const std::string cadu = (d / "pass.cadu").string(), h5 = (d / "pass.h5").string();
-  REQUIRE(run({kAosat, "emulate", "--out", cadu, "--config", cfg.string(), "--quiet"}, d)
-              .exit_code == 0);
+  REQUIRE(
+      run({kAosat, "emulate", "--out", cadu, "--config", cfg.string(), "--quiet"}, d).exit_code ==
+      0);
   REQUIRE(run({kAosat, "ingest", cadu, "--out", h5, "--quiet"}, d).exit_code == 0);
   const auto r = run({kAosat, "check", h5, "--json"}, d);
   INFO(r.err);

@@ -33,12 +33,12 @@ struct Band {
 
 // Rules on one field of one stream (a [[field]] table), in the field's physical unit.
 struct FieldRule {
-  std::string name;    // rule name (default "<stream>.<field>")
-  std::string stream;  // e.g. "HK", "IMU_A", "EVENT_SPIN_CMD"
-  std::string field;   // dictionary field name, e.g. "temp_c"
-  std::vector<std::size_t> elements;  // elements of an array field to check; empty: all
-  Band warning, critical;              // outside warning: warning; outside critical: critical
-  std::optional<double> max_rate_per_s;     // |dv/dt| between consecutive samples
+  std::string name;                          // rule name (default "<stream>.<field>")
+  std::string stream;                        // e.g. "HK", "IMU_A", "EVENT_SPIN_CMD"
+  std::string field;                         // dictionary field name, e.g. "temp_c"
+  std::vector<std::size_t> elements;         // elements of an array field to check; empty: all
+  Band warning, critical;                    // outside warning: warning; outside critical: critical
+  std::optional<double> max_rate_per_s;      // |dv/dt| between consecutive samples
   std::optional<std::size_t> stuck_samples;  // this many identical samples in a row
   std::optional<double> stuck_s;             // or identical over this long
   std::optional<double> max_gap_s;           // expected cadence: no gap longer than this

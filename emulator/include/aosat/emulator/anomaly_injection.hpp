@@ -31,9 +31,7 @@ struct AnomalyInjection {
   double drop_burst_from_s = 0.0;
   double drop_burst_s = 0.0;
 
-  bool any() const {
-    return hk_temp_channel || imu_stuck || spin_cmd_ignored || drop_burst_s > 0;
-  }
+  bool any() const { return hk_temp_channel || imu_stuck || spin_cmd_ignored || drop_burst_s > 0; }
 };
 
 // Reads the [anomalies] table (unknown keys rejected, file:line:key errors).

@@ -22,7 +22,8 @@ struct FieldDef {
   std::uint32_t count = 1;    // array length (gyro f32[3] -> 3)
   std::string unit;           // physical unit after scaling, e.g. "rad/s", "degC", "1"
   double scale = 1.0;         // physical = raw * scale (temp_c i16 x0.01 -> 0.01)
-  std::optional<double> min;  // valid raw range; outside -> rejected as bad_field
+  std::optional<double> min;  // valid raw range; outside: kept, the product flags the row
+                              // (only structural fields, count and tag, reject: bad_field)
   std::optional<double> max;
   std::string description;
 };

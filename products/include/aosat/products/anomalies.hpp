@@ -30,8 +30,8 @@ struct Anomaly {
 
 // What one run of the checks was: written as attributes of /anomalies.
 struct AnomalyRunInfo {
-  std::string config;            // the check config used ("embedded" or its path)
-  std::string software_version;  // of the checker
+  std::string config;                // the check config used ("embedded" or its path)
+  std::string software_version;      // of the checker
   std::vector<std::string> skipped;  // rules not evaluated, each with why ("spin_command: ...")
 };
 
