@@ -91,6 +91,9 @@ std::int64_t stop_of(const json& a) {
 }
 
 constexpr std::int64_t kMs = 1'000'000;
+// One 100 Hz sample period, plus 1 ms for the emulated SCLK drift (20 ppm) and the TAI the
+// time correlation gives to recorded samples.
+constexpr std::int64_t kSamplePeriod = 11 * kMs;
 
 }  // namespace
 
@@ -139,8 +142,8 @@ TEST_CASE("each injected anomaly raises its rule once over the injected TAI rang
     CHECK(a.at("kind") == "stuck");
     CHECK(a.at("field") == "gyro[1]");
     // 100 Hz: within one sample period (10 ms) of the injected window's ends.
-    CHECK(std::llabs(start_of(a) - tai(-40)) <= 10 * kMs);
-    CHECK(std::llabs(stop_of(a) - tai(-30)) <= 10 * kMs);
+    CHECK(std::llabs(start_of(a) - tai(-40)) <= kSamplePeriod);
+    CHECK(std::llabs(stop_of(a) - tai(-30)) <= kSamplePeriod);
     CHECK(a.at("samples").get<int>() >= 999);
     CHECK(a.at("samples").get<int>() <= 1001);
   }
@@ -149,10 +152,12 @@ TEST_CASE("each injected anomaly raises its rule once over the injected TAI rang
     INFO(p.check.dump(1));
     CHECK(rule_counts(p.check) == std::map<std::string, int>{{"spin_command", 1}});
     const auto a = by_rule(p.check, "spin_command").at(0);
-    // Allowed: |0.3 - 0.25| RPM at the slowest ramp (0.002 RPM/s) + 10 s settling = 35 s; the
-    // IMU_A recording ends at -10 s.
-    CHECK(std::llabs(start_of(a) - tai(-60 + 35)) <= 10 * kMs);
-    CHECK(std::llabs(stop_of(a) - tai(-10)) <= 10 * kMs);
+    // Allowed: |0.3 - 0.25| RPM at the slowest ramp (0.002 RPM/s) + 10 s settling = 35 s. The
+    // rate at the command is measured (IMU_A, bias 5e-5 rad/s per axis): each 5e-5 rad/s moves
+    // the start by 0.24 s, so the start is checked to 1 s; the end is the IMU_A recording's
+    // last sample (-10 s), to one 10 ms sample.
+    CHECK(std::llabs(start_of(a) - tai(-60 + 35)) <= 1000 * kMs);
+    CHECK(std::llabs(stop_of(a) - tai(-10)) <= kSamplePeriod);
     CHECK(a.at("value").get<double>() == Approx(0.25 * 2 * M_PI / 60).epsilon(0.01));
     CHECK(a.at("limit").get<double>() == Approx(0.95 * 0.3 * 2 * M_PI / 60).epsilon(1e-6));
   }

@@ -311,7 +311,7 @@ TEST_CASE("the catalogue stores the experiments of a pass and returns them, also
   const auto s = read_summary(product);
   {
     Catalogue cat(db);
-    CHECK(cat.schema_version() == 2);
+    CHECK(cat.schema_version() == kCatalogueSchemaVersion);
     cat.record_pass(record_of(s), s);
     cat.record_pass(record_of(s), s);  // again: replaces, never duplicates
     CHECK(cat.experiments("EXP-3") == expected());
