@@ -280,32 +280,80 @@ std::optional<Severity> grade(double v, std::optional<double> warn, std::optiona
   return std::nullopt;
 }
 
+// Holes in the packet sequence counts of the streams sent only in real time (every row VC 0),
+// per APID, as (last TAI before, first TAI after); clustered across streams (see check_link).
+std::vector<std::pair<std::int64_t, std::int64_t>> realtime_sequence_holes(Context& cx,
+                                                                           double merge_s) {
+  std::vector<std::pair<std::int64_t, std::int64_t>> holes;
+  std::map<std::uint16_t, std::vector<std::pair<std::int64_t, std::uint32_t>>> by_apid;
+  std::set<std::uint16_t> not_realtime;
+  for (const auto& st : cx.summary.streams) {
+    const auto t = products::read_table(cx.h5, st.group, {"sequence_count", "vc"});
+    auto& rows = by_apid[st.apid];
+    for (std::size_t i = 0; i < t.rows(); ++i) {
+      if (t.column("vc").values[i] != 0) not_realtime.insert(st.apid);
+      rows.push_back(
+          {t.t_tai_ns[i], static_cast<std::uint32_t>(t.column("sequence_count").values[i])});
+    }
+  }
+  constexpr std::uint32_t kSequenceModulo = 16384;  // 14-bit packet sequence count
+  for (auto& [apid, rows] : by_apid) {
+    if (not_realtime.count(apid) || rows.size() < 2) continue;
+    std::sort(rows.begin(), rows.end());
+    for (std::size_t i = 1; i < rows.size(); ++i) {
+      if (rows[i].second == rows[i - 1].second) continue;  // samples of one packet
+      const std::uint32_t step =
+          (rows[i].second + kSequenceModulo - rows[i - 1].second) % kSequenceModulo;
+      if (step > 1) holes.push_back({rows[i - 1].first, rows[i].first});
+    }
+  }
+  std::sort(holes.begin(), holes.end());
+  // Cluster holes that overlap or lie within merge_s; date each cluster by the intersection.
+  std::vector<std::pair<std::int64_t, std::int64_t>> out;
+  std::int64_t cluster_end = 0;
+  const auto merge_ns = static_cast<std::int64_t>(merge_s * 1e9);
+  for (const auto& h : holes) {
+    if (!out.empty() && h.first <= cluster_end + merge_ns) {
+      cluster_end = std::max(cluster_end, h.second);
+      auto& c = out.back();
+      const auto lo = std::max(c.first, h.first), hi = std::min(c.second, h.second);
+      if (lo <= hi) c = {lo, hi};
+      continue;
+    }
+    out.push_back(h);
+    cluster_end = h.second;
+  }
+  return out;
+}
+
 void check_link(Context& cx) {
   const auto& p = cx.config.pass;
   const auto& s = cx.summary;
   {
     const std::string rule = "frame_loss";
     const double lost = static_cast<double>(counter(s, "frames_lost_in_gaps"));
-    const double got = static_cast<double>(counter(s, "frames_ok") + counter(s, "frames_idle"));
+    // Of the data frames sent: frames_ok counts idle frames too, and a lost idle frame leaves
+    // no VC counter gap (VC 7 carries no data), so the fraction is over data frames only.
+    const std::uint64_t ok = counter(s, "frames_ok"), idle = counter(s, "frames_idle");
+    const double got = static_cast<double>(ok > idle ? ok - idle : 0);
     cx.report.evaluated.push_back(rule);
     const double fraction = lost + got > 0 ? lost / (lost + got) : 0.0;
     if (const auto sev = grade(fraction, p.frame_loss_warning, p.frame_loss_critical)) {
       const double limit =
           *sev == Severity::kCritical ? *p.frame_loss_critical : *p.frame_loss_warning;
-      // Where: the frame_gap rejections' reception times, merged when closer than merge_s.
-      std::vector<std::int64_t> t;
-      for (const auto& r : products::read_rejection_log(cx.h5))
-        if (r.cause == "frame_gap") t.push_back(r.t_ert_ns);
-      std::sort(t.begin(), t.end());
-      std::vector<std::pair<std::int64_t, std::int64_t>> spans;
-      for (auto x : t) {
-        if (!spans.empty() && (x - spans.back().second) * 1e-9 <= p.frame_loss_merge_s)
-          spans.back().second = x;
-        else
-          spans.push_back({x, x});
-      }
-      if (spans.empty()) spans.push_back({s.start_tai_ns, s.stop_tai_ns});
-      for (const auto& [a, b] : spans) {
+      // When: a receiver dates frames by their byte position, which lost CADUs no longer
+      // occupy, so the reception times cannot show a fade. The real-time streams can: a
+      // stream sent only on VC 0 (HK, TIMECORR) is generated as it is sent, and a hole in its
+      // packet sequence count (CCSDS 133.0-B 4.1.3.4.3) lies between the last packet received
+      // before the loss and the first after. Holes of different streams that overlap (or lie
+      // within merge_s) are one loss, dated by their intersection (the tightest bound).
+      const auto spans = realtime_sequence_holes(cx, p.frame_loss_merge_s);
+      std::vector<std::pair<std::int64_t, std::int64_t>> dated = spans;
+      if (dated.empty()) dated.push_back({s.start_tai_ns, s.stop_tai_ns});
+      const std::string when = spans.empty()
+                                   ? "no real-time sequence hole dates it: the whole pass"
+                                   : "dated by the sequence-count holes of the real-time streams";
+      for (const auto& [a, b] : dated) {
         Anomaly an = proto(rule, "frame_loss", "", "frames_lost_in_gaps", "1");
         an.severity = severity_name(*sev);
         an.start_tai_ns = a;
@@ -314,8 +362,7 @@ void check_link(Context& cx) {
         an.value = fraction;
         an.limit = limit;
         an.message = "frame loss " + num(100 * fraction) + " % of the pass (" + num(lost) +
-                     " frames lost in VC counter gaps; limit " + num(100 * limit) +
-                     " %); this span: the reception times of its VC counter gaps";
+                     " frames lost in VC counter gaps; limit " + num(100 * limit) + " %); " + when;
         cx.out().push_back(an);
       }
     }

@@ -56,26 +56,6 @@ std::vector<std::string> dataset_names(const std::filesystem::path& path,
   return out;
 }
 
-std::vector<RejectionEntry> read_rejection_log(const std::filesystem::path& path) {
-  H5Eset_auto2(H5E_DEFAULT, nullptr, nullptr);
-  const Handle f = open_product(path);
-  const std::string g = "/losses/rejections";
-  const std::string where = path.string() + ":" + g;
-  if (!h5::link_exists(f, g)) throw ProductError(where + ": no such group");
-  auto open = [&](const std::string& name) {
-    if (!h5::link_exists(f, g + "/" + name)) throw ProductError(where + ": no dataset " + name);
-    return h5::dataset_handle(H5Dopen2(f, (g + "/" + name).c_str(), H5P_DEFAULT), where);
-  };
-  const auto causes = h5::read_strings(open("cause"));
-  const auto contexts = h5::read_strings(open("context"));
-  const auto t = h5::read_column<std::int64_t>(open("t_ert_ns"), H5T_NATIVE_INT64);
-  if (causes.size() != t.size() || contexts.size() != t.size())
-    throw ProductError(where + ": cause, context and t_ert_ns differ in length");
-  std::vector<RejectionEntry> out;
-  for (std::size_t i = 0; i < t.size(); ++i) out.push_back({causes[i], contexts[i], t[i]});
-  return out;
-}
-
 Table read_table(const std::filesystem::path& path, const std::string& group,
                  const std::vector<std::string>& fields, const std::string& time_field,
                  bool missing_ok) {

@@ -161,19 +161,16 @@ TEST_CASE("each injected anomaly raises its rule once over the injected TAI rang
     CHECK(a.at("value").get<double>() == Approx(0.25 * 2 * M_PI / 60).epsilon(0.01));
     CHECK(a.at("limit").get<double>() == Approx(0.95 * 0.3 * 2 * M_PI / 60).epsilon(1e-6));
   }
-  SECTION("a burst of frame loss: every CADU sent over [30, 30.5) s lost") {
-    const auto p = check_pass(dir, "burst", "drop_burst_from_s = 30.0\ndrop_burst_s = 0.5\n");
+  SECTION("a burst of frame loss: every CADU sent over [30, 35) s lost") {
+    const auto p = check_pass(dir, "burst", "drop_burst_from_s = 30.0\ndrop_burst_s = 5.0\n");
     INFO(p.check.dump(1));
     const auto loss = by_rule(p.check, "frame_loss");
     REQUIRE(loss.size() == 1);
-    // Reception times of the VC counter gaps: the first good frames after the burst (VC 1, 2 at
-    // once, VC 0 with the next HK packet, up to 1 s later). Ingest dates a frame by its byte
-    // position in the stream, which the lost CADUs no longer occupy: the frame after the burst
-    // reads 30 s, not 30.5 s.
-    CHECK(start_of(loss[0]) >= tai(30) - 10 * kMs);
-    CHECK(start_of(loss[0]) <= tai(30.5) + 10 * kMs);
-    CHECK(stop_of(loss[0]) <= tai(31.6));
-    CHECK(loss[0].at("value").get<double>() > 0.005);  // 49 of about 4700 CADUs
+    // Dated by the real-time HK stream's sequence-count hole: the last HK packet before the
+    // burst (29 s) and the first after (35 s), one 1 Hz sample period around it.
+    CHECK(std::llabs(start_of(loss[0]) - tai(29)) < kMs);
+    CHECK(std::llabs(stop_of(loss[0]) - tai(35)) < kMs);
+    CHECK(loss[0].at("value").get<double>() > 1e-3);
     // The science lost with those frames leaves cadence gaps in the played-back streams: only
     // cadence rules besides frame_loss.
     for (const auto& [rule, n] : rule_counts(p.check)) {

@@ -50,9 +50,11 @@ struct FieldRule {
 
 // The pass-level checks ([pass], [spin], [penetrometer], [imu_pair], [twin], [dictionary]).
 struct PassRules {
-  // Frame loss: frames lost in VC counter gaps / frames received + lost (DecodeStats).
+  // Frame loss: frames lost in VC counter gaps / (data frames received + lost) (DecodeStats).
   std::optional<double> frame_loss_warning = 1e-3, frame_loss_critical = 1e-2;
-  double frame_loss_merge_s = 10.0;  // frame_gap rejections closer than this: one anomaly
+  // Dated by the holes in the packet sequence counts of the real-time streams (VC 0 only: HK,
+  // TIMECORR); holes that overlap or lie within merge_s are one anomaly.
+  double frame_loss_merge_s = 10.0;
   // RS: codeblocks that needed correction / codeblocks decoded.
   std::optional<double> rs_corrected_warning = 0.05, rs_corrected_critical = 0.5;
   // Time correlation: RMS residual of a clock segment, and a new segment (clock jump).

@@ -34,14 +34,6 @@ struct Table {
 // True if the product at path has the group (e.g. "/reconstruct/spin").
 bool has_group(const std::filesystem::path& path, const std::string& group);
 
-// The rejection log of the product (/losses/rejections: the first kMaxRejectionLog rejections).
-struct RejectionEntry {
-  std::string cause;  // e.g. "frame_gap"
-  std::string context;
-  std::int64_t t_ert_ns = 0;  // Earth reception time (TAI ns)
-};
-std::vector<RejectionEntry> read_rejection_log(const std::filesystem::path& path);
-
 // Names of the datasets directly in `group` (e.g. a stream's columns), sorted; empty when the
 // group does not exist.
 std::vector<std::string> dataset_names(const std::filesystem::path& path, const std::string& group);
