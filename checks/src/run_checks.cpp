@@ -47,17 +47,20 @@ class Merger {
       cur_ = proto_;
       cur_.start_tai_ns = t;
       cur_.samples = 0;
-      cur_.severity = severity_name(Severity::kWarning);
       worst_ = -1.0;
+      worst_rank_ = -1;
       open_ = true;
     }
     cur_.stop_tai_ns = t;
     ++cur_.samples;
-    if (sev == Severity::kCritical) cur_.severity = severity_name(Severity::kCritical);
-    if (excess > worst_) {
+    // The worst sample: the most severe, then the farthest beyond its limit.
+    const int rank = sev == Severity::kCritical ? 1 : 0;
+    if (rank > worst_rank_ || (rank == worst_rank_ && excess > worst_)) {
+      worst_rank_ = rank;
       worst_ = excess;
       cur_.value = value;
       cur_.limit = limit;
+      cur_.severity = severity_name(sev);
     }
     last_row_ = row;
   }
@@ -79,6 +82,7 @@ class Merger {
   std::size_t last_row_ = 0;
   Anomaly cur_;
   double worst_ = -1.0;
+  int worst_rank_ = -1;
 };
 
 Anomaly proto(const std::string& rule, const std::string& kind, const std::string& stream,
