@@ -339,6 +339,19 @@ void draw_y_axis(cv::Mat& img, const PanelGeometry& g, const Ticks& t) {
   }
 }
 
+void draw_y_labels(cv::Mat& img, const PanelGeometry& g,
+                   const std::vector<std::pair<double, std::string>>& labels) {
+  for (const auto& [v, label] : labels) {
+    if (!(v >= g.y_min && v <= g.y_max)) continue;
+    const int py = static_cast<int>(std::lround(g.to_pixel(g.x_min, v).y));
+    cv::line(img, {g.area.x, py}, {g.area.x + g.area.width - 1, py}, bgr({235, 235, 235}), 1);
+    cv::line(img, {g.area.x - kTickLength, py}, {g.area.x, py}, bgr(palette::kBlack), 1);
+    const cv::Size s = text_size(label, kTickScale);
+    put_text(img, label, {g.area.x - kTickLength - 4 - s.width, py + s.height / 2}, kTickScale,
+             palette::kBlack);
+  }
+}
+
 void draw_heat(cv::Mat& img, const PanelGeometry& g, const HeatStrip& h, int title_baseline_y) {
   const std::size_t n = h.values.size();
   Range r;
@@ -468,8 +481,14 @@ Rendered render(const Figure& f) {
     }
     y_ranges.push_back(yr);
     y_ticks.push_back(ticks);
-    for (double v : y_ticks.back().values)
-      label_w = std::max(label_w, text_size(tick_label(v, y_ticks.back().step), kTickScale).width);
+    if (p.y_labels.empty()) {
+      for (double v : y_ticks.back().values)
+        label_w =
+            std::max(label_w, text_size(tick_label(v, y_ticks.back().step), kTickScale).width);
+    } else {
+      for (const auto& l : p.y_labels)
+        label_w = std::max(label_w, text_size(l.second, kTickScale).width);
+    }
     if (!p.y_title.empty()) title_h = std::max(title_h, text_size(p.y_title, kLabelScale).height);
   }
   const int left = kPad + (title_h > 0 ? title_h + 8 + kPad : 0) + label_w + kTickLength + 6;
@@ -529,7 +548,10 @@ Rendered render(const Figure& f) {
       g.y_min = y_ranges[pi].first;
       g.y_max = y_ranges[pi].second;
       draw_grid_x(img, g, x_ticks);
-      draw_y_axis(img, g, y_ticks[pi]);
+      if (p.y_labels.empty())
+        draw_y_axis(img, g, y_ticks[pi]);
+      else
+        draw_y_labels(img, g, p.y_labels);
       cv::Mat roi = img(g.area);
       for (double h : p.horizontal_lines) draw_reference_line(roi, g, h);
       for (const auto& b : p.bands) draw_band(roi, g, b);

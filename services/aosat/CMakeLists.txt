@@ -1,8 +1,9 @@
 # The `aosat` command-line tool: one executable, one cmd_NAME.cpp per subcommand (commands.hpp).
 # cmd_twin.cpp and cmd_reconstruct.cpp belong to the twin and reconstruct modules: each is
 # compiled (and dispatched, via AOSAT_HAVE_*) only when its file and library exist.
-add_executable(aosat main.cpp cmd_ingest.cpp cmd_info.cpp cmd_experiments.cpp cmd_plot.cpp)
-target_link_libraries(aosat PRIVATE aosat_products aosat_plots aosat_ingest aosat_common
+add_executable(aosat main.cpp cmd_ingest.cpp cmd_info.cpp cmd_experiments.cpp cmd_plot.cpp
+               cmd_report.cpp)
+target_link_libraries(aosat PRIVATE aosat_products aosat_plots aosat_report aosat_ingest aosat_common
                       nlohmann_json::nlohmann_json tomlplusplus::tomlplusplus)
 target_compile_definitions(aosat PRIVATE AOSAT_VERSION="${PROJECT_VERSION}")
 

@@ -20,6 +20,7 @@ commands:
   info          summarize a pass product (counts per APID, losses, time coverage)
   experiments   list the experiments of a pass (product or catalogue) and their commands
   plot          draw a twin run of an experiment against its telemetry into a PNG
+  report        write the static HTML report of a pass product (page + PNG figures)
 )"
 #ifdef AOSAT_HAVE_TWIN
                      R"(  twin          run the DEM twin of the chamber on a scene
@@ -62,6 +63,7 @@ int main(int argc, char** argv) {
   if (command == "info") return cmd_info(sub_argc, sub_argv);
   if (command == "experiments") return cmd_experiments(sub_argc, sub_argv);
   if (command == "plot") return cmd_plot(sub_argc, sub_argv);
+  if (command == "report") return cmd_report(sub_argc, sub_argv);
 #ifdef AOSAT_HAVE_TWIN
   if (command == "twin") return cmd_twin(sub_argc, sub_argv);
 #endif

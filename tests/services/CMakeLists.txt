@@ -34,4 +34,9 @@ if(TARGET aosat)
                  LIBS aosat_products aosat_plots opencv_imgcodecs)
   target_compile_definitions(aosat_plot_tests PRIVATE AOSAT_EXE="$<TARGET_FILE:aosat>")
   add_dependencies(aosat_plot_tests aosat)
+  # `aosat report`: emulate, ingest, reconstruct, a twin run written in; the page and its PNGs.
+  aosat_add_test(aosat_report_tests SOURCES aosat_report_test.cpp
+                 LIBS aosat_products opencv_imgcodecs)
+  target_compile_definitions(aosat_report_tests PRIVATE AOSAT_EXE="$<TARGET_FILE:aosat>")
+  add_dependencies(aosat_report_tests aosat)
 endif()

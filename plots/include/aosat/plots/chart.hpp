@@ -88,6 +88,9 @@ struct Panel {
   int height_px = 220;                               // of the plot area
   bool legend = true;
   std::optional<HeatStrip> heat;  // set: the panel is a heat strip (bands, series ignored)
+  // Not empty: these labelled ticks replace the numeric y ticks (a category axis, e.g. one row
+  // per stream of a timeline; give y_range so every row is inside).
+  std::vector<std::pair<double, std::string>> y_labels;
 };
 
 struct Figure {
