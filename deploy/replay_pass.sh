@@ -2,7 +2,8 @@
 # The main job's last stage: the pass just archived is reconstructed (spin state, tracks, bed
 # profiles), its experiments listed, the first penetrometer experiment replayed in the DEM twin
 # on the pass's own clock (preset preview: minutes on 2 cores) and its telemetry plotted against
-# the twin. Usage: bash deploy/replay_pass.sh BUILD_DIR PASS.h5 [PRESET]
+# the twin; last, the static report of the pass (DIR/report/index.html, docs/report.md).
+# Usage: bash deploy/replay_pass.sh BUILD_DIR PASS.h5 [PRESET]
 set -euo pipefail
 build="$1"
 pass="$2"
@@ -15,10 +16,18 @@ echo "== aosat reconstruct $pass"
 echo
 echo "== aosat experiments $pass"
 "$aosat" experiments "$pass"
+# The static report of the pass (docs/report.md): the job's last step, whichever way it ends.
+report_pass() {
+  echo
+  echo "== aosat report $pass --out $dir/report"
+  "$aosat" report "$pass" --out "$dir/report"
+  echo "replay_pass: report $dir/report/index.html (open it in a browser: summary, timeline, losses, telemetry, spin, frames with tracks, bed profiles, twin against telemetry)"
+}
 id=$("$aosat" experiments "$pass" --json |
      /usr/bin/python3 -c 'import json,sys; e=[x for p in json.load(sys.stdin)["passes"] for x in p["experiments"] if x["kind"]==2]; print(e[0]["experiment_id"] if e else "")')
 if [ -z "$id" ]; then
   echo "replay_pass: no penetrometer experiment in $pass: nothing to replay"
+  report_pass
   exit 0
 fi
 echo
@@ -31,3 +40,4 @@ echo
 echo "== aosat plot $pass --experiment $id"
 "$aosat" plot "$pass" --experiment "$id" --out "$dir/experiment_${id}.png"
 echo "replay_pass: figure $dir/experiment_${id}.png (telemetry against the twin, residuals under each)"
+report_pass
