@@ -123,6 +123,13 @@ struct Context {
   }
 };
 
+// The names of the datasets in a group (empty when there is no such group).
+std::set<std::string> field_names(const Context& c, const std::string& group) {
+  std::set<std::string> out;
+  for (const auto& fi : products::list_fields(c.product, group)) out.insert(fi.name);
+  return out;
+}
+
 // ---- summary --------------------------------------------------------------------------------
 
 void section_summary(Context& c) {
@@ -405,6 +412,46 @@ void section_experiments(Context& c) {
                rows, "experiment", {"num", "", "", "", "num", "num", ""});
 }
 
+// Every event packet of the pass in time order, with its fields (physical values).
+void section_events(Context& c) {
+  c.page.heading(2, "Events", "events");
+  struct Row {
+    std::int64_t t;
+    std::string name, fields;
+  };
+  std::vector<Row> rows;
+  for (const auto& st : c.summary.streams) {
+    if (st.group.rfind("/events/", 0) != 0) continue;
+    const auto t =
+        products::read_text_table(c.product, st.group, std::numeric_limits<std::size_t>::max());
+    const auto it = std::find(t.columns.begin(), t.columns.end(), "time_tai_ns");
+    if (it == t.columns.end()) continue;
+    const std::size_t tc = std::size_t(it - t.columns.begin());
+    for (const auto& r : t.rows) {
+      Row row{std::stoll(r[tc]), st.name.rfind("EVENT_", 0) == 0 ? st.name.substr(6) : st.name, ""};
+      for (std::size_t j = 0; j < r.size(); ++j) {
+        if (kProvenance.count(t.columns[j])) continue;
+        if (!row.fields.empty()) row.fields += ", ";
+        row.fields += t.columns[j] + " = " + r[j];
+      }
+      rows.push_back(std::move(row));
+    }
+  }
+  if (rows.empty()) {
+    c.note("No event packets in this pass.");
+    return;
+  }
+  std::stable_sort(rows.begin(), rows.end(), [](const Row& a, const Row& b) { return a.t < b.t; });
+  std::vector<std::vector<std::string>> cells;
+  for (std::size_t i = 0; i < rows.size() && i < c.options.max_table_rows; ++i)
+    cells.push_back(
+        {c.utc(rows[i].t), fmt(c.seconds(rows[i].t), "%.3f"), rows[i].name, rows[i].fields});
+  c.page.table({"UTC", "t [s]", "event", "fields (physical units: /events/EVENT_<name>)"}, cells,
+               "event", {"", "num", "", ""});
+  if (rows.size() > cells.size())
+    c.page.paragraph(std::to_string(rows.size() - cells.size()) + " more events in /events.");
+}
+
 void section_anomalies(Context& c, const std::vector<AnomalyTable>& anomalies) {
   c.page.heading(2, "Anomalies", "anomalies");
   if (anomalies.empty()) {
@@ -656,9 +703,11 @@ void section_cameras(Context& c, bool reconstructed) {
     const std::string group = "/images/cam" + std::to_string(cam);
     const products::Table tab = products::read_table(c.product, group, {"image_no"});
     products::Table tracks;
-    if (reconstructed)
-      tracks = products::read_table(c.product, "/reconstruct/cam" + std::to_string(cam),
-                                    {"track_id", "track_pixel"}, "track_time_tai_ns", true);
+    const std::string rg = "/reconstruct/cam" + std::to_string(cam);
+    const auto have = reconstructed ? field_names(c, rg) : std::set<std::string>{};
+    if (have.count("track_time_tai_ns") && have.count("track_id") && have.count("track_pixel"))
+      tracks =
+          products::read_table(c.product, rg, {"track_id", "track_pixel"}, "track_time_tai_ns");
     c.page.heading(3, "cam" + std::to_string(cam) + ": " + std::to_string(count) + " images");
     // Frames in time order (the table is sorted by TAI in a finished product).
     std::vector<std::size_t> order(tab.rows());
@@ -747,8 +796,14 @@ void section_bed(Context& c, bool reconstructed) {
   std::vector<products::LaserProfile> all;
   for (int cam = 0; cam < products::kCameraCount; ++cam) {
     const std::string g = "/reconstruct/cam" + std::to_string(cam);
-    const auto t = products::read_table(c.product, g, {"bed_height_z_B", "bed_laser"},
-                                        "bed_time_tai_ns", true);
+    auto profiles = products::read_laser_profiles(c.product, cam);
+    all.insert(all.end(), std::make_move_iterator(profiles.begin()),
+               std::make_move_iterator(profiles.end()));
+    const auto have = field_names(c, g);
+    if (!have.count("bed_time_tai_ns") || !have.count("bed_height_z_B") || !have.count("bed_laser"))
+      continue;
+    const auto t =
+        products::read_table(c.product, g, {"bed_height_z_B", "bed_laser"}, "bed_time_tai_ns");
     std::map<int, Series> by_laser;
     for (std::size_t i = 0; i < t.rows(); ++i) {
       const int laser = int(t.column("bed_laser").values[i]);
@@ -762,17 +817,17 @@ void section_bed(Context& c, bool reconstructed) {
       s.color = cycle_colour(hp.series.size());
       hp.series.push_back(std::move(s));
     }
-    auto p = products::read_laser_profiles(c.product, cam);
-    all.insert(all.end(), std::make_move_iterator(p.begin()), std::make_move_iterator(p.end()));
   }
-  if (hp.series.empty()) {
-    c.note("Bed profiles: no laser-lit frames gave a profile in this pass.");
+  if (hp.series.empty() && all.empty()) {
+    c.note("Bed profiles: no laser-lit frame gave a profile in this pass.");
     return;
   }
-  heights.panels.push_back(std::move(hp));
-  c.figure(heights, "bed_height.png",
-           "Bed height: the median height z_B (chamber frame, mm) of the surface points of each "
-           "laser profile, per camera and laser sheet.");
+  if (!hp.series.empty()) {
+    heights.panels.push_back(std::move(hp));
+    c.figure(heights, "bed_height.png",
+             "Bed height: the median height z_B (chamber frame, mm) of the surface points of "
+             "each laser profile, per camera and laser sheet.");
+  }
   if (all.empty()) return;
   std::sort(all.begin(), all.end(),
             [](const auto& a, const auto& b) { return a.t_tai_ns < b.t_tai_ns; });
@@ -909,6 +964,7 @@ Written write_report(const fs::path& product, const fs::path& out_dir, const Opt
     c.page.raw(
         "<nav><a href=\"#pass\">pass</a><a href=\"#timeline\">timeline</a>"
         "<a href=\"#losses\">losses</a><a href=\"#experiments\">experiments</a>"
+        "<a href=\"#events\">events</a>"
         "<a href=\"#anomalies\">anomalies</a><a href=\"#telemetry\">telemetry</a>"
         "<a href=\"#spin\">spin</a><a href=\"#cameras\">cameras</a><a href=\"#bed\">bed</a>"
         "<a href=\"#twin\">twin</a></nav>\n");
@@ -918,6 +974,7 @@ Written write_report(const fs::path& product, const fs::path& out_dir, const Opt
     section_timeline(c, anomalies);
     section_losses(c);
     section_experiments(c);
+    section_events(c);
     section_anomalies(c, anomalies);
     section_telemetry(c);
     section_spin(c);

@@ -207,6 +207,34 @@ TEST_CASE("stacked panels share the x axis", "[chart]") {
   CHECK(r.bgr.cols == 800);
 }
 
+TEST_CASE("labelled y ticks replace the numbers and widen the margin to fit", "[chart]") {
+  Figure f;
+  f.width_px = 800;
+  Panel p;
+  p.series.push_back(Series{"", {0.0, 10.0}, {0.0, 1.0}, palette::kBlue});
+  p.y_range = {-0.5, 1.5};
+  f.panels = {p};
+  const auto plain = render(f);
+  f.panels[0].y_labels = {{0.0, "A"}, {1.0, "a much longer row label"}, {7.0, "outside"}};
+  const auto labelled = render(f);
+  // The margin grows with the longest label (the one outside the range counts too: cheap).
+  CHECK(labelled.panels[0].area.x > plain.panels[0].area.x + 60);
+  const auto& g = labelled.panels[0];
+  // A tick mark left of the plot area at each labelled value, dark text further left.
+  for (double v : {0.0, 1.0}) {
+    const int py = int(std::lround(g.to_pixel(g.x_min, v).y));
+    CHECK(close_to(labelled.bgr.at<cv::Vec3b>(py, g.area.x - 3), palette::kBlack, 60));
+    int dark = 0;
+    for (int x = 0; x < g.area.x - 8; ++x)
+      for (int y = py - 6; y <= py + 6; ++y)
+        if (labelled.bgr.at<cv::Vec3b>(y, x)[0] < 100) ++dark;
+    CHECK(dark > 5);
+  }
+  // No numeric tick at 0.5 (it would be there without labels: step 0.5 over -0.5..1.5).
+  const int mid = int(std::lround(g.to_pixel(g.x_min, 0.5).y));
+  CHECK_FALSE(close_to(labelled.bgr.at<cv::Vec3b>(mid, g.area.x - 3), palette::kBlack, 60));
+}
+
 TEST_CASE("a heat strip colours each channel's cell, NaN in grey", "[chart]") {
   Figure f;
   f.width_px = 800;
