@@ -141,8 +141,10 @@ std::vector<std::string> list_groups(const std::filesystem::path& path, const st
 
 StoredImage read_image(const std::filesystem::path& path, int camera, std::uint32_t image_no) {
   const Handle f = open_file(path);
-  const std::string name =
-      "/images/cam" + std::to_string(camera) + "/image_" + std::to_string(image_no);
+  // The dataset name of products::PassProduct::finish (docs/products.md): image_%06u.
+  char leaf[32];
+  std::snprintf(leaf, sizeof leaf, "image_%06lu", static_cast<unsigned long>(image_no));
+  const std::string name = "/images/cam" + std::to_string(camera) + "/" + leaf;
   const std::string where = path.string() + ":" + name;
   if (!h5::link_exists(f, name)) throw ProductError(where + ": no such image");
   const Handle d = h5::dataset_handle(H5Dopen2(f, name.c_str(), H5P_DEFAULT), where);

@@ -650,8 +650,10 @@ void section_spin(Context& c) {
 
 // ---- cameras, tracks, bed profiles ----------------------------------------------------------
 
-// The display stretch: 0.5 % and 99.5 % of the pixel values to black and white, so dim frames
-// show their grains (the caption says so; the product keeps the downlinked bytes).
+// The display stretch: the 0.5 % and 99.99 % points of the pixel values to black and white, so
+// dim frames show their grains (the caption says so; the product keeps the downlinked bytes).
+// The top point is high because the grains themselves are well under 1 % of a frame: a 99.5 %
+// point would lie in the background noise and turn it white.
 cv::Mat stretched_bgr(const cv::Mat& grey) {
   int hist[256] = {0};
   for (int y = 0; y < grey.rows; ++y)
@@ -659,7 +661,7 @@ cv::Mat stretched_bgr(const cv::Mat& grey) {
   const double total = double(grey.total());
   int lo = 0, hi = 255;
   for (double acc = 0; lo < 255 && (acc += hist[lo]) < 0.005 * total;) ++lo;
-  for (double acc = 0; hi > 0 && (acc += hist[hi]) < 0.005 * total;) --hi;
+  for (double acc = 0; hi > 0 && (acc += hist[hi]) < 0.0001 * total;) --hi;
   cv::Mat out;
   if (hi <= lo) {
     grey.copyTo(out);
@@ -772,7 +774,7 @@ void section_cameras(Context& c, bool reconstructed) {
                        std::to_string(im.height) + " " +
                        (im.encoding >= 0 && im.encoding <= 2 ? kEnc[im.encoding] : "?") +
                        ", light:" + (light.empty() ? " none" : light) +
-                       " (display stretched 0.5-99.5 %)" +
+                       " (display stretched 0.5-99.99 %)" +
                        (reconstructed ? ", " + std::to_string(drawn) +
                                             " grain tracks drawn (circle: the grain in this "
                                             "frame, line: its track so far)"

@@ -191,8 +191,8 @@ TEST_CASE("write_report: replaces an earlier report, refuses any other folder", 
   const fs::path part = d / "part.h5";
   {
     ingest::StreamDef st{
-        "HK",
-        0x010,
+        "PWR",
+        0x0A0,
         std::nullopt,
         {ingest::FieldDef{"v", ingest::ScalarType::kF32, 1, "V", 1.0, {}, {}, ""}}};
     products::PassProduct p(part, {"P", "s", "v", "d", 37}, {st});

@@ -39,8 +39,8 @@ struct StoredImage {
   int illumination = 0;  // bit0 LED, bit1 laser 1, bit2 laser 2
   std::vector<std::uint8_t> bytes;
 };
-// /images/cam<camera>/image_<image_no>; ProductError naming file and dataset when absent or
-// unreadable, or when a raw image's size is not width x height.
+// /images/cam<camera>/image_<image_no as 6 digits>; ProductError naming file and dataset when
+// absent or unreadable, or when a raw image's size is not width x height.
 StoredImage read_image(const std::filesystem::path& path, int camera, std::uint32_t image_no);
 
 // One laser profile /reconstruct/cam<N>/profile_<image_no>_laser<L>: surface points on the sheet.
