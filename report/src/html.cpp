@@ -1,6 +1,7 @@
 // The report page (html.hpp) and HTML escaping (report.hpp).
 #include "html.hpp"
 
+#include <algorithm>
 #include <cstdint>
 
 #include "aosat/report/report.hpp"
@@ -116,9 +117,13 @@ void HtmlPage::note(const std::string& text) {
 void HtmlPage::table(const std::vector<std::string>& header,
                      const std::vector<std::vector<std::string>>& rows,
                      const std::string& row_class, const std::vector<std::string>& column_classes) {
-  body_ += "<table>\n<tr>";
-  for (const auto& h : header) body_ += "<th>" + html_escape(h) + "</th>";
-  body_ += "</tr>\n";
+  body_ += "<table>\n";
+  // A key-value table has no header: an all-empty header row is left out.
+  if (std::any_of(header.begin(), header.end(), [](const std::string& h) { return !h.empty(); })) {
+    body_ += "<tr>";
+    for (const auto& h : header) body_ += "<th>" + html_escape(h) + "</th>";
+    body_ += "</tr>\n";
+  }
   for (const auto& r : rows) {
     body_ += row_class.empty() ? "<tr>" : "<tr class=\"" + html_escape(row_class) + "\">";
     for (std::size_t j = 0; j < r.size(); ++j) {

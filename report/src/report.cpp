@@ -650,25 +650,25 @@ void section_spin(Context& c) {
 
 // ---- cameras, tracks, bed profiles ----------------------------------------------------------
 
-// The display stretch: the 0.5 % and 99.99 % points of the pixel values to black and white, so
-// dim frames show their grains (the caption says so; the product keeps the downlinked bytes).
-// The top point is high because the grains themselves are well under 1 % of a frame: a 99.5 %
-// point would lie in the background noise and turn it white.
+// The display stretch: the median (the background) to black, the 99.95 % point of the pixel
+// values to white, and a square root between, so the dim grains a tracker follows show beside
+// the bright ones (the caption says so; the product keeps the downlinked bytes). Grains are well
+// under 1 % of a frame, so a lower top point would lie in the background noise.
 cv::Mat stretched_bgr(const cv::Mat& grey) {
   int hist[256] = {0};
   for (int y = 0; y < grey.rows; ++y)
     for (int x = 0; x < grey.cols; ++x) ++hist[grey.at<std::uint8_t>(y, x)];
   const double total = double(grey.total());
   int lo = 0, hi = 255;
-  for (double acc = 0; lo < 255 && (acc += hist[lo]) < 0.005 * total;) ++lo;
-  for (double acc = 0; hi > 0 && (acc += hist[hi]) < 0.0001 * total;) --hi;
-  cv::Mat out;
-  if (hi <= lo) {
-    grey.copyTo(out);
-  } else {
-    const double k = 255.0 / double(hi - lo);
-    grey.convertTo(out, CV_8U, k, -k * lo);
+  for (double acc = hist[0]; lo < 255 && acc < 0.5 * total;) acc += hist[++lo];
+  for (double acc = hist[255]; hi > 0 && acc < 0.0005 * total;) acc += hist[--hi];
+  cv::Mat lut(1, 256, CV_8U);
+  for (int v = 0; v < 256; ++v) {
+    const double u = hi > lo ? std::clamp(double(v - lo) / double(hi - lo), 0.0, 1.0) : v / 255.0;
+    lut.at<std::uint8_t>(0, v) = static_cast<std::uint8_t>(std::lround(255.0 * std::sqrt(u)));
   }
+  cv::Mat out;
+  cv::LUT(grey, lut, out);
   cv::cvtColor(out, out, cv::COLOR_GRAY2BGR);
   return out;
 }
@@ -757,7 +757,7 @@ void section_cameras(Context& c, bool reconstructed) {
                      cv::Point(int(std::lround(pts[j].x)), int(std::lround(pts[j].y))), colour, 1,
                      cv::LINE_AA);
           cv::circle(bgr, cv::Point(int(std::lround(pts.back().x)), int(std::lround(pts.back().y))),
-                     6, colour, 1, cv::LINE_AA);
+                     8, colour, 2, cv::LINE_AA);
           ++drawn;
         }
       }
@@ -774,7 +774,7 @@ void section_cameras(Context& c, bool reconstructed) {
                        std::to_string(im.height) + " " +
                        (im.encoding >= 0 && im.encoding <= 2 ? kEnc[im.encoding] : "?") +
                        ", light:" + (light.empty() ? " none" : light) +
-                       " (display stretched 0.5-99.99 %)" +
+                       " (display: median to black, 99.95 % point to white, square root between)" +
                        (reconstructed ? ", " + std::to_string(drawn) +
                                             " grain tracks drawn (circle: the grain in this "
                                             "frame, line: its track so far)"
