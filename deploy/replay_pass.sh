@@ -2,8 +2,7 @@
 # The main job's last stage: the pass just archived is reconstructed (spin state, tracks, bed
 # profiles), its experiments listed, the first penetrometer experiment replayed in the DEM twin
 # on the pass's own clock (preset preview: minutes on 2 cores) and its telemetry plotted against
-# the twin; last, the static report of the pass (DIR/report/index.html, docs/report.md).
-# Usage: bash deploy/replay_pass.sh BUILD_DIR PASS.h5 [PRESET]
+# the twin. Usage: bash deploy/replay_pass.sh BUILD_DIR PASS.h5 [PRESET]
 set -euo pipefail
 build="$1"
 pass="$2"

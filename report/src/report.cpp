@@ -185,6 +185,7 @@ struct AnomalyTable {
   products::TextTable text;
   std::vector<std::int64_t> t_tai_ns;  // from its *_tai_ns column, when it has one
   std::string time_column;
+  std::vector<std::int64_t> stop_tai_ns;  // from stop_tai_ns, when it has one: a span
 };
 
 // /anomalies itself and each group inside it (the layout belongs to `aosat check`; this reads
@@ -217,6 +218,15 @@ std::vector<AnomalyTable> read_anomalies(const Context& c) {
         }
       }
     }
+    const auto stop = std::find(a.text.columns.begin(), a.text.columns.end(), "stop_tai_ns");
+    if (!a.t_tai_ns.empty() && a.time_column != "stop_tai_ns" && stop != a.text.columns.end()) {
+      const std::size_t j = std::size_t(stop - a.text.columns.begin());
+      try {
+        for (const auto& row : a.text.rows) a.stop_tai_ns.push_back(std::stoll(row[j]));
+      } catch (const std::exception&) {
+        a.stop_tai_ns.clear();
+      }
+    }
     out.push_back(std::move(a));
   }
   return out;
@@ -242,9 +252,12 @@ void section_timeline(Context& c, const std::vector<AnomalyTable>& anomalies) {
           {"cam" + std::to_string(cam),
            products::read_table(c.product, "/images/cam" + std::to_string(cam), {}).t_tai_ns, true,
            palette::kGreen});
+  std::vector<std::pair<std::size_t, const AnomalyTable*>> spans;  // rows drawn as spans
   for (const auto& a : anomalies)
-    if (!a.t_tai_ns.empty())
+    if (!a.t_tai_ns.empty()) {
+      if (a.stop_tai_ns.size() == a.t_tai_ns.size()) spans.emplace_back(rows.size(), &a);
       rows.push_back({a.text.group.substr(1), a.t_tai_ns, true, palette::kRed});
+    }
   if (rows.empty()) {
     c.note("The product holds no samples or images: there is no timeline to draw.");
     return;
@@ -285,6 +298,16 @@ void section_timeline(Context& c, const std::vector<AnomalyTable>& anomalies) {
         s.x.insert(s.x.end(), {c.seconds(seg.first), c.seconds(seg.second), kNaN});
         s.y.insert(s.y.end(), {y, y, kNaN});
       }
+    }
+    p.series.push_back(std::move(s));
+  }
+  // Anomalies with a stop: a red bar from start to stop behind the start marker.
+  for (const auto& [row, a] : spans) {
+    const double y = n - 1.0 - double(row);
+    Series s{"", {}, {}, palette::kRed, plots::Style::kLine, 4};
+    for (std::size_t i = 0; i < a->t_tai_ns.size(); ++i) {
+      s.x.insert(s.x.end(), {c.seconds(a->t_tai_ns[i]), c.seconds(a->stop_tai_ns[i]), kNaN});
+      s.y.insert(s.y.end(), {y, y, kNaN});
     }
     p.series.push_back(std::move(s));
   }

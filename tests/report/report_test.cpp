@@ -54,7 +54,8 @@ void make_product(const fs::path& path) {
   p.finish();
 }
 
-// An /anomalies group as a checker might write it: a time column, a string column, a number.
+// An /anomalies group laid out as `aosat check` writes it (start and stop times, strings,
+// numbers; fewer columns), written here with plain HDF5 so the report's reading stays tolerant.
 void add_anomalies(const fs::path& path) {
   H5Eset_auto2(H5E_DEFAULT, nullptr, nullptr);
   const hid_t f = H5Fopen(path.c_str(), H5F_ACC_RDWR, H5P_DEFAULT);
@@ -64,7 +65,9 @@ void add_anomalies(const fs::path& path) {
   const long long t[2] = {1'000'000'000'000LL + 500'000'000LL,
                           1'000'000'000'000LL + 2'500'000'000LL};
   const hsize_t n = 2;
-  REQUIRE(H5LTmake_dataset(g, "time_tai_ns", 1, &n, H5T_NATIVE_LLONG, t) >= 0);
+  REQUIRE(H5LTmake_dataset(g, "start_tai_ns", 1, &n, H5T_NATIVE_LLONG, t) >= 0);
+  const long long stop[2] = {t[0] + 100'000'000LL, t[1]};
+  REQUIRE(H5LTmake_dataset(g, "stop_tai_ns", 1, &n, H5T_NATIVE_LLONG, stop) >= 0);
   const double severity[2] = {2.0, 3.5};
   REQUIRE(H5LTmake_dataset_double(g, "severity", 1, &n, severity) >= 0);
   // Fixed-length strings of 64 bytes.
@@ -145,14 +148,15 @@ TEST_CASE("write_report: an /anomalies group is listed row by row, escaped", "[r
   const std::string html = slurp(out / "index.html");
   CHECK(html.find("No /anomalies group") == std::string::npos);
   // Columns by name (HDF5 lists them in name order), with the UTC of the time column first.
-  CHECK(html.find("<th>UTC</th><th>severity</th><th>time_tai_ns</th><th>what</th>") !=
-        std::string::npos);
+  CHECK(html.find("<th>UTC</th><th>severity</th><th>start_tai_ns</th><th>stop_tai_ns</th>"
+                  "<th>what</th>") != std::string::npos);
   // 1000.5 s after the TAI epoch 2000-01-01T12:00:00 TAI is 12:16:40.5 TAI, 12:16:03.5 UTC.
-  CHECK(html.find("<tr class=\"anomaly\"><td>2000-01-01T12:16:03.500Z</td><td>2</td>"
-                  "<td>1000500000000</td><td>PEN force above limit</td></tr>") !=
+  CHECK(html.find(
+            "<tr class=\"anomaly\"><td>2000-01-01T12:16:03.500Z</td><td>2</td>"
+            "<td>1000500000000</td><td>1000600000000</td><td>PEN force above limit</td></tr>") !=
         std::string::npos);
   CHECK(html.find("<tr class=\"anomaly\"><td>2000-01-01T12:16:05.500Z</td><td>3.5</td>"
-                  "<td>1002500000000</td><td>" +
+                  "<td>1002500000000</td><td>1002500000000</td><td>" +
                   kHostileEscaped + "</td></tr>") != std::string::npos);
   // Both are on the timeline: its figure has an "anomalies" row (drawn, not checked here).
   CHECK(fs::exists(out / "timeline.png"));
