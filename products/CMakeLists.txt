@@ -14,6 +14,7 @@ add_library(aosat_products
   src/file_kind.cpp
   src/twin_match.cpp
   src/anomalies.cpp
+  src/pass_contents.cpp
 )
 target_include_directories(aosat_products PUBLIC include PRIVATE src)
 target_link_libraries(aosat_products

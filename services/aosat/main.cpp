@@ -22,6 +22,7 @@ commands:
   plot          draw a twin run of an experiment against its telemetry into a PNG
   check         run the anomaly checks on a pass product (writes /anomalies)
   anomalies     list the anomalies of a pass or catalogue, or acknowledge one
+  report        write the static HTML report of a pass product (page + PNG figures)
 )"
 #ifdef AOSAT_HAVE_TWIN
                      R"(  twin          run the DEM twin of the chamber on a scene
@@ -66,6 +67,7 @@ int main(int argc, char** argv) {
   if (command == "plot") return cmd_plot(sub_argc, sub_argv);
   if (command == "check") return cmd_check(sub_argc, sub_argv, AOSAT_VERSION);
   if (command == "anomalies") return cmd_anomalies(sub_argc, sub_argv);
+  if (command == "report") return cmd_report(sub_argc, sub_argv);
 #ifdef AOSAT_HAVE_TWIN
   if (command == "twin") return cmd_twin(sub_argc, sub_argv);
 #endif
