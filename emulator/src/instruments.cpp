@@ -15,11 +15,6 @@ constexpr double kAttitudeNoise = 2.0e-5;     // rad, star-tracker-grade
 constexpr double kPenPositionNoise = 1.0e-5;  // m
 constexpr double kPenForceNoise = 2.0e-8;     // N
 constexpr double kSkinNoiseLsb = 1.5;
-// Penetration resistance, quasi-static: F = A rho g_eff (k1 d + k2 d^2 / D_plate), linear in depth
-// as in the depth-dependent resistance of Brzinski et al. (PRL 111, 168002, 2013), plus a
-// quadratic term for the growing displaced volume; k1, k2 dimensionless.
-constexpr double kPenK1 = 12.0;
-constexpr double kPenK2 = 3.0;
 // Lateral (wall) pressure coefficient at rest, Jaky's K0 = 1 - sin(phi) with phi about 30 deg.
 constexpr double kWallK0 = 0.5;
 }  // namespace
@@ -81,12 +76,12 @@ double Instruments::pen_extension_m(double t_s) const {
 double Instruments::pen_force_n(double t_s) const {
   const auto& p = lab_.penetrometer;
   const Eigen::Vector3d plate = p.plate_centre_B(pen_extension_m(t_s));
-  const double surface = bed_.height_m(plate.x(), plate.y());
+  const double surface = bed_.height_m(plate.x(), plate.y(), t_s);
   const double depth = surface - plate.z();
   if (depth <= 0) return 0.0;
   const double area = M_PI * 0.25 * p.plate_diameter_m * p.plate_diameter_m;
   return area * kBulkDensity * g_eff(plate, t_s) *
-         (kPenK1 * depth + kPenK2 * depth * depth / p.plate_diameter_m);
+         (Instruments::kPenK1 * depth + Instruments::kPenK2 * depth * depth / p.plate_diameter_m);
 }
 
 PenSample Instruments::pen(double t_s) {
@@ -117,7 +112,7 @@ SkinRecord Instruments::skin(double t_s) {
   for (std::size_t i = 0; i < kTaxels && i < lab_.taxels.size(); ++i) {
     const geometry::Taxel& tx = lab_.taxels[i];
     const double area = tx.size_m * tx.size_m;
-    const double surface = bed_.height_m(tx.centre_B.x(), tx.centre_B.y());
+    const double surface = bed_.height_m(tx.centre_B.x(), tx.centre_B.y(), t_s);
     double fn = 0, fs_tangential = 0;
     if (i < 132) {
       // Floor: weight of the regolith column above the taxel in the local effective gravity.

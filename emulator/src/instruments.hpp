@@ -39,6 +39,12 @@ class Instruments {
 
   static constexpr double kBulkDensity = 3000.0 * 0.55;  // grain density x packing (ICD 5)
   static constexpr double kSkinScaleUn = 0.01;           // micro-newtons per LSB
+  // Penetration resistance, quasi-static: F = A rho g_eff (k1 d + k2 d^2 / D_plate), linear in
+  // depth as in the depth-dependent resistance of Brzinski et al. (PRL 111, 168002, 2013), plus
+  // a quadratic term for the growing displaced volume; k1, k2 dimensionless. PassTruth carries
+  // them (penetration) for the accuracy tests.
+  static constexpr double kPenK1 = 12.0;
+  static constexpr double kPenK2 = 3.0;
 
  private:
   double normal(double sigma) { return sigma * gauss_(rng_); }

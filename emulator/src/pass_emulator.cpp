@@ -58,6 +58,15 @@ void PassConfig::validate() const {
   check(playback_chunk_packets >= 1, "playback_chunk_packets", ">= 1");
   check(!faults || !faults->truncate_to_bytes, "faults.truncate_to_bytes",
         "unset (cut the stream yourself)");
+  check(experiment_kind >= 1 && experiment_kind <= 6, "experiment_kind", "in [1, 6] (ICD 0x050)");
+  for (const auto apid : omit_apids)
+    check(apid == kApidHk || apid == kApidImuA || apid == kApidImuB || apid == kApidAdcs ||
+              apid == kApidPen || apid == kApidSkin || apid == kApidEvent ||
+              apid == kApidImage || apid == kApidTimecorr,
+          "omit_apids", "a list of ICD 4 APIDs");
+  check(lost_camera >= -1 && lost_camera <= 3, "lost_camera", "-1 (none) or a camera 0..3");
+  check(lost_camera < 0 || lost_camera_to_s > lost_camera_from_s, "lost_camera_to_s",
+        "> lost_camera_from_s");
 }
 
 PassConfig parse_pass_config(const std::string& toml_text, const std::string& source_name) {
@@ -90,7 +99,13 @@ PassConfig parse_pass_config(const std::string& toml_text, const std::string& so
                  "raw_image_every",
                  "grains",
                  "realtime_events",
-                 "playback_chunk_packets"});
+                 "playback_chunk_packets",
+                 "experiment_kind",
+                 "omit_apids",
+                 "lost_camera",
+                 "lost_camera_from_s",
+                 "lost_camera_to_s",
+                 "geometry_file"});
   auto uint = [&](std::string_view k, std::int64_t fallback, std::int64_t lo, std::int64_t hi) {
     const std::int64_t v = t->integer_or(k, fallback);
     if (v < lo || v > hi)
@@ -124,6 +139,22 @@ PassConfig parse_pass_config(const std::string& toml_text, const std::string& so
   c.realtime_events = t->boolean_or("realtime_events", c.realtime_events);
   c.playback_chunk_packets = static_cast<std::uint32_t>(
       uint("playback_chunk_packets", c.playback_chunk_packets, 1, 100000));
+  c.experiment_kind = static_cast<std::uint8_t>(uint("experiment_kind", c.experiment_kind, 1, 6));
+  if (t->has("omit_apids"))
+    for (const double apid : t->numbers("omit_apids")) {
+      if (apid < 0 || apid > 0x7FF || apid != std::floor(apid))
+        t->fail("omit_apids", "APID " + std::to_string(apid) + " is not a whole number in [0, 0x7FF]");
+      c.omit_apids.push_back(static_cast<std::uint16_t>(apid));
+    }
+  c.lost_camera = static_cast<int>(uint("lost_camera", c.lost_camera, -1, 3));
+  c.lost_camera_from_s = t->number_or("lost_camera_from_s", c.lost_camera_from_s);
+  c.lost_camera_to_s = t->number_or("lost_camera_to_s", c.lost_camera_to_s);
+  if (t->has("geometry_file")) {
+    // Relative to the configuration file's directory, as a user writing it next to it expects.
+    std::filesystem::path gp(t->string("geometry_file"));
+    if (gp.is_relative()) gp = std::filesystem::path(source_name).parent_path() / gp;
+    c.laboratory = geometry::load_laboratory(gp);
+  }
   try {
     c.validate();
   } catch (const std::invalid_argument& e) {
@@ -153,7 +184,7 @@ struct PassEmulator::Impl {
   };
 
   PassConfig cfg;
-  geometry::Laboratory lab = geometry::nominal_laboratory();
+  geometry::Laboratory lab;
   PassTruth truth;
   double t_begin = 0.0;  // this pass's start in mission time
   double rec_begin = 0.0, rec_end = 0.0;
@@ -175,7 +206,8 @@ struct PassEmulator::Impl {
   FaultReport fault_report;
   std::size_t damaged_bytes_out = 0;
 
-  explicit Impl(PassConfig c) : cfg(std::move(c)) {
+  explicit Impl(PassConfig c)
+      : cfg(std::move(c)), lab(cfg.laboratory ? *cfg.laboratory : geometry::nominal_laboratory()) {
     cfg.validate();
     t_begin = cfg.pass_number == 1 ? 0.0 : cfg.pass_interval_s * (cfg.pass_number - 1);
     rec_begin = -cfg.playback_age_s;
@@ -184,6 +216,7 @@ struct PassEmulator::Impl {
     generate_recording();
     generate_realtime();
     if (cfg.pass_number > 1) select_redumps();
+    omit_apids();
     store_order = {kApidImuA, kApidImuB, kApidAdcs, kApidPen, kApidSkin, kApidEvent};
     chunk_left = cfg.playback_chunk_packets;
     if (cfg.faults) injector.emplace(*cfg.faults);
@@ -255,7 +288,7 @@ struct PassEmulator::Impl {
     const double r = cfg.recorded_s;
     const auto exp_id = static_cast<std::uint16_t>(1 + cfg.seed % 60000);
     std::vector<std::pair<double, EventRecord>> ev;
-    ev.emplace_back(rec_begin + 0.05 * r, event_experiment(true, exp_id, 2));
+    ev.emplace_back(rec_begin + 0.05 * r, event_experiment(true, exp_id, cfg.experiment_kind));
     ev.emplace_back(rec_begin + 0.06 * r, event_light(0x0F, 0x03));
     const double pen_t = rec_begin + 0.08 * r;
     const double pen_target_m = 0.15;
@@ -266,13 +299,38 @@ struct PassEmulator::Impl {
     ev.emplace_back(rec_begin + 0.25 * r, event_vibrator(3, true, 40.0f, 20.0f));
     ev.emplace_back(rec_begin + 0.27 * r, event_vibrator(3, false, 40.0f, 20.0f));
     ev.emplace_back(cfg.spin_cmd_at_s, event_spin_cmd(static_cast<float>(cfg.spin_cmd_rpm)));
-    ev.emplace_back(rec_begin + 0.5 * r, event_bead(0, 0.5f, 0.4875f));
+    const double bead_t = rec_begin + 0.5 * r;
+    const float bead_gate_speed = 0.4875f;
+    ev.emplace_back(bead_t, event_bead(0, 0.5f, bead_gate_speed));
+    truth.bed.craters.push_back(bead_crater(ins, bead_t, bead_gate_speed));
     ev.emplace_back(rec_begin + 0.6 * r, event_gasjet(50, 600.0f));
     ev.emplace_back(rec_begin + 0.7 * r, event_door(true));
-    ev.emplace_back(rec_begin + 0.95 * r, event_experiment(false, exp_id, 2));
+    ev.emplace_back(rec_begin + 0.95 * r, event_experiment(false, exp_id, cfg.experiment_kind));
     std::stable_sort(ev.begin(), ev.end(),
                      [](const auto& a, const auto& b) { return a.first < b.first; });
     return ev;
+  }
+
+  // The crater of a bead fired at t_s at the gate speed (BedCrater in truth.hpp: the model and
+  // its sources). The bead flies along the muzzle axis (-Z) to the surface below the muzzle; the
+  // centrifugal and Coriolis deflections over its ~0.25 s flight are below 10 um, neglected.
+  BedCrater bead_crater(const Instruments& ins, double t_s, double speed_m_s) const {
+    BedCrater c;
+    c.x_m = lab.bead_muzzle.position_B.x();
+    c.y_m = lab.bead_muzzle.position_B.y();
+    const double z0 = truth.bed.height_m(c.x_m, c.y_m);
+    c.t_s = t_s + std::max(0.0, lab.bead_muzzle.position_B.z() - z0) / speed_m_s;
+    c.impact_speed_m_s = speed_m_s;
+    c.bead_radius_m = 0.5 * lab.bead_diameter_m;
+    c.bead_mass_kg = lab.bead_density_kg_m3 * 4.0 / 3.0 * M_PI * std::pow(c.bead_radius_m, 3);
+    c.g_eff_m_s2 = ins.g_eff({c.x_m, c.y_m, z0}, c.t_s);
+    const double pi2 = c.g_eff_m_s2 * c.bead_radius_m / (speed_m_s * speed_m_s);
+    const double pi_v = 0.132 * std::pow(pi2, -0.51);  // Holsapple 1993, dry sand
+    c.volume_m3 = pi_v * c.bead_mass_kg / Instruments::kBulkDensity;
+    c.radius_m = 1.33 * std::cbrt(c.volume_m3);
+    c.depth_m = 2.0 * c.volume_m3 / (M_PI * c.radius_m * c.radius_m);
+    c.rim_height_m = c.depth_m / 3.0;
+    return c;
   }
 
   std::vector<std::pair<double, EventRecord>> events;
@@ -280,6 +338,13 @@ struct PassEmulator::Impl {
 
   void generate_recording() {
     Instruments ins(lab, truth.spin, truth.bed, cfg.seed);
+    const auto& pen = lab.penetrometer;
+    truth.penetration = {Instruments::kPenK1,
+                         Instruments::kPenK2,
+                         Instruments::kBulkDensity,
+                         M_PI * 0.25 * pen.plate_diameter_m * pen.plate_diameter_m,
+                         pen.plate_diameter_m,
+                         truth.bed.height_m(pen.axis_xy_B.x(), pen.axis_xy_B.y())};
     events = event_timeline(ins);
     for (const auto& [t, e] : events) {
       EncodedPacket p = encode_event(rec_seq, truth.clock.sclk_ticks(t), e);
@@ -356,6 +421,9 @@ struct PassEmulator::Impl {
     for (int k = 0; k < n; ++k) {
       const double t = rec_begin + (k + 0.5) / cfg.image_rate_hz;
       const Shot shot = cycle[k % 6];
+      if (shot.camera == cfg.lost_camera && t >= cfg.lost_camera_from_s &&
+          t < cfg.lost_camera_to_s)
+        continue;  // lost on board: never downlinked
       const geometry::Camera& cam = lab.camera(shot.camera);
       TruthImage ti;
       ti.camera = static_cast<std::uint8_t>(shot.camera);
@@ -369,7 +437,7 @@ struct PassEmulator::Impl {
       cv::Mat img = shot.illumination == 0x01
                         ? renderer.render_led(cam, t, noise_seed, ti.grains)
                         : renderer.render_laser(cam, lab.laser(shot.illumination == 0x02 ? 1 : 2),
-                                                noise_seed, ti.laser_line);
+                                                t, noise_seed, ti.laser_line);
       ti.bytes = ImageRenderer::encode(img, ti.encoding);
       ti.sclk_ticks = truth.clock.sclk_ticks(t);
       ti.t_tai_ns = truth.clock.tai_ns(t);
@@ -434,6 +502,19 @@ struct PassEmulator::Impl {
     }
     std::stable_sort(realtime.begin(), realtime.end(),
                      [](const Pending& a, const Pending& b) { return a.ready_s < b.ready_s; });
+  }
+
+  // APIDs the configuration leaves out are never generated: drop them from every queue.
+  void omit_apids() {
+    const auto omitted = [&](std::uint16_t apid) {
+      return std::find(cfg.omit_apids.begin(), cfg.omit_apids.end(), apid) != cfg.omit_apids.end();
+    };
+    for (auto& [apid, q] : store)
+      if (omitted(apid)) q.clear();
+    realtime.erase(std::remove_if(realtime.begin(), realtime.end(),
+                                  [&](const Pending& p) { return omitted(p.packet.apid); }),
+                   realtime.end());
+    if (omitted(kApidImage)) images.clear();
   }
 
   // Pass 2+: the store dumps again the earliest part of what pass 1 dumped.

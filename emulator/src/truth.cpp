@@ -85,6 +85,20 @@ double BedProfile::height_m(double x_m, double y_m) const {
   return h;
 }
 
+double BedProfile::height_m(double x_m, double y_m, double t_s) const {
+  double h = height_m(x_m, y_m);
+  for (const auto& c : craters)
+    if (t_s >= c.t_s) h += c.dz_m(std::hypot(x_m - c.x_m, y_m - c.y_m));
+  return h;
+}
+
+double BedCrater::dz_m(double r_m) const {
+  if (radius_m <= 0 || r_m >= 2.0 * radius_m) return 0.0;
+  const double q = r_m / radius_m;
+  if (q <= 1.0) return rim_height_m - (depth_m + rim_height_m) * (1.0 - q * q);
+  return rim_height_m / (q * q * q);
+}
+
 double ClockModel::sclk_s(double t_s) const {
   double s = sclk_at_start_s + t_s * (1.0 + drift_ppm * 1e-6);
   if (has_jump && t_s >= jump_at_s) s += jump_s;

@@ -123,8 +123,31 @@ nlohmann::json truth_json(const emulator::PassTruth& t, const emulator::PassConf
                       {"redump", s.redump},
                       {"values", values}});
   }
+  // The bed's craters (BEAD impacts) and the penetrometer's resistance model: the truth of the
+  // experiment science products (docs/reconstruct.md).
+  json craters = json::array();
+  for (const auto& c : t.bed.craters)
+    craters.push_back({{"t_tai_ns", t.clock.tai_ns(c.t_s)},
+                       {"x_m", c.x_m},
+                       {"y_m", c.y_m},
+                       {"diameter_m", 2.0 * c.radius_m},
+                       {"depth_m", c.depth_m},
+                       {"rim_height_m", c.rim_height_m},
+                       {"volume_m3", c.volume_m3},
+                       {"impact_speed_m_s", c.impact_speed_m_s},
+                       {"g_eff_m_s2", c.g_eff_m_s2},
+                       {"bead_mass_kg", c.bead_mass_kg}});
+  const auto& pen = t.penetration;
+  const json penetration = {{"k1", pen.k1},
+                            {"k2", pen.k2},
+                            {"bulk_density_kg_m3", pen.bulk_density_kg_m3},
+                            {"plate_area_m2", pen.plate_area_m2},
+                            {"plate_diameter_m", pen.plate_diameter_m},
+                            {"surface_z_m", pen.surface_z_m}};
   return {{"pass_number", t.pass_number},
           {"seed", cfg.seed},
+          {"craters", craters},
+          {"penetration", penetration},
           {"duration_s", cfg.duration_s},
           {"bit_rate_bps", cfg.bit_rate_bps},
           {"apids", apids},

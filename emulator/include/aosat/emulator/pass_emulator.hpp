@@ -14,6 +14,7 @@
 
 #include "aosat/emulator/fault_injection.hpp"
 #include "aosat/emulator/truth.hpp"
+#include "aosat/geometry/geometry.hpp"
 
 namespace aosat::emulator {
 
@@ -49,6 +50,20 @@ struct PassConfig {
   // Channel faults applied to the CADU stream as it is produced (FaultInjector, seeded);
   // truncate_to_bytes is not supported here (cut the stream yourself).
   std::optional<FaultConfig> faults;
+  // Kind of the pass's experiment (its EXPERIMENT start/stop events, ICD 0x050): 1 settle,
+  // 2 penetrometer, 3 vibration, 4 gas jet, 5 bead impact, 6 coupon. The device commands of the
+  // timeline (PEN_CMD, BEAD, ...) are issued whatever the kind.
+  std::uint8_t experiment_kind = 2;
+  // APIDs left out of the link altogether (never generated on board), e.g. 0x020, 0x021, 0x022
+  // for a pass without IMU and ADCS samples (images only).
+  std::vector<std::uint16_t> omit_apids;
+  // Images of camera lost_camera (0..3; -1: none) recorded in [lost_camera_from_s,
+  // lost_camera_to_s) are lost: never downlinked (their image numbers stay unused).
+  int lost_camera = -1;
+  double lost_camera_from_s = 0.0, lost_camera_to_s = 0.0;
+  // The laboratory the pass is made in; the nominal one of ICD 5 when empty (TOML key
+  // geometry_file: a configs/geometry.toml-style file).
+  std::optional<geometry::Laboratory> laboratory;
 
   void validate() const;  // throws std::invalid_argument naming the parameter and the bound
 };

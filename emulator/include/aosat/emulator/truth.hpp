@@ -96,10 +96,38 @@ struct SpinState {
 struct BedMode {
   double kx_rad_m = 0.0, ky_rad_m = 0.0, amplitude_m = 0.0, phase_rad = 0.0;
 };
+// A crater left by a bead impact (BEAD event): a paraboloid bowl with a raised rim and an ejecta
+// blanket, sized by the gravity-regime scaling of Holsapple (1993, Annu. Rev. Earth Planet. Sci.
+// 21:333) for dry sand, pi_V = rho V / m = 0.132 pi_2^-0.51 with pi_2 = g a / U^2, and the rim
+// radius R = 1.33 V^(1/3) of his scaling notes. Profile, with r the distance from the centre and
+// z0 the pre-impact surface: z = z0 + H - (h + H)(1 - r^2/R^2) inside the rim (h below z0 at the
+// centre, H above it at the crest r = R), an ejecta blanket H (R/r)^3 for R < r < 2R (the r^-3
+// thickness decay of McGetchin, Settle & Head 1973, EPSL 20:226), nothing beyond. Excavated and
+// deposited volumes balance (compaction neglected), which makes H = h / 3; h follows from V =
+// pi R^2 h / 2 (the paraboloid). The crater appears whole at the impact (formation, about
+// sqrt(R / g) in this gravity, is not modelled).
+struct BedCrater {
+  double t_s = 0.0;                // impact time, seconds from the emulator's origin
+  double x_m = 0.0, y_m = 0.0;     // centre in B (under the bead muzzle)
+  double radius_m = 0.0;           // rim crest radius: diameter = 2 radius
+  double depth_m = 0.0;            // pre-impact surface to the lowest point
+  double rim_height_m = 0.0;       // rim crest above the pre-impact surface
+  double impact_speed_m_s = 0.0;   // the scaling's inputs: U, g, bead mass and radius
+  double g_eff_m_s2 = 0.0;
+  double bead_mass_kg = 0.0, bead_radius_m = 0.0;
+  double volume_m3 = 0.0;          // V of the scaling
+  // Height change at horizontal distance r from the centre (0 outside 2 R).
+  double dz_m(double r_m) const;
+};
+
 struct BedProfile {
   double mean_height_m = -0.09;
   std::vector<BedMode> modes;
+  std::vector<BedCrater> craters;  // sorted by t_s
+  // The surface before any crater.
   double height_m(double x_m, double y_m) const;
+  // The surface at time t_s: with the craters made by then.
+  double height_m(double x_m, double y_m, double t_s) const;
 };
 
 // SCLK model: sclk_s(t) = sclk_at_start_s + t * (1 + drift) (+ jump_s once t >= jump_at_s).
@@ -126,11 +154,21 @@ struct TruthPacket {
   std::size_t bytes = 0;
 };
 
+// The penetrometer's resistance model (emulator/README.md): F = A rho g_eff (k1 d + k2 d^2 / D)
+// for a plate d below the surface, g_eff = omega^2 r at the plate.
+struct PenetrationTruth {
+  double k1 = 0.0, k2 = 0.0;     // dimensionless
+  double bulk_density_kg_m3 = 0.0;
+  double plate_area_m2 = 0.0, plate_diameter_m = 0.0;
+  double surface_z_m = 0.0;      // the bed surface at the plate axis (before any crater)
+};
+
 struct PassTruth {
   int pass_number = 1;
   ClockModel clock;
   SpinProfile spin;
   BedProfile bed;
+  PenetrationTruth penetration;
   std::vector<TruthSample>
       samples;  // every decoded-stream sample in the order its packet was queued
   std::vector<TruthImage> images;
