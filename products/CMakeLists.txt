@@ -13,6 +13,7 @@ add_library(aosat_products
   src/experiment_table.cpp
   src/file_kind.cpp
   src/twin_match.cpp
+  src/experiment_science.cpp
 )
 target_include_directories(aosat_products PUBLIC include PRIVATE src)
 target_link_libraries(aosat_products

@@ -61,8 +61,8 @@ void PassConfig::validate() const {
   check(experiment_kind >= 1 && experiment_kind <= 6, "experiment_kind", "in [1, 6] (ICD 0x050)");
   for (const auto apid : omit_apids)
     check(apid == kApidHk || apid == kApidImuA || apid == kApidImuB || apid == kApidAdcs ||
-              apid == kApidPen || apid == kApidSkin || apid == kApidEvent ||
-              apid == kApidImage || apid == kApidTimecorr,
+              apid == kApidPen || apid == kApidSkin || apid == kApidEvent || apid == kApidImage ||
+              apid == kApidTimecorr,
           "omit_apids", "a list of ICD 4 APIDs");
   check(lost_camera >= -1 && lost_camera <= 3, "lost_camera", "-1 (none) or a camera 0..3");
   check(lost_camera < 0 || lost_camera_to_s > lost_camera_from_s, "lost_camera_to_s",
@@ -143,7 +143,8 @@ PassConfig parse_pass_config(const std::string& toml_text, const std::string& so
   if (t->has("omit_apids"))
     for (const double apid : t->numbers("omit_apids")) {
       if (apid < 0 || apid > 0x7FF || apid != std::floor(apid))
-        t->fail("omit_apids", "APID " + std::to_string(apid) + " is not a whole number in [0, 0x7FF]");
+        t->fail("omit_apids",
+                "APID " + std::to_string(apid) + " is not a whole number in [0, 0x7FF]");
       c.omit_apids.push_back(static_cast<std::uint16_t>(apid));
     }
   c.lost_camera = static_cast<int>(uint("lost_camera", c.lost_camera, -1, 3));
@@ -339,12 +340,10 @@ struct PassEmulator::Impl {
   void generate_recording() {
     Instruments ins(lab, truth.spin, truth.bed, cfg.seed);
     const auto& pen = lab.penetrometer;
-    truth.penetration = {Instruments::kPenK1,
-                         Instruments::kPenK2,
-                         Instruments::kBulkDensity,
-                         M_PI * 0.25 * pen.plate_diameter_m * pen.plate_diameter_m,
-                         pen.plate_diameter_m,
-                         truth.bed.height_m(pen.axis_xy_B.x(), pen.axis_xy_B.y())};
+    truth.penetration = {
+        Instruments::kPenK1,       Instruments::kPenK2,
+        Instruments::kBulkDensity, M_PI * 0.25 * pen.plate_diameter_m * pen.plate_diameter_m,
+        pen.plate_diameter_m,      truth.bed.height_m(pen.axis_xy_B.x(), pen.axis_xy_B.y())};
     events = event_timeline(ins);
     for (const auto& [t, e] : events) {
       EncodedPacket p = encode_event(rec_seq, truth.clock.sclk_ticks(t), e);
@@ -421,8 +420,7 @@ struct PassEmulator::Impl {
     for (int k = 0; k < n; ++k) {
       const double t = rec_begin + (k + 0.5) / cfg.image_rate_hz;
       const Shot shot = cycle[k % 6];
-      if (shot.camera == cfg.lost_camera && t >= cfg.lost_camera_from_s &&
-          t < cfg.lost_camera_to_s)
+      if (shot.camera == cfg.lost_camera && t >= cfg.lost_camera_from_s && t < cfg.lost_camera_to_s)
         continue;  // lost on board: never downlinked
       const geometry::Camera& cam = lab.camera(shot.camera);
       TruthImage ti;

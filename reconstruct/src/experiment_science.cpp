@@ -154,8 +154,7 @@ Penetration analyse_penetration(const geometry::Penetrometer& pen, const Penetro
   for (double d : data.d)
     if (d > best_delta) ++below, dmin = std::min(dmin, d), dmax = std::max(dmax, d);
   out.points_below_contact = below;
-  if (!std::isfinite(best.ssr) || below < def.min_points ||
-      dmax - dmin < def.min_depth_span_m) {
+  if (!std::isfinite(best.ssr) || below < def.min_points || dmax - dmin < def.min_depth_span_m) {
     out.note = "no fit: " + std::to_string(below) + " samples below the surface over " +
                std::to_string(std::isfinite(dmax - dmin) ? (dmax - dmin) * 1e3 : 0.0) +
                " mm (needs " + std::to_string(def.min_points) + " over " +
@@ -214,7 +213,8 @@ Penetration analyse_penetration(const geometry::Penetrometer& pen, const Penetro
   double sdd = 0, sdf = 0;
   for (std::size_t i = 0; i < data.d.size(); ++i)
     if (data.d[i] > delta)
-      sdd += (data.d[i] - dbar) * (data.d[i] - dbar), sdf += (data.d[i] - dbar) * (data.f[i] - fbar);
+      sdd += (data.d[i] - dbar) * (data.d[i] - dbar),
+          sdf += (data.d[i] - dbar) * (data.f[i] - fbar);
   const double b = sdf / sdd, a = fbar - b * dbar;
   double rss = 0;
   for (std::size_t i = 0; i < data.d.size(); ++i)
@@ -317,8 +317,8 @@ BeadImpact analyse_bead_impact(const std::vector<TimedProfile>& profiles, double
 
 // ---- Settling ---------------------------------------------------------------------------------
 
-Settling analyse_settling(const std::vector<TimedTrack>& tracks, double t_start_s,
-                          double t_stop_s, const SettlingDef& def) {
+Settling analyse_settling(const std::vector<TimedTrack>& tracks, double t_start_s, double t_stop_s,
+                          const SettlingDef& def) {
   Settling out;
   struct Segment {
     double t_s, speed;
@@ -331,7 +331,8 @@ Settling analyse_settling(const std::vector<TimedTrack>& tracks, double t_start_
       const double tm = 0.5 * (tr[i].t_s + tr[i - 1].t_s);
       if (dt <= 0 || tm < t_start_s || tm > t_stop_s) continue;
       dts.push_back(dt);
-      seg.push_back({tm, std::hypot(tr[i].x_px - tr[i - 1].x_px, tr[i].y_px - tr[i - 1].y_px) / dt});
+      seg.push_back(
+          {tm, std::hypot(tr[i].x_px - tr[i - 1].x_px, tr[i].y_px - tr[i - 1].y_px) / dt});
     }
   if (seg.empty()) {
     out.note = "no track segments in the experiment";

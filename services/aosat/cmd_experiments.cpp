@@ -4,12 +4,14 @@
 // issued inside each. Wiring only: the table comes from products/.
 #include <cstdio>
 #include <iostream>
+#include <map>
 #include <nlohmann/json.hpp>
 #include <optional>
 #include <string>
 #include <vector>
 
 #include "aosat/products/catalogue.hpp"
+#include "aosat/products/experiment_science.hpp"
 #include "aosat/products/experiments.hpp"
 #include "aosat/products/file_kind.hpp"
 #include "aosat/products/pass_product.hpp"
@@ -26,7 +28,8 @@ const char* kUsage = R"(usage: aosat experiments PASS.h5|CATALOGUE.sqlite [--jso
 
 Lists the experiments of a pass: id, kind, start and stop (TAI ns and UTC), whether its start or
 stop event was lost and what the range then rests on (docs/products.md, /experiments), and the
-device commands issued between start and stop. A pass product gives its pass; a catalogue
+device commands issued between start and stop, and the one-line science summary of each where
+`aosat reconstruct` wrote one (/reconstruct/experiments). A pass product gives its pass; a catalogue
 (docs/catalogue.md) every pass it records, oldest first, or the one named by --pass. A product
 of an unfinished pass has no table yet: its experiments are derived from its streams.
 
@@ -47,6 +50,8 @@ struct PassExperiments {
   bool stored = true;  // read from a table (false: derived from an unfinished product's streams)
   std::int64_t tai_minus_utc_s = 37;
   std::vector<products::Experiment> experiments;
+  // The science products of `aosat reconstruct` (/reconstruct/experiments), by experiment id.
+  std::map<std::uint32_t, products::ExperimentScienceSummary> science;
 };
 
 std::string end_text(bool lost, products::ExperimentBound bound) {
@@ -76,7 +81,13 @@ nlohmann::json to_json(const PassExperiments& p, const std::string& where) {
                           {"event_row", c.event_row},
                           {"fields", fields}});
     }
+    json science = nullptr;
+    if (const auto it = p.science.find(e.experiment_id); it != p.science.end())
+      science = {{"analysis", it->second.analysis},
+                 {"status", it->second.status},
+                 {"summary", it->second.summary}};
     list.push_back({{"index", i},
+                    {"science", science},
                     {"experiment_id", e.experiment_id},
                     {"kind", e.kind},
                     {"kind_name", products::experiment_kind_name(e.kind)},
@@ -124,6 +135,8 @@ void print_text(const PassExperiments& p) {
     const auto& e = p.experiments[i];
     std::printf("\nexperiment %u (index %zu): %zu command%s\n", unsigned{e.experiment_id}, i,
                 e.commands.size(), e.commands.size() == 1 ? "" : "s");
+    if (const auto it = p.science.find(e.experiment_id); it != p.science.end())
+      std::printf("  science: %s\n", it->second.summary.c_str());
     if (e.commands.empty()) continue;
     std::printf("  %-30s %14s %-10s %s\n", "time (UTC)", "after_start_s", "type", "fields");
     for (const auto& c : e.commands)
@@ -189,8 +202,16 @@ int cmd_experiments(int argc, char** argv) {
         if (!pass.empty() && pass != s.pass_id)
           return failure(
               kCmd, "product '" + path + "' holds pass '" + s.pass_id + "', not '" + pass + "'");
-        passes.push_back({s.pass_id, s.path, s.complete, s.experiments_stored,
-                          tai_minus_utc.value_or(s.tai_minus_utc_s), std::move(s.experiments)});
+        passes.push_back({s.pass_id,
+                          s.path,
+                          s.complete,
+                          s.experiments_stored,
+                          tai_minus_utc.value_or(s.tai_minus_utc_s),
+                          std::move(s.experiments),
+                          {}});
+        if (s.complete)
+          for (auto& x : products::read_experiment_science(path))
+            passes.back().science[x.experiment_id] = std::move(x);
         break;
       }
       case products::ArchiveFileKind::kCatalogue: {
@@ -198,9 +219,13 @@ int cmd_experiments(int argc, char** argv) {
         const products::Catalogue cat(path, products::CatalogueAccess::kReadOnly);
         for (const auto& r : cat.passes()) {
           if (!pass.empty() && r.pass_id != pass) continue;
-          passes.push_back({r.pass_id, r.product_path, r.status == "complete", true,
+          passes.push_back({r.pass_id,
+                            r.product_path,
+                            r.status == "complete",
+                            true,
                             tai_minus_utc.value_or(recorded_tai_minus_utc_s(r)),
-                            cat.experiments(r.pass_id)});
+                            cat.experiments(r.pass_id),
+                            {}});
         }
         if (!pass.empty() && passes.empty())
           return failure(kCmd, "catalogue '" + path + "' has no pass '" + pass + "'");

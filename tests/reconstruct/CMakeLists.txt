@@ -13,3 +13,5 @@ if(TARGET aosat_emulator)
                  LIBS aosat_reconstruct aosat_emulator aosat_geometry)
   target_include_directories(reconstruct_emulator_truth_tests PRIVATE ${CMAKE_CURRENT_SOURCE_DIR})
 endif()
+aosat_add_test(reconstruct_experiment_science_tests SOURCES experiment_science_test.cpp
+               LIBS aosat_reconstruct aosat_geometry)

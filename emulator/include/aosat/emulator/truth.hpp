@@ -107,15 +107,15 @@ struct BedMode {
 // pi R^2 h / 2 (the paraboloid). The crater appears whole at the impact (formation, about
 // sqrt(R / g) in this gravity, is not modelled).
 struct BedCrater {
-  double t_s = 0.0;                // impact time, seconds from the emulator's origin
-  double x_m = 0.0, y_m = 0.0;     // centre in B (under the bead muzzle)
-  double radius_m = 0.0;           // rim crest radius: diameter = 2 radius
-  double depth_m = 0.0;            // pre-impact surface to the lowest point
-  double rim_height_m = 0.0;       // rim crest above the pre-impact surface
-  double impact_speed_m_s = 0.0;   // the scaling's inputs: U, g, bead mass and radius
+  double t_s = 0.0;               // impact time, seconds from the emulator's origin
+  double x_m = 0.0, y_m = 0.0;    // centre in B (under the bead muzzle)
+  double radius_m = 0.0;          // rim crest radius: diameter = 2 radius
+  double depth_m = 0.0;           // pre-impact surface to the lowest point
+  double rim_height_m = 0.0;      // rim crest above the pre-impact surface
+  double impact_speed_m_s = 0.0;  // the scaling's inputs: U, g, bead mass and radius
   double g_eff_m_s2 = 0.0;
   double bead_mass_kg = 0.0, bead_radius_m = 0.0;
-  double volume_m3 = 0.0;          // V of the scaling
+  double volume_m3 = 0.0;  // V of the scaling
   // Height change at horizontal distance r from the centre (0 outside 2 R).
   double dz_m(double r_m) const;
 };
@@ -157,10 +157,10 @@ struct TruthPacket {
 // The penetrometer's resistance model (emulator/README.md): F = A rho g_eff (k1 d + k2 d^2 / D)
 // for a plate d below the surface, g_eff = omega^2 r at the plate.
 struct PenetrationTruth {
-  double k1 = 0.0, k2 = 0.0;     // dimensionless
+  double k1 = 0.0, k2 = 0.0;  // dimensionless
   double bulk_density_kg_m3 = 0.0;
   double plate_area_m2 = 0.0, plate_diameter_m = 0.0;
-  double surface_z_m = 0.0;      // the bed surface at the plate axis (before any crater)
+  double surface_z_m = 0.0;  // the bed surface at the plate axis (before any crater)
 };
 
 struct PassTruth {

@@ -67,7 +67,7 @@ struct Penetration {
   // F = (g_eff / g_ref) (k x + c x^2). k = dF/dd at the contact is the resistance gradient.
   bool fitted = false;
   double resistance_gradient_n_m = 0.0, resistance_gradient_sigma_n_m = 0.0;  // k
-  double quadratic_n_m2 = 0.0, quadratic_sigma_n_m2 = 0.0;                   // c
+  double quadratic_n_m2 = 0.0, quadratic_sigma_n_m2 = 0.0;                    // c
   double contact_offset_m = 0.0, contact_offset_sigma_m = 0.0;  // contact below the laser surface
   double rms_residual_n = 0.0;
   // Straight line F = a + b d over the samples below the contact: the mean gradient b.
@@ -129,16 +129,16 @@ struct SettlingDef {
 struct Settling {
   double speed_threshold_px_s = 0.0;
   double bin_s = 0.0;
-  std::vector<double> t_s;                 // bin centres
+  std::vector<double> t_s;                              // bin centres
   std::vector<double> fraction_moving, fraction_sigma;  // binomial 1 sigma
   std::vector<double> mean_speed_px_s, mean_speed_sigma_px_s;
-  std::vector<std::size_t> segments;       // track segments in each bin
+  std::vector<std::size_t> segments;  // track segments in each bin
   bool settled = false;
   double settling_time_s = 0.0, settling_time_sigma_s = 0.0;  // from the caller's origin
   std::string note;
 };
 
-Settling analyse_settling(const std::vector<TimedTrack>& tracks, double t_start_s,
-                          double t_stop_s, const SettlingDef& def = {});
+Settling analyse_settling(const std::vector<TimedTrack>& tracks, double t_start_s, double t_stop_s,
+                          const SettlingDef& def = {});
 
 }  // namespace aosat::reconstruct
