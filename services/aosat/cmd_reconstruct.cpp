@@ -19,6 +19,7 @@
 #include "aosat/geometry/geometry.hpp"
 #include "aosat/products/experiment_science.hpp"
 #include "aosat/products/experiments.hpp"
+#include "aosat/products/pass_product.hpp"
 #include "aosat/reconstruct/experiment_science.hpp"
 #include "aosat/reconstruct/grains.hpp"
 #include "aosat/reconstruct/laser_profile.hpp"

@@ -1,8 +1,10 @@
 // PassEmulator: configuration (defaults, TOML loader, validation), the chunked CADU stream and
 // link budget, progress reporting, playback order and the exported truth.
 #include <catch2/catch.hpp>
+#include <cmath>
 #include <filesystem>
 #include <fstream>
+#include <variant>
 
 #include "aosat/common/toml_config.hpp"
 #include "aosat/emulator/pass_emulator.hpp"
@@ -157,8 +159,10 @@ TEST_CASE("ground truth: spin states, grains in view, laser line on the bed", "[
     } else {
       laser = true;
       REQUIRE(im.laser_line.size() > 50);
+      // The bed as it is at the image's time (a bead crater appears at the impact).
+      const double t_s = static_cast<double>(im.t_tai_ns - t.clock.pass_start_tai_ns) * 1e-9;
       for (const auto& p : im.laser_line)
-        CHECK(p.position_B.z() == Approx(t.bed.height_m(p.position_B.x(), p.position_B.y())));
+        CHECK(p.position_B.z() == Approx(t.bed.height_m(p.position_B.x(), p.position_B.y(), t_s)));
     }
   }
   CHECK(led);
@@ -191,4 +195,82 @@ TEST_CASE("fault settings pass through to the FaultInjector", "[emulator][faults
   CHECK(damaged != clean);
   c.faults->truncate_to_bytes = 1000;
   CHECK_THROWS_WITH(PassEmulator(c), Catch::Contains("truncate_to_bytes"));
+}
+
+TEST_CASE("test-pass options: APIDs left out, a camera's images lost, the experiment's kind",
+          "[emulator]") {
+  PassConfig cfg;
+  cfg.duration_s = 30;
+  cfg.recorded_s = 20;
+  cfg.playback_age_s = 25;
+  cfg.image_rate_hz = 1.0;
+  cfg.omit_apids = {0x020, 0x021, 0x022};
+  cfg.lost_camera = 1;
+  cfg.lost_camera_from_s = -20;
+  cfg.lost_camera_to_s = -10;
+  cfg.experiment_kind = 5;
+  PassEmulator em(cfg);
+  (void)em.run_to_bytes();
+  const auto& t = em.truth();
+  std::size_t imu = 0, pen = 0, kind5 = 0, cam1 = 0, cam1_in_loss = 0;
+  for (const auto& s : t.samples) {
+    imu += s.apid == 0x020 || s.apid == 0x021 || s.apid == 0x022;
+    pen += s.apid == 0x030;
+    if (s.stream == "EVENT_EXPERIMENT")
+      kind5 += std::visit([](auto x) { return static_cast<double>(x); }, s.values.at(2)) == 5.0;
+  }
+  for (const auto& im : t.images) {
+    if (im.camera != 1) continue;
+    ++cam1;
+    const double ts = static_cast<double>(im.t_tai_ns - t.clock.pass_start_tai_ns) * 1e-9;
+    cam1_in_loss += ts >= -20 && ts < -10;
+  }
+  CHECK(imu == 0);
+  CHECK(t.packets_per_apid.count(0x020) == 0);
+  CHECK(pen > 1000);
+  CHECK(kind5 >= 2);  // start and stop
+  CHECK(cam1 > 0);
+  CHECK(cam1_in_loss == 0);
+  CHECK_THROWS_AS(parse_pass_config("[pass]\nexperiment_kind = 7\n", "x.toml"), std::exception);
+  CHECK(parse_pass_config("[pass]\nomit_apids = [0x020, 34]\n", "x.toml").omit_apids ==
+        std::vector<std::uint16_t>{0x020, 0x022});
+}
+
+TEST_CASE("the BEAD event leaves the crater of the gravity-regime scaling in the bed",
+          "[emulator]") {
+  PassConfig cfg;
+  cfg.duration_s = 20;
+  cfg.recorded_s = 20;
+  cfg.playback_age_s = 25;
+  PassEmulator em(cfg);
+  (void)em.run_to_bytes();
+  const auto& bed = em.truth().bed;
+  REQUIRE(bed.craters.size() == 1);
+  const auto& c = bed.craters[0];
+  // Holsapple (1993), dry sand: rho V / m = 0.132 (g a / U^2)^-0.51, R = 1.33 V^(1/3).
+  const double a = 0.00125, m = 2700 * 4.0 / 3.0 * M_PI * a * a * a;
+  const double v = 0.132 * std::pow(c.g_eff_m_s2 * a / (0.4875 * 0.4875), -0.51) * m / 1650.0;
+  CHECK(c.volume_m3 == Approx(v).epsilon(1e-5));
+  CHECK(c.radius_m == Approx(1.33 * std::cbrt(v)).epsilon(1e-5));
+  CHECK(c.x_m == -0.05);
+  CHECK(c.y_m == 0.05);
+  // 0.25 RPM: g_eff = omega^2 r at the bed below the muzzle (r = hypot(0.05, z)).
+  const double w = 0.25 * 2 * M_PI / 60, z0 = bed.height_m(c.x_m, c.y_m);
+  CHECK(c.g_eff_m_s2 == Approx(w * w * std::hypot(0.05, z0)).epsilon(1e-6));
+  CHECK(2 * c.radius_m == Approx(0.040).epsilon(0.1));  // about 40 mm across here
+  // The bed: unchanged before the impact; after it the bowl's bottom h below, the crest H above.
+  CHECK(bed.height_m(c.x_m, c.y_m, c.t_s - 1e-3) == z0);
+  CHECK(bed.height_m(c.x_m, c.y_m, c.t_s) == Approx(z0 - c.depth_m));
+  CHECK(bed.height_m(c.x_m + c.radius_m, c.y_m, c.t_s + 1) -
+            bed.height_m(c.x_m + c.radius_m, c.y_m) ==
+        Approx(c.rim_height_m));
+  CHECK(c.rim_height_m == Approx(c.depth_m / 3));
+  // Excavated volume = deposited volume (rim + blanket to 2 R): numerically, on a polar grid.
+  double vol = 0;
+  const int n = 4000;
+  for (int i = 0; i < n; ++i) {
+    const double r = (i + 0.5) * 2 * c.radius_m / n;
+    vol += c.dz_m(r) * 2 * M_PI * r * (2 * c.radius_m / n);
+  }
+  CHECK(std::abs(vol) < 1e-3 * c.volume_m3);
 }
