@@ -269,7 +269,19 @@ BeadImpact analyse_bead_impact(const std::vector<TimedProfile>& profiles, double
       why.push_back(name + ": no crater measure (too few points around the impact point)");
       continue;
     }
-    const double noise = std::max(m->baseline_rms_m, 1e-5);
+    // Surface noise: after - before over the whole profile beyond the ejecta blanket (one
+    // diameter from the centre: the blanket reaches about 2 R); measure_crater's baseline rms
+    // (outside the rim crests) would count the blanket as noise.
+    double sq = 0;
+    std::size_t k = 0;
+    for (std::size_t i = 0; i < a.s_m.size(); ++i) {
+      const auto zb = height_on(pa.first->profile, a.s_m[i]);
+      if (!zb || std::abs(a.s_m[i] - m->centre_s_m) <= m->diameter_m) continue;
+      sq += std::pow(a.points_B[i].z() - *zb, 2);
+      ++k;
+    }
+    const double noise =
+        std::max(k >= 10 ? std::sqrt(sq / static_cast<double>(k)) : m->baseline_rms_m, 1e-5);
     if (m->depth_m < def.min_depth_sigmas * noise) {
       why.push_back(name + ": no depression deeper than " + std::to_string(def.min_depth_sigmas) +
                     " x the " + std::to_string(noise * 1e3) + " mm surface noise within " +
@@ -284,7 +296,7 @@ BeadImpact analyse_bead_impact(const std::vector<TimedProfile>& profiles, double
     c.t_after_s = pa.second->t_s;
     c.sheet_offset_m = offset;
     c.chord = *m;
-    c.noise_rms_m = m->baseline_rms_m;
+    c.noise_rms_m = noise;
     const double half_chord = 0.5 * m->diameter_m;
     if (const auto ch = surface_change(pa.first->profile, a, m->centre_s_m - half_chord,
                                        m->centre_s_m + half_chord))

@@ -154,7 +154,10 @@ TEST_CASE("bead crater through the centre and along a chord", "[experiments]") {
   // The nearest sheet (through the centre) gives the crater.
   CHECK(r.diameter_m == Approx(2 * R).epsilon(0.03));
   CHECK(r.depth_m == Approx(h).epsilon(0.03));
-  CHECK(r.rim_height_m == Approx(H).epsilon(0.05));
+  // The 1 mm median smoothing of measure_crater takes the sharp crest (a kink at r = R) down by
+  // about half a sample's slope: 7 % here at 0.5 mm spacing.
+  CHECK(r.rim_height_m == Approx(H).epsilon(0.10));
+  CHECK(r.rim_height_m < H);
   for (const auto& s : r.sheets) {
     INFO("laser " << s.laser << " offset " << s.sheet_offset_m << " chord depth " << s.chord.depth_m
                   << " diameter " << s.diameter_m << " depth " << s.depth_m);
