@@ -34,8 +34,7 @@ if(TARGET aosat)
   # against the emulator's truth (five short passes emulated, ingested, reconstructed).
   aosat_add_test(aosat_reconstruct_tests SOURCES aosat_reconstruct_test.cpp
                  LIBS nlohmann_json::nlohmann_json hdf5::hdf5 hdf5::hdf5_hl)
-  target_compile_definitions(aosat_reconstruct_tests PRIVATE AOSAT_EXE="$<TARGET_FILE:aosat>"
-                             AOSAT_SOURCE_DIR="${PROJECT_SOURCE_DIR}")
+  target_compile_definitions(aosat_reconstruct_tests PRIVATE AOSAT_EXE="$<TARGET_FILE:aosat>")
   add_dependencies(aosat_reconstruct_tests aosat)
   aosat_add_test(aosat_plot_tests SOURCES aosat_plot_test.cpp
                  LIBS aosat_products aosat_plots opencv_imgcodecs)
