@@ -15,6 +15,7 @@ add_library(aosat_products
   src/twin_match.cpp
   src/anomalies.cpp
   src/pass_contents.cpp
+  src/experiment_science.cpp
 )
 target_include_directories(aosat_products PUBLIC include PRIVATE src)
 target_link_libraries(aosat_products

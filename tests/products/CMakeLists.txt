@@ -15,3 +15,5 @@ aosat_add_test(products_anomalies_tests SOURCES anomalies_test.cpp product_fixtu
                LIBS aosat_products)
 aosat_add_test(products_pass_contents_tests SOURCES pass_contents_test.cpp product_fixtures.cpp
                LIBS aosat_products)
+aosat_add_test(products_experiment_science_tests SOURCES experiment_science_test.cpp
+               LIBS aosat_products hdf5::hdf5 hdf5::hdf5_hl)
