@@ -11,6 +11,8 @@ set(_twin_core_tests
   spin_state
   active_region
   rolling_resistance
+  sleeping_grains
+  golden_state
 )
 foreach(t ${_twin_core_tests})
   aosat_add_test(twin_${t}_test SOURCES ${CMAKE_CURRENT_LIST_DIR}/${t}_test.cpp LIBS aosat_twin)

@@ -44,6 +44,19 @@ void Engine::Impl::visit_contacts(Visit&& visit) const {
       }
     }
   }
+  // Dormant pairs (EngineDef::sleep: both grains at rest, not evaluated by the pass): their
+  // force at rest, which is what the pass would have found.
+  if (def.sleep.enabled) {
+    for (std::size_t k = 0; k < list.size(); ++k) {
+      const std::uint32_t i = list.i[k], j = list.j[k];
+      if (state[i] == GrainState::active || state[j] == GrainState::active) continue;
+      Vec3 f_i, t_i, t_j;
+      if (!resting_pair_force(k, f_i, t_i, t_j)) continue;
+      const Vec3 d = x[j] - x[i];
+      const double dist = d.norm();
+      visit(i, j, -1, r[i] + r[j] - dist, Vec3(d / dist), f_i);
+    }
+  }
   // Grain-wall: the slots in contact at the pass (wall_used), overlapping.
   const std::size_t n_planes = def.planes.size();
   for (std::size_t kk = 0; kk < wall_near.size(); ++kk) {

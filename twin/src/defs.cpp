@@ -167,6 +167,17 @@ void validate(const EngineDef& def) {
     throw DefError("active_region: max_B must exceed min_B on every axis");
   }
   positive("skin_over_min_radius", def.skin_over_min_radius);
+  if (def.sleep.enabled) {
+    const SleepDef& sl = def.sleep;
+    non_negative("sleep.speed_m_s", sl.speed_m_s);
+    positive("sleep.acceleration_m_s2", sl.acceleration_m_s2);
+    positive("sleep.wake_acceleration_m_s2", sl.wake_acceleration_m_s2);
+    // Hysteresis: a grain that has just fallen asleep must not wake on the same forces.
+    if (!(sl.wake_acceleration_m_s2 > sl.acceleration_m_s2))
+      fail("sleep.wake_acceleration_m_s2", sl.wake_acceleration_m_s2,
+           "> sleep.acceleration_m_s2 = " + std::to_string(sl.acceleration_m_s2));
+    non_negative("sleep.after_s", sl.after_s);
+  }
   if (def.threads < 0) fail("threads", def.threads, ">= 0 (0 = OpenMP default)");
   non_negative("min_radius_m", def.min_radius_m);
   non_negative("max_radius_m", def.max_radius_m);

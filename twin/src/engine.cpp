@@ -184,6 +184,7 @@ void Engine::Impl::fix_time_step() {
     dt = t_c / def.contact.dt_factor;
   }
   dt_fixed = true;
+  fix_sleep_thresholds();
 }
 
 void Engine::Impl::check_grain_time_step(double m_g, double r_g, MaterialId mg) const {
@@ -243,6 +244,12 @@ GrainIndex Engine::Impl::push_grain(const GrainDef& g) {
   inv_i.push_back(1.0 / (0.4 * mass * g.radius_m * g.radius_m));  // solid sphere
   mat.push_back(g.material);
   state.push_back(GrainState::active);
+  ++active_count;
+  if (sleep_on()) {
+    still_f.push_back(Vec3::Zero());
+    still_tau.push_back(Vec3::Zero());
+    sleep_timer.push_back(0);
+  }
   x_ref.push_back(g.position_B);
   wall_block.push_back(-1);  // gets slots at the next neighbour build if near a wall
   if (mass < lightest_m[g.material]) {
@@ -274,6 +281,7 @@ void Engine::Impl::apply_active_region() {
     if (WallSlot* sl = slots_of(i))
       for (int k = 0; k < kWallSlots; ++k) sl[k] = WallSlot{};
   }
+  count_active();
 }
 
 // ---------------------------------------------------------------- forces
@@ -384,6 +392,12 @@ bool Engine::Impl::compute_forces(const KickStep* kick_after) {
   if (int(wall_batch.size()) < want) wall_batch.resize(std::size_t(want));
   if (int(pairs_done.size()) < want) pairs_done = std::vector<ThreadFlag>(std::size_t(want));
   if (int(walls_summed.size()) < want) walls_summed = std::vector<ThreadFlag>(std::size_t(want));
+  const bool sleeping = sleep_on();
+  SleepStep sleep_consts;
+  if (sleeping) {
+    sleep_consts = sleep_step();
+    if (int(sleep_changed.size()) < want) sleep_changed.resize(std::size_t(want));
+  }
   prepare_pair_batches(std::size_t(want));
   prepare_splits(want);
   const std::uint64_t epoch = ++force_epoch;
@@ -430,6 +444,8 @@ bool Engine::Impl::compute_forces(const KickStep* kick_after) {
     }
     wall_hits[std::size_t(tid)] = std::move(hits);
     if (jets) jet_range(g0, g1);
+    // Forces of the block complete: fall asleep or wake before the kick.
+    if (sleeping) sleep_range(sleep_consts, g0, g1, sleep_changed[std::size_t(tid)]);
     const auto t2 = Clock::now();
     if (kick_after) kick_range(*kick_after, g0, g1, moved);
     const auto t3 = Clock::now();
@@ -448,6 +464,7 @@ bool Engine::Impl::compute_forces(const KickStep* kick_after) {
     }
   }
   if (want > 1 && granted == want) rebalance_split(split_grains, thread_busy_s);
+  if (sleeping) update_dormant(granted);
   touching_count = touching_total;
   wall_contacts = contacts;
   contact_threads = granted;
@@ -538,6 +555,7 @@ void Engine::step(std::uint64_t n) {
     if (!kicked) moved = s.kick(s.dt * 0.5, false, true);  // and drift
     s.t += s.dt;
     ++s.steps;
+    s.integrated += s.active_count;
     while (!s.scheduled.empty() && s.scheduled.front().first <= s.t) {
       // Where the grain is now: it was given at its time t_s, and flies freely (straight, no
       // force) over the part of this step since then, so that its arrival does not depend on
@@ -599,6 +617,11 @@ EngineStats Engine::stats() const {
   st.pair_s = impl_->phase_s[1];
   st.wall_s = impl_->phase_s[2];
   st.neighbour_s = impl_->phase_s[3];
+  st.integrated_grain_steps = impl_->integrated;
+  st.sleeping_grains =
+      std::size_t(std::count(impl_->state.begin(), impl_->state.end(), GrainState::sleeping));
+  st.sleep_events = impl_->sleep_events;
+  st.wake_events = impl_->wake_events;
   return st;
 }
 
@@ -652,7 +675,7 @@ EnergyTerms Engine::energy() const {
   EnergyTerms e;
   const Vec3 om = s.def.spin.at(s.t).omega_BN_B_rad_s;
   for (std::size_t i = 0; i < s.x.size(); ++i) {
-    if (s.state[i] != GrainState::active) continue;
+    if (!dynamic_state(s.state[i])) continue;  // a sleeping grain: potential only (at rest)
     e.kinetic_translational_j += 0.5 * s.m[i] * s.v[i].squaredNorm();
     e.kinetic_rotational_j += 0.5 / s.inv_i[i] * s.w[i].squaredNorm();
     e.centrifugal_potential_j += s.m[i] * detail::centrifugal_potential_per_kg(om, s.x[i]);

@@ -142,6 +142,20 @@ struct WallStep {
   Vec3 plate_centre = Vec3::Zero(), plate_velocity = Vec3::Zero();
 };
 
+// A grain that moves or may move: integrated now (active) or at rest until woken (sleeping).
+// Walls, the plate and the jets act on both; frozen and removed grains are left out.
+inline bool dynamic_state(GrainState s) {
+  return s == GrainState::active || s == GrainState::sleeping;
+}
+
+// What the sleep test of one force pass needs (Engine::Impl::sleep_range): the field's terms at
+// the pass's time and the squared thresholds.
+struct SleepStep {
+  Vec3 om = Vec3::Zero(), omd = Vec3::Zero(), g = Vec3::Zero();
+  double v2 = 0, a2 = 0, wake_a2 = 0;  // squared: speed, sleep and wake accelerations
+  std::uint32_t steps = 1;
+};
+
 // Adds the wall-clock time of its scope to a phase counter (EngineStats).
 class PhaseTimer {
  public:
@@ -241,6 +255,25 @@ struct Engine::Impl {
   std::uint64_t rebuilds = 0;
   double phase_s[4] = {0, 0, 0, 0};  // kick/drift, pairs, walls, neighbour (EngineStats)
 
+  // Sleeping grains (EngineDef::sleep; empty when it is off). A pair of two grains at rest
+  // (sleeping or frozen) is dormant: pair_phase1 neither evaluates nor changes it, so its share
+  // of each grain's force is constant, kept per grain in still_f / still_tau (added when the pair
+  // becomes dormant, taken off when it becomes live again: update_dormant) and used by the wake
+  // test and on waking.
+  std::vector<Vec3> still_f, still_tau;
+  std::vector<std::uint32_t> sleep_timer;  // consecutive passes below the thresholds
+  std::uint32_t sleep_steps = 1;           // SleepDef::after_s in steps (fix_time_step)
+  double sleep_speed = 0.0;                // SleepDef::speed_m_s, or its default (fix_time_step)
+  void fix_sleep_thresholds();             // sleep_steps and sleep_speed, once dt and t_c are
+  // Per thread, this pass: the grains of its block that fell asleep or woke (grain order).
+  std::vector<std::vector<std::uint32_t>> sleep_changed;
+  std::vector<std::uint8_t> changed_flag;  // update_dormant scratch
+  // The pairs (k) in which grain g is the second grain j: rev_k[rev_start[g] .. rev_start[g+1]),
+  // built with the list when sleeping is on (update_dormant visits a grain's pairs).
+  std::vector<std::uint32_t> rev_start, rev_k;
+  std::size_t active_count = 0;  // grains in state active (integrated each step)
+  std::uint64_t integrated = 0, sleep_events = 0, wake_events = 0;
+
   // Scheduled grains, sorted by time (stable).
   std::vector<std::pair<double, GrainDef>> scheduled;
 
@@ -264,6 +297,21 @@ struct Engine::Impl {
   // Threads whose pair_side_j / pair_cross_j lists hold the last force pass (0: no pass since
   // the engine was made or restored); Engine::contacts reads those lists (contacts.cpp).
   int contact_threads = 0;
+
+  // Sleeping grains (sleep.cpp).
+  bool sleep_on() const { return def.sleep.enabled; }
+  SleepStep sleep_step() const;
+  // Sleep test of grains [i0, i1) after their forces are complete, before their kick: grains
+  // fall asleep or wake (state, velocities, still_f added to f on waking); changed lists them.
+  void sleep_range(const SleepStep& ss, std::size_t i0, std::size_t i1,
+                   std::vector<std::uint32_t>& changed);
+  // After the pass: still_f / still_tau of the grains whose pairs became dormant or live.
+  void update_dormant(int threads_used);
+  // Force and torques of pair k of the list evaluated at rest (zero relative velocity, the
+  // pair's history left as it is); false if it does not overlap.
+  bool resting_pair_force(std::size_t k, Vec3& f_i, Vec3& tau_i, Vec3& tau_j) const;
+  void build_reverse_pairs();
+  void count_active();
 
   // Helpers (engine.cpp, neighbour_list.cpp, walls.cpp).
   void build_pair_table();
@@ -294,6 +342,9 @@ struct Engine::Impl {
   bool compute_forces(const KickStep* kick_after);
   // The pairs of thread tid's block [g0, g1) (pair_forces.cpp has the summation order).
   std::size_t pair_phase1(int tid, std::size_t g0, std::size_t g1);
+  // kSleep: dormant pairs (both grains at rest) are skipped and keep their history.
+  template <bool kSleep>
+  std::size_t pair_phase1_impl(int tid, std::size_t g0, std::size_t g1);
   void prepare_pair_batches(std::size_t count);  // per-thread scratch, constants filled
   // The contact laws switched on (def.contact), for a grain-grain or a grain-wall batch.
   detail::PairBatchFlags batch_flags(bool wall) const;

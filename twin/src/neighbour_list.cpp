@@ -304,6 +304,7 @@ void Engine::Impl::build_neighbour_list(const std::vector<Vec3>& pos, const Pair
     list.resize_for_overwrite(0);
   }
   build_wall_candidates(pos);
+  if (sleep_on()) build_reverse_pairs();
 }
 
 }  // namespace aosat::twin

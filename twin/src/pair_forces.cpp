@@ -77,6 +77,11 @@ void Engine::Impl::prepare_pair_batches(std::size_t count) {
 // gather of the touching pairs' data, the vectorised contact law, and the scatter of forces and
 // history in list order.
 std::size_t Engine::Impl::pair_phase1(int tid, std::size_t g0, std::size_t g1) {
+  return sleep_on() ? pair_phase1_impl<true>(tid, g0, g1) : pair_phase1_impl<false>(tid, g0, g1);
+}
+
+template <bool kSleep>
+std::size_t Engine::Impl::pair_phase1_impl(int tid, std::size_t g0, std::size_t g1) {
   const Vec3* const xs = x.data();
   const double* const rs_ = r.data();
   const double* const sps = vp_speed.data();
@@ -108,8 +113,14 @@ std::size_t Engine::Impl::pair_phase1(int tid, std::size_t g0, std::size_t g1) {
     const double reach_max = (rs_[i] + half_dt * sps[i]) + (rs_[j] + half_dt * sps[j]);
     // 0 or 1, used as a number (a bool here let the compiler turn the two updates below back
     // into a branch, mispredicted about one candidate in three on the jammed bed)
-    const std::uint32_t in =
-        __builtin_expect_with_probability(dist2 < reach_max * reach_max, 1, 0.5);
+    std::uint32_t in = __builtin_expect_with_probability(dist2 < reach_max * reach_max, 1, 0.5);
+    if constexpr (kSleep) {
+      // Dormant (both at rest): not evaluated, its history kept as it is (frozen).
+      const std::uint8_t* const st = reinterpret_cast<const std::uint8_t*>(state.data());
+      const std::uint32_t dormant = std::uint32_t(st[i] != 0) & std::uint32_t(st[j] != 0);
+      touching[k] = std::uint8_t(touching[k] * (in | dormant));
+      in &= dormant ^ 1u;
+    }
     // Written unconditionally, kept only if `in` (no branch to mispredict).
     b.cand_k[nc] = k;
     b.cand_i[nc] = i;
@@ -118,7 +129,8 @@ std::size_t Engine::Impl::pair_phase1(int tid, std::size_t g0, std::size_t g1) {
     b.cand_dz[nc] = dz;
     b.cand_dist2[nc] = dist2;
     nc += int(in);
-    touching[k] = std::uint8_t(touching[k] * in);  // history ends for a pair out of reach
+    // History ends for a pair out of reach.
+    if constexpr (!kSleep) touching[k] = std::uint8_t(touching[k] * in);
     if (nc == detail::kPairBatch) {
       touching_total += pair_flush(b, nc, sides);
       nc = 0;

@@ -481,7 +481,8 @@ Scene parse_scene(const std::string& text, const std::string& source_name,
   if (auto t = root.sub_if("fidelity")) {
     t->allow_only({"keep_diameter_min_m", "coarse_grain_factor", "grain_count", "stiffness_scale",
                    "tangential", "rolling", "twisting", "cohesion", "coriolis",
-                   "skin_over_min_radius"});
+                   "skin_over_min_radius", "sleep", "sleep_speed_m_s", "sleep_acceleration_m_s2",
+                   "wake_acceleration_m_s2", "sleep_after_s"});
     knobs.keep_diameter_min_m = t->number_in_or("keep_diameter_min_m", 0.0, 1.0, 0.0);
     knobs.coarse_grain_factor = t->number_in_or("coarse_grain_factor", 1.0, 100.0, 1.0);
     knobs.grain_count = t->integer_or("grain_count", 0);
@@ -495,6 +496,19 @@ Scene parse_scene(const std::string& text, const std::string& source_name,
     s.engine.coriolis = t->boolean_or("coriolis", s.engine.coriolis);
     s.engine.skin_over_min_radius =
         t->number_in_or("skin_over_min_radius", 0.0, 10.0, s.engine.skin_over_min_radius);
+    // Sleeping grains (EngineDef::sleep; docs/twin_physics.md "Sleeping grains").
+    SleepDef& sl = s.engine.sleep;
+    sl.enabled = t->boolean_or("sleep", sl.enabled);
+    sl.speed_m_s = t->number_in_or("sleep_speed_m_s", 0.0, 10.0, sl.speed_m_s);  // 0: derived
+    sl.acceleration_m_s2 =
+        t->number_in_or("sleep_acceleration_m_s2", 0.0, 1e3, sl.acceleration_m_s2);
+    sl.wake_acceleration_m_s2 =
+        t->number_in_or("wake_acceleration_m_s2", 0.0, 1e3, sl.wake_acceleration_m_s2);
+    sl.after_s = t->number_in_or("sleep_after_s", 0.0, 1e3, sl.after_s);
+    if (!(sl.wake_acceleration_m_s2 > sl.acceleration_m_s2))
+      t->fail("wake_acceleration_m_s2", "must be above sleep_acceleration_m_s2");
+    for (auto k : {"sleep_acceleration_m_s2", "wake_acceleration_m_s2"})
+      if (t->has(k) && !(t->number(k) > 0.0)) t->fail(k, "must be > 0");
   }
 
   // Grains.

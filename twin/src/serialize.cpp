@@ -97,10 +97,10 @@ std::uint64_t Engine::Impl::def_fingerprint() const {
       mix(v);
   }
   const auto& c = def.contact;
-  for (double v : {double(c.law), c.k_n_n_per_m, c.k_t_over_k_n, c.stiffness_scale, c.dt_factor,
-                   c.dt_s, c.hertz_reference_speed_m_s, double(c.tangential), double(c.rolling),
-                   double(c.twisting), double(c.cohesion), double(c.hertz_tangential),
-                   c.hertz_tangential_damping_ratio})
+  for (double v :
+       {double(c.law), c.k_n_n_per_m, c.k_t_over_k_n, c.stiffness_scale, c.dt_factor, c.dt_s,
+        c.hertz_reference_speed_m_s, double(c.tangential), double(c.rolling), double(c.twisting),
+        double(c.cohesion), double(c.hertz_tangential), c.hertz_tangential_damping_ratio})
     mix(v);
   for (int a = 0; a < 3; ++a) mix(def.uniform_acceleration_B_m_s2[a]);
   mix(double(def.planes.size()));
@@ -112,6 +112,12 @@ std::uint64_t Engine::Impl::def_fingerprint() const {
   for (const auto& w : def.planes)
     if (std::isfinite(w.open_at_s)) mix(w.open_at_s);
   if (!def.beads.empty()) mix(double(def.beads.size()));
+  // Sleeping only where it is on (the states of scenes without stay readable); its state is
+  // written then (serialize).
+  if (def.sleep.enabled)
+    for (double v : {def.sleep.speed_m_s, def.sleep.acceleration_m_s2,
+                     def.sleep.wake_acceleration_m_s2, def.sleep.after_s})
+      mix(v);
   return h;
 }
 
@@ -190,6 +196,13 @@ std::vector<std::uint8_t> Engine::serialize() const {
   }
   w.put(std::uint64_t(s.touching_count));
   w.put(std::uint64_t(s.wall_contacts));
+  if (s.sleep_on()) {
+    for (std::size_t i = 0; i < s.x.size(); ++i) {
+      w.vec(s.still_f[i]);
+      w.vec(s.still_tau[i]);
+      w.put(s.sleep_timer[i]);
+    }
+  }
   return std::move(w.bytes);
 }
 
@@ -248,7 +261,7 @@ void Engine::deserialize(std::span<const std::uint8_t> bytes) {
     const double mi = rd.get<double>("grain mass");
     const auto mat = rd.get<MaterialId>("grain material");
     const auto st = rd.get<std::uint8_t>("grain state");
-    if (!(ri > 0.0) || !(mi > 0.0) || mat >= d.n_materials || st > 2) {
+    if (!(ri > 0.0) || !(mi > 0.0) || mat >= d.n_materials || st > 3) {
       throw std::runtime_error("twin state: grain " + std::to_string(i) +
                                " has a bad radius, mass, material or state");
     }
@@ -339,6 +352,19 @@ void Engine::deserialize(std::span<const std::uint8_t> bytes) {
   }
   d.touching_count = rd.get<std::uint64_t>("touching count");
   d.wall_contacts = rd.get<std::uint64_t>("wall contact count");
+  if (d.dt_fixed) d.fix_sleep_thresholds();
+  if (d.sleep_on()) {
+    for (std::uint64_t i = 0; i < n; ++i) {
+      d.still_f.push_back(rd.vec("sleep state"));
+      d.still_tau.push_back(rd.vec("sleep state"));
+      d.sleep_timer.push_back(rd.get<std::uint32_t>("sleep state"));
+    }
+  } else {
+    for (const GrainState st : d.state)
+      if (st == GrainState::sleeping)
+        throw std::runtime_error("twin state: a sleeping grain, but EngineDef::sleep is off");
+  }
+  d.count_active();
   if (rd.pos() != rd.size()) {
     throw std::runtime_error("twin state: " + std::to_string(rd.size() - rd.pos()) +
                              " trailing bytes");

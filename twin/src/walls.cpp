@@ -93,10 +93,10 @@ void Engine::Impl::build_wall_candidates(const std::vector<Vec3>& pos) {
       bool is_near = false;  // never drop a history
       if (old)
         for (int q = 0; q < kWallSlots; ++q) is_near = is_near || old[q].wall >= 0;
-      is_near = is_near || (def.plate.enabled && state[i] == GrainState::active);
+      is_near = is_near || (def.plate.enabled && dynamic_state(state[i]));
       // Bit 0: near; bit 1 + p: plane p within reach (the planes wall_range tests).
       std::uint8_t flag = 0;
-      if (state[i] == GrainState::active) {
+      if (dynamic_state(state[i])) {
         for (std::size_t p = 0; p < n_planes; ++p) {
           const PlaneWallDef& pw = def.planes[p];
           if (t >= pw.open_at_s) continue;  // an open door
@@ -188,7 +188,8 @@ std::size_t Engine::Impl::wall_range(const WallStep& ws, std::size_t kk0, std::s
     // had been a quarter of this pass on the jammed bed (a grain on the floor uses one slot).
     const unsigned held = wall_used[kk];
     wall_used[kk] = 0;
-    if (state[i] != GrainState::active) {
+    // A sleeping grain keeps its wall contacts (a wall may move, and the taxels read them).
+    if (!dynamic_state(state[i])) {
       for (int q = 0; q < kWallSlots; ++q)
         if (held >> q & 1u) slots[q].wall = -1;
       continue;
@@ -371,7 +372,7 @@ void Engine::Impl::jet_range(std::size_t i0, std::size_t i1) {
     const double p_t = g.pressure_pa * std::exp(-(t - g.t_open_s) / g.decay_time_s);
     const double cos_half = std::cos(g.half_angle_rad);
     for (std::size_t i = i0; i < i1; ++i) {
-      if (state[i] != GrainState::active) continue;
+      if (!dynamic_state(state[i])) continue;  // a sleeping grain feels it (and wakes)
       const Vec3 d = x[i] - g.nozzle_B;
       const double dist = d.norm();
       if (dist <= 0.0 || d.dot(g.direction_B) < cos_half * dist) continue;

@@ -191,6 +191,30 @@ struct ActiveRegionDef {
   OutsideRegion outside = OutsideRegion::frozen;
 };
 
+// Sleeping grains (fidelity knob, docs/twin_physics.md "Sleeping grains"): the per-body sleep of
+// rigid-body engines (Box2D's b2_linearSleepTolerance / b2_timeToSleep, ODE's auto-disable,
+// Bullet's deactivation; Erleben 2004, PhD thesis, ch. 10) adapted to soft spheres, per grain
+// rather than per island (a settled bed is one island: a touch anywhere would wake all of it).
+// A grain whose speed, surface spin speed |w| r and net acceleration (contacts, walls and the
+// rotating-frame field together; its angular acceleration times r likewise) stay below the
+// thresholds for after_s falls asleep: it is held at rest in B (v = w = 0), is not integrated, and
+// its contacts with other resting grains are neither evaluated nor changed (their history springs
+// frozen). It wakes, from exactly the frozen state, the step its net acceleration (contacts with
+// awake grains, walls, the plate, a vibrator, the gas jet, or a change of the body-frame field: a
+// spin change) exceeds wake_acceleration_m_s2.
+// Thresholds are absolute: set the accelerations to a few per cent of the scene's field (the
+// defaults suit the chamber at 1-3 RPM, field ~1e-2 m/s^2).
+struct SleepDef {
+  bool enabled = false;
+  double acceleration_m_s2 = 5.0e-4;       // |a| and |alpha| r below this (to fall asleep)
+  double wake_acceleration_m_s2 = 1.5e-3;  // |a| or |alpha| r above this wakes (> the above)
+  // |v| and |w| r below this. 0: acceleration_m_s2 t_c / pi, the speed of a contact oscillation
+  // (period 2 t_c) whose acceleration is acceleration_m_s2: a grain put to sleep at that speed
+  // changes its neighbours' dashpot forces by about the sleep threshold, not the wake one.
+  double speed_m_s = 0.0;
+  double after_s = 0.05;  // all below for this long (rounded up to steps, >= 1)
+};
+
 struct EngineDef {
   std::vector<MaterialDef> materials{MaterialDef{}};
   std::vector<PairOverride> pair_overrides;
@@ -211,11 +235,10 @@ struct EngineDef {
   // Neighbour search: Verlet skin as a fraction of the smallest radius; the list is rebuilt when
   // a grain has moved more than half the skin.
   double skin_over_min_radius = 0.3;
-  int threads = 0;  // OpenMP threads; 0 = OpenMP default
-  // Results are bit-identical for any thread count and on every rerun whatever this says: each
-  // loop splits its grains into fixed contiguous blocks and sums in a fixed order (engine.cpp,
-  // pair_forces). Kept so that configs and callers that set it stay valid.
-  bool deterministic = true;
+  SleepDef sleep;
+  // OpenMP threads; 0 = OpenMP default. Results are bit-identical for any thread count: each loop
+  // splits its grains into contiguous blocks and sums in a fixed order (pair_forces.cpp).
+  int threads = 0;
   // Smallest and largest radius the engine will be asked to hold; used to size the time step
   // before any grain exists (0 = take them from the grains at the first step).
   double min_radius_m = 0.0;

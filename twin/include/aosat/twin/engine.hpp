@@ -31,7 +31,9 @@ struct GrainDef {
   double density_kg_m3 = 0.0;  // 0 = the material's density
 };
 
-enum class GrainState : std::uint8_t { active = 0, frozen = 1, removed = 2 };
+// sleeping: at rest in B and not integrated until something wakes it (EngineDef::sleep); it
+// still pushes back with its own mass and feels walls, the plate and awake grains.
+enum class GrainState : std::uint8_t { active = 0, frozen = 1, removed = 2, sleeping = 3 };
 
 // Force exerted by the grains on one taxel: normal (compression > 0) and the shear components
 // along the taxel's shear1_B and shear2_B.
@@ -75,6 +77,12 @@ struct EngineStats {
   double pair_s = 0.0;        // grain-grain forces
   double wall_s = 0.0;        // walls, plate, gas jets and their sums
   double neighbour_s = 0.0;   // neighbour-list and wall-candidate rebuilds
+  // Grains integrated (kicked and drifted), summed over the steps since the engine was made or
+  // restored: grains x steps without sleeping or an active region.
+  std::uint64_t integrated_grain_steps = 0;
+  std::size_t sleeping_grains = 0;  // now (EngineDef::sleep)
+  std::uint64_t sleep_events = 0;   // grains that fell asleep, since made or restored
+  std::uint64_t wake_events = 0;    // grains that woke
 };
 
 // One contact of the last force pass (Engine::contacts): grain i against grain j or a wall.
@@ -171,6 +179,9 @@ class Engine {
   std::uint64_t state_hash() const;
 
   void set_threads(int threads);
+  // Wakes every sleeping grain now, from its frozen state (positions, zero velocities and the
+  // contact histories unchanged: the state hash and energy() are the same before and after).
+  void wake_all();
 
  private:
   struct Impl;
