@@ -177,6 +177,7 @@ void validate(const EngineDef& def) {
       fail("sleep.wake_acceleration_m_s2", sl.wake_acceleration_m_s2,
            "> sleep.acceleration_m_s2 = " + std::to_string(sl.acceleration_m_s2));
     non_negative("sleep.after_s", sl.after_s);
+    positive("sleep.field_change_m_s2", sl.field_change_m_s2);
   }
   if (def.threads < 0) fail("threads", def.threads, ">= 0 (0 = OpenMP default)");
   non_negative("min_radius_m", def.min_radius_m);

@@ -248,6 +248,8 @@ GrainIndex Engine::Impl::push_grain(const GrainDef& g) {
   if (sleep_on()) {
     still_f.push_back(Vec3::Zero());
     still_tau.push_back(Vec3::Zero());
+    sleep_field.push_back(Vec3::Zero());
+    wake_request.push_back(0);
     sleep_timer.push_back(0);
   }
   x_ref.push_back(g.position_B);

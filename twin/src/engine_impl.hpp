@@ -152,7 +152,7 @@ inline bool dynamic_state(GrainState s) {
 // the pass's time and the squared thresholds.
 struct SleepStep {
   Vec3 om = Vec3::Zero(), omd = Vec3::Zero(), g = Vec3::Zero();
-  double v2 = 0, a2 = 0, wake_a2 = 0;  // squared: speed, sleep and wake accelerations
+  double v2 = 0, a2 = 0, wake_a2 = 0, field2 = 0;  // squared: SleepDef's thresholds
   std::uint32_t steps = 1;
 };
 
@@ -262,9 +262,14 @@ struct Engine::Impl {
   // test and on waking.
   std::vector<Vec3> still_f, still_tau;
   std::vector<std::uint32_t> sleep_timer;  // consecutive passes below the thresholds
-  std::uint32_t sleep_steps = 1;           // SleepDef::after_s in steps (fix_time_step)
-  double sleep_speed = 0.0;                // SleepDef::speed_m_s, or its default (fix_time_step)
-  void fix_sleep_thresholds();             // sleep_steps and sleep_speed, once dt and t_c are
+  std::vector<Vec3> sleep_field;           // the field at the grain when it fell asleep
+  // Set during a pass when a contact of a sleeping grain begins or ends (pair_phase1, pair_flush,
+  // wall_range; from any thread, hence atomic_ref stores); read and cleared by sleep_range.
+  std::vector<std::uint8_t> wake_request;
+  void request_wake(std::uint32_t i, std::uint32_t j);
+  std::uint32_t sleep_steps = 1;  // SleepDef::after_s in steps (fix_time_step)
+  double sleep_speed = 0.0;       // SleepDef::speed_m_s, or its default (fix_time_step)
+  void fix_sleep_thresholds();    // sleep_steps and sleep_speed, once dt and t_c are
   // Per thread, this pass: the grains of its block that fell asleep or woke (grain order).
   std::vector<std::vector<std::uint32_t>> sleep_changed;
   std::vector<std::uint8_t> changed_flag;  // update_dormant scratch
@@ -352,6 +357,7 @@ struct Engine::Impl {
     std::vector<PairSideJ>&own, &later;
     std::size_t g1;
   };
+  template <bool kSleep>
   std::size_t pair_flush(detail::PairBatch& b, int nc, SideLists& sides);
   void pair_add_own(int tid);
   void pair_add_earlier(int tid, std::size_t g0, std::size_t g1);

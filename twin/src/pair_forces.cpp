@@ -117,8 +117,12 @@ std::size_t Engine::Impl::pair_phase1_impl(int tid, std::size_t g0, std::size_t 
     if constexpr (kSleep) {
       // Dormant (both at rest): not evaluated, its history kept as it is (frozen).
       const std::uint8_t* const st = reinterpret_cast<const std::uint8_t*>(state.data());
-      const std::uint32_t dormant = std::uint32_t(st[i] != 0) & std::uint32_t(st[j] != 0);
-      touching[k] = std::uint8_t(touching[k] * (in | dormant));
+      const std::uint32_t rest_i = st[i] != 0, rest_j = st[j] != 0;
+      const std::uint32_t dormant = rest_i & rest_j;
+      const std::uint8_t was = touching[k];
+      touching[k] = std::uint8_t(was * (in | dormant));
+      // A contact of a resting grain ended by going out of reach: it wakes (sleep_range).
+      if ((rest_i | rest_j) && was == 1 && touching[k] != 1) request_wake(i, j);
       in &= dormant ^ 1u;
     }
     // Written unconditionally, kept only if `in` (no branch to mispredict).
@@ -132,11 +136,11 @@ std::size_t Engine::Impl::pair_phase1_impl(int tid, std::size_t g0, std::size_t 
     // History ends for a pair out of reach.
     if constexpr (!kSleep) touching[k] = std::uint8_t(touching[k] * in);
     if (nc == detail::kPairBatch) {
-      touching_total += pair_flush(b, nc, sides);
+      touching_total += pair_flush<kSleep>(b, nc, sides);
       nc = 0;
     }
   }
-  if (nc > 0) touching_total += pair_flush(b, nc, sides);
+  if (nc > 0) touching_total += pair_flush<kSleep>(b, nc, sides);
   pair_side_j[std::size_t(tid)] = std::move(side);
   pair_cross_j[std::size_t(tid)] = std::move(cross);
   return touching_total;
@@ -146,6 +150,8 @@ std::size_t Engine::Impl::pair_phase1_impl(int tid, std::size_t g0, std::size_t 
 // Returns the number of overlapping pairs.
 // Not inlined into pair_phase1: its filter loop then keeps its variables in registers.
 // The j sides go to sides.own (j in the thread's block) or sides.later (j >= g1, a later block).
+// kSleep: a contact of a sleeping grain that begins or ends asks it to wake (request_wake).
+template <bool kSleep>
 __attribute__((noinline)) std::size_t Engine::Impl::pair_flush(detail::PairBatch& b, int nc,
                                                                SideLists& sides) {
   const double h = dt;
@@ -178,6 +184,8 @@ __attribute__((noinline)) std::size_t Engine::Impl::pair_flush(detail::PairBatch
       const Vec3 dv = vps[i] - vps[j];
       const double reach = rs + 0.5 * h * dv.norm();
       if (dist2 >= reach * reach) {
+        if constexpr (kSleep)
+          if (touching[k] == 1) request_wake(i, j);
         touching[k] = 0;
         continue;
       }
@@ -185,6 +193,8 @@ __attribute__((noinline)) std::size_t Engine::Impl::pair_flush(detail::PairBatch
       const double closing =
           (dv.x() * b.cand_dx[c] + dv.y() * b.cand_dy[c] + dv.z() * b.cand_dz[c]) / dist;
       if (rs - dist + 0.5 * h * std::abs(closing) <= 0.0) {
+        if constexpr (kSleep)
+          if (touching[k] == 1) request_wake(i, j);
         touching[k] = 0;
         continue;
       }
@@ -193,6 +203,8 @@ __attribute__((noinline)) std::size_t Engine::Impl::pair_flush(detail::PairBatch
     // History: live while the pair overlaps (state 1); a dashpot-only share (2) or a new contact
     // starts from zero.
     const bool fresh = near_only || touching[k] != 1;
+    if constexpr (kSleep)
+      if ((touching[k] == 1) == near_only) request_wake(i, j);  // overlap began or ended
     touching[k] = near_only ? 2 : 1;
     overlapping += near_only ? 0 : 1;
     b.k[n] = k;

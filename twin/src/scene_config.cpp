@@ -482,7 +482,7 @@ Scene parse_scene(const std::string& text, const std::string& source_name,
     t->allow_only({"keep_diameter_min_m", "coarse_grain_factor", "grain_count", "stiffness_scale",
                    "tangential", "rolling", "twisting", "cohesion", "coriolis",
                    "skin_over_min_radius", "sleep", "sleep_speed_m_s", "sleep_acceleration_m_s2",
-                   "wake_acceleration_m_s2", "sleep_after_s"});
+                   "wake_acceleration_m_s2", "sleep_field_change_m_s2", "sleep_after_s"});
     knobs.keep_diameter_min_m = t->number_in_or("keep_diameter_min_m", 0.0, 1.0, 0.0);
     knobs.coarse_grain_factor = t->number_in_or("coarse_grain_factor", 1.0, 100.0, 1.0);
     knobs.grain_count = t->integer_or("grain_count", 0);
@@ -505,9 +505,11 @@ Scene parse_scene(const std::string& text, const std::string& source_name,
     sl.wake_acceleration_m_s2 =
         t->number_in_or("wake_acceleration_m_s2", 0.0, 1e3, sl.wake_acceleration_m_s2);
     sl.after_s = t->number_in_or("sleep_after_s", 0.0, 1e3, sl.after_s);
+    sl.field_change_m_s2 =
+        t->number_in_or("sleep_field_change_m_s2", 0.0, 1e3, sl.field_change_m_s2);
     if (!(sl.wake_acceleration_m_s2 > sl.acceleration_m_s2))
       t->fail("wake_acceleration_m_s2", "must be above sleep_acceleration_m_s2");
-    for (auto k : {"sleep_acceleration_m_s2", "wake_acceleration_m_s2"})
+    for (auto k : {"sleep_acceleration_m_s2", "wake_acceleration_m_s2", "sleep_field_change_m_s2"})
       if (t->has(k) && !(t->number(k) > 0.0)) t->fail(k, "must be > 0");
   }
 

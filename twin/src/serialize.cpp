@@ -115,8 +115,9 @@ std::uint64_t Engine::Impl::def_fingerprint() const {
   // Sleeping only where it is on (the states of scenes without stay readable); its state is
   // written then (serialize).
   if (def.sleep.enabled)
-    for (double v : {def.sleep.speed_m_s, def.sleep.acceleration_m_s2,
-                     def.sleep.wake_acceleration_m_s2, def.sleep.after_s})
+    for (double v :
+         {def.sleep.speed_m_s, def.sleep.acceleration_m_s2, def.sleep.wake_acceleration_m_s2,
+          def.sleep.after_s, def.sleep.field_change_m_s2})
       mix(v);
   return h;
 }
@@ -200,6 +201,7 @@ std::vector<std::uint8_t> Engine::serialize() const {
     for (std::size_t i = 0; i < s.x.size(); ++i) {
       w.vec(s.still_f[i]);
       w.vec(s.still_tau[i]);
+      w.vec(s.sleep_field[i]);
       w.put(s.sleep_timer[i]);
     }
   }
@@ -357,6 +359,7 @@ void Engine::deserialize(std::span<const std::uint8_t> bytes) {
     for (std::uint64_t i = 0; i < n; ++i) {
       d.still_f.push_back(rd.vec("sleep state"));
       d.still_tau.push_back(rd.vec("sleep state"));
+      d.sleep_field.push_back(rd.vec("sleep state"));
       d.sleep_timer.push_back(rd.get<std::uint32_t>("sleep state"));
     }
   } else {
@@ -364,6 +367,7 @@ void Engine::deserialize(std::span<const std::uint8_t> bytes) {
       if (st == GrainState::sleeping)
         throw std::runtime_error("twin state: a sleeping grain, but EngineDef::sleep is off");
   }
+  d.wake_request.assign(d.sleep_on() ? n : 0, 0);
   d.count_active();
   if (rd.pos() != rd.size()) {
     throw std::runtime_error("twin state: " + std::to_string(rd.size() - rd.pos()) +

@@ -12,6 +12,7 @@
 // with the complete force of the pass (still_f added), exactly as a grain at rest at x would be:
 // no energy is injected, and its dormant pairs become live again with the histories they had.
 #include <algorithm>
+#include <atomic>
 #include <cmath>
 #include <numbers>
 
@@ -36,6 +37,7 @@ SleepStep Engine::Impl::sleep_step() const {
   ss.v2 = sleep_speed * sleep_speed;
   ss.a2 = sd.acceleration_m_s2 * sd.acceleration_m_s2;
   ss.wake_a2 = sd.wake_acceleration_m_s2 * sd.wake_acceleration_m_s2;
+  ss.field2 = sd.field_change_m_s2 * sd.field_change_m_s2;
   ss.steps = sleep_steps;
   return ss;
 }
@@ -55,7 +57,11 @@ void Engine::Impl::sleep_range(const SleepStep& ss, std::size_t i0, std::size_t 
     const double a2 = (force * inv_m[i] + field).squaredNorm();
     const double alpha_r2 = (torque * inv_i[i] - ss.omd).squaredNorm() * r[i] * r[i];
     if (asleep) {
-      if (a2 > ss.wake_a2 || alpha_r2 > ss.wake_a2) {
+      std::atomic_ref<std::uint8_t> request(wake_request[i]);
+      const bool touched = request.load(std::memory_order_relaxed) != 0;
+      if (touched) request.store(0, std::memory_order_relaxed);
+      if (touched || a2 > ss.wake_a2 || alpha_r2 > ss.wake_a2 ||
+          (field - sleep_field[i]).squaredNorm() > ss.field2) {
         state[i] = GrainState::active;
         f[i] = force;  // the complete force of this pass, for the kick that follows
         tau[i] = torque;
@@ -78,8 +84,15 @@ void Engine::Impl::sleep_range(const SleepStep& ss, std::size_t i0, std::size_t 
     vp_speed[i] = 0.0;
     still_f[i].setZero();
     still_tau[i].setZero();
+    sleep_field[i] = field;
     changed.push_back(std::uint32_t(i));
   }
+}
+
+void Engine::Impl::request_wake(std::uint32_t i, std::uint32_t j) {
+  for (const std::uint32_t g : {i, j})
+    if (state[g] == GrainState::sleeping)
+      std::atomic_ref<std::uint8_t>(wake_request[g]).store(1, std::memory_order_relaxed);
 }
 
 bool Engine::Impl::resting_pair_force(std::size_t k, Vec3& f_i, Vec3& tau_i, Vec3& tau_j) const {

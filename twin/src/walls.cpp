@@ -180,6 +180,7 @@ std::size_t Engine::Impl::wall_range(const WallStep& ws, std::size_t kk0, std::s
   const Vec3 pc = ws.plate_centre, pv = ws.plate_velocity;
   const double h = dt;
   std::size_t contacts = 0;
+  const bool sleep_checks = sleep_on();
   for (std::size_t kk = kk0; kk < kk1; ++kk) {
     const std::size_t i = wall_near[kk];
     WallSlot* slots = &wall_slots[kk * kWallSlots];
@@ -311,6 +312,8 @@ std::size_t Engine::Impl::wall_range(const WallStep& ws, std::size_t kk0, std::s
       if (!used[q] && (held >> q & 1u)) slots[q].wall = -1;
       if (used[q]) mask |= std::uint8_t(1u << q);
     }
+    // A sleeping grain wakes when a wall contact begins or ends (the plate reaching it).
+    if (sleep_checks && mask != held) request_wake(std::uint32_t(i), std::uint32_t(i));
     wall_used[kk] = mask;  // the slots in contact are now the slots held
     if (mask) hits.push_back(std::uint32_t(kk));
   }

@@ -199,15 +199,22 @@ struct ActiveRegionDef {
 // rotating-frame field together; its angular acceleration times r likewise) stay below the
 // thresholds for after_s falls asleep: it is held at rest in B (v = w = 0), is not integrated, and
 // its contacts with other resting grains are neither evaluated nor changed (their history springs
-// frozen). It wakes, from exactly the frozen state, the step its net acceleration (contacts with
-// awake grains, walls, the plate, a vibrator, the gas jet, or a change of the body-frame field: a
-// spin change) exceeds wake_acceleration_m_s2.
-// Thresholds are absolute: set the accelerations to a few per cent of the scene's field (the
-// defaults suit the chamber at 1-3 RPM, field ~1e-2 m/s^2).
+// frozen). It wakes, from exactly the frozen state, the step
+//  - a contact of it begins or ends (with an awake grain, a wall, the plate or a vibrator patch:
+//    the contact-begin/end rule of Box2D's islands),
+//  - its net acceleration (contacts with awake grains, walls, the plate, the gas jet, the field)
+//    exceeds wake_acceleration_m_s2, or
+//  - the body-frame field at its position (centrifugal, Euler, uniform) has changed by more than
+//    field_change_m_s2 since it fell asleep (a spin change).
+// A sleeping grain holds an imbalance below wake_acceleration_m_s2 without moving: the elastic
+// displacement it forgoes is about m a_wake / k_n (a_wake (t_c / pi)^2), the figure to size it by.
+// Thresholds are absolute (the defaults suit the chamber at 1-3 RPM, field ~1e-2 m/s^2: sleep at
+// 3 %, wake at 10 % of the field).
 struct SleepDef {
   bool enabled = false;
   double acceleration_m_s2 = 5.0e-4;       // |a| and |alpha| r below this (to fall asleep)
   double wake_acceleration_m_s2 = 1.5e-3;  // |a| or |alpha| r above this wakes (> the above)
+  double field_change_m_s2 = 5.0e-4;       // |field now - field when it fell asleep| wakes
   // |v| and |w| r below this. 0: acceleration_m_s2 t_c / pi, the speed of a contact oscillation
   // (period 2 t_c) whose acceleration is acceleration_m_s2: a grain put to sleep at that speed
   // changes its neighbours' dashpot forces by about the sleep threshold, not the wake one.
