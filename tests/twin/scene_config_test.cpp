@@ -142,6 +142,30 @@ TEST_CASE("scene: a spin series of whole omega vectors reaches the engine exactl
              Catch::Contains("spin.series.omega_x_rad_s") && Catch::Contains("one value per"));
 }
 
+TEST_CASE("scene: [fidelity] sleep and its thresholds reach EngineDef::sleep") {
+  Scene off = parse_scene(kMinimal, "s.toml");
+  CHECK_FALSE(off.engine.sleep.enabled);  // off by default
+  Scene s = parse_scene(kMinimal + R"(
+[fidelity]
+sleep = true
+sleep_acceleration_m_s2 = 0.002
+wake_acceleration_m_s2 = 0.05
+sleep_field_change_m_s2 = 0.001
+sleep_speed_m_s = 1e-5
+sleep_after_s = 0.2
+)",
+                        "s.toml");
+  CHECK(s.engine.sleep.enabled);
+  CHECK(s.engine.sleep.acceleration_m_s2 == 0.002);
+  CHECK(s.engine.sleep.wake_acceleration_m_s2 == 0.05);
+  CHECK(s.engine.sleep.field_change_m_s2 == 0.001);
+  CHECK(s.engine.sleep.speed_m_s == 1e-5);
+  CHECK(s.engine.sleep.after_s == 0.2);
+  CHECK_THAT(error_of(kMinimal + "[fidelity]\nsleep = true\nwake_acceleration_m_s2 = 1e-4\n"),
+             Catch::Contains("fidelity.wake_acceleration_m_s2") &&
+                 Catch::Contains("above sleep_acceleration_m_s2"));
+}
+
 TEST_CASE("scene: unknown keys and bad values name file, line and key") {
   CHECK_THAT(error_of(kMinimal + "\n[spin]\nrpm = 1.0\nrmp = 2.0\n"),
              Catch::Contains("s.toml:12") && Catch::Contains("spin.rmp") &&

@@ -5,6 +5,7 @@
 // moves; in the spinning chamber a resting grain sleeps through a constant spin and wakes on a spin
 // change; and sleeping keeps results bit-identical across thread counts and restarts.
 #include <catch2/catch.hpp>
+#include <chrono>
 #include <cmath>
 #include <cstdlib>
 #include <numbers>
@@ -91,6 +92,7 @@ struct PushRun {
   std::uint64_t grain_steps_push = 0;  // grains x steps of the push
   std::size_t sleeping_at_push = 0;    // asleep when the plate starts to move
   std::uint64_t wakes = 0;
+  double push_wall_s = 0.0;  // wall time of the push (reported, not checked: a shared machine)
 };
 
 PushRun push_corner(unsigned seed, bool sleep) {
@@ -102,6 +104,7 @@ PushRun push_corner(unsigned seed, bool sleep) {
   run.sleeping_at_push = e.stats().sleeping_grains;
   const std::uint64_t before = e.stats().integrated_grain_steps;
   const auto push_steps = std::uint64_t(std::llround((kPushEnd_s - kSettle_s) / dt));
+  const auto t0 = std::chrono::steady_clock::now();
   constexpr int kWindows = 10;
   const std::uint64_t per_window = push_steps / kWindows;
   for (int wdw = 0; wdw < kWindows; ++wdw) {
@@ -112,6 +115,7 @@ PushRun push_corner(unsigned seed, bool sleep) {
     }
     run.force_n.push_back(sum / double(per_window));
   }
+  run.push_wall_s = std::chrono::duration<double>(std::chrono::steady_clock::now() - t0).count();
   run.integrated_push = e.stats().integrated_grain_steps - before;
   run.grain_steps_push = std::uint64_t(kWindows) * per_window * e.grain_count();
   run.wakes = e.stats().wake_events;
@@ -159,7 +163,8 @@ TEST_CASE("a plate pushing one corner of a settled bed: 5x fewer grain-steps, sa
     INFO("seed " << seeds[s] << ": " << asleep[s].sleeping_at_push
                  << " grains asleep when the push starts, " << asleep[s].wakes
                  << " wake events, grain-steps saved x" << saving << ", force curve RMS difference "
-                 << diff << " N (scatter " << scatter << " N)");
+                 << diff << " N (scatter " << scatter << " N), push wall time "
+                 << asleep[s].push_wall_s << " s against " << awake[s].push_wall_s << " s");
     CHECK(saving >= 5.0);
     CHECK(diff <= scatter);
   }
