@@ -18,6 +18,7 @@
 using namespace aosat;
 using namespace aosat::products;
 using aosat::testing::TempDir;
+namespace fixtures = aosat::products::testing;
 
 namespace {
 
@@ -37,11 +38,11 @@ ingest::DecodedImage image(std::uint32_t no, std::uint8_t encoding, std::vector<
 
 std::filesystem::path make(const TempDir& d) {
   const auto path = d / "pass.h5";
-  const auto streams = testing::test_streams();
+  const auto streams = fixtures::test_streams();
   PassProduct p(path, {"PC-1", "st", "v", "d", 37}, streams);
   for (int i = 0; i < 5; ++i) {
-    p.add_sample(streams[0], testing::imu_sample(i));
-    p.add_sample(streams[1], testing::timecorr_sample(i));
+    p.add_sample(streams[0], fixtures::imu_sample(i));
+    p.add_sample(streams[1], fixtures::timecorr_sample(i));
   }
   std::vector<std::uint8_t> raw(12);
   for (std::size_t i = 0; i < raw.size(); ++i) raw[i] = std::uint8_t(10 * i);
@@ -58,7 +59,7 @@ std::filesystem::path make(const TempDir& d) {
 TEST_CASE("list_fields and list_groups: names, units, widths; absent groups empty", "[products]") {
   const TempDir d("pass-contents");
   const auto path = make(d);
-  const auto fields = list_fields(path, "/telemetry/" + testing::test_streams()[0].name);
+  const auto fields = list_fields(path, "/telemetry/" + fixtures::test_streams()[0].name);
   std::map<std::string, FieldInfo> by;
   for (const auto& f : fields) by[f.name] = f;
   REQUIRE(by.count("gyro") == 1);
@@ -106,7 +107,7 @@ TEST_CASE("read_rejections and read_text_table", "[products]") {
   CHECK(rej[1].cause == "duplicate");
 
   // The IMU-like stream: gyro (N, 3) is skipped, temp_c has scale_factor 0.01 applied.
-  const std::string g = "/telemetry/" + testing::test_streams()[0].name;
+  const std::string g = "/telemetry/" + fixtures::test_streams()[0].name;
   const TextTable t = read_text_table(path, g, 3);
   CHECK(t.total_rows == 5);
   CHECK(t.rows.size() == 3);

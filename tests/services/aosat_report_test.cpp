@@ -29,10 +29,10 @@ namespace {
 
 const std::string kAosat = AOSAT_EXE;
 
-// A 40 s emulated pass (its penetrometer experiment included), ingested; reconstructed if asked.
+// A 30 s emulated pass (its penetrometer experiment included), ingested; reconstructed if asked.
 std::string make_pass(const TempDir& d, bool reconstruct) {
   const std::string cadu = (d / "pass.cadu").string(), h5 = (d / "pass.h5").string();
-  auto r = run({kAosat, "emulate", "--out", cadu, "--duration", "40", "--seed", "3"}, d);
+  auto r = run({kAosat, "emulate", "--out", cadu, "--duration", "30", "--seed", "3"}, d);
   INFO(r.err);
   REQUIRE(r.exit_code == 0);
   r = run({kAosat, "ingest", cadu, "--out", h5}, d);
