@@ -129,7 +129,7 @@ const Pass& full_pass() {
 
 }  // namespace
 
-TEST_CASE("an images-only pass gets tracks and profiles; the spin state is skipped and said so",
+TEST_CASE("an images-only pass gets tracks and profiles, the spin state is skipped and said so",
           "[reconstruct_cli]") {
   const Pass& full = full_pass();
   const auto p =
