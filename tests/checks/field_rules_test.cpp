@@ -16,14 +16,14 @@ std::int64_t t_of(double s) {
   return kT0 + static_cast<std::int64_t>(s * 1e9);
 }
 
-// HK-like: battery_v (f32) and experiment_id (the experiments table reads it), 1 Hz, 30 rows.
+// A power stream (not named HK: the experiments table reads HK's mode and experiment_id):
+// battery_v (f32), 1 Hz, 30 rows.
 // battery_v: 8.0 V, a warning excursion at rows 5..6 (8.6), critical at 7 (8.8), back at 8;
 // a 1 V step at row 12 (rate); rows 15..24 identical (stuck, by count 5 and by time); row 26
 // missing (a 2 s gap between rows 25 and 27).
 std::filesystem::path make_product(const std::filesystem::path& dir) {
-  ingest::StreamDef hk{"HK", 0x010, std::nullopt, {}};
+  ingest::StreamDef hk{"PWR", 0x011, std::nullopt, {}};
   hk.fields.push_back({"battery_v", ingest::ScalarType::kF32, 1, "V", 1.0, {}, {}, ""});
-  hk.fields.push_back({"experiment_id", ingest::ScalarType::kU16, 1, "1", 1.0, {}, {}, ""});
   const auto h5 = dir / "pass.h5";
   products::PassInfo info;
   info.pass_id = "FIELD-1";
@@ -38,7 +38,7 @@ std::filesystem::path make_product(const std::filesystem::path& dir) {
     ingest::Sample s;
     s.sclk_ticks = static_cast<std::uint64_t>(i) << 16;
     s.t_tai_ns = t_of(i);
-    s.values = {v, std::uint64_t{0}};
+    s.values = {v};
     p.add_sample(hk, s);
   }
   p.finish();
@@ -53,7 +53,7 @@ TEST_CASE("field rules raise one anomaly per run with the worst value and its li
   const auto h5 = make_product(dir.path());
   const auto config = checks::parse_check_config(R"([[field]]
 name = "battery"
-stream = "HK"
+stream = "PWR"
 field = "battery_v"
 warning_max = 8.5
 critical_max = 8.7
@@ -100,13 +100,13 @@ TEST_CASE("stuck by time: identical for stuck_s seconds", "[checks][field]") {
   aosat::testing::TempDir dir("field-stuck");
   const auto h5 = make_product(dir.path());
   const auto config = checks::parse_check_config(
-      "[[field]]\nstream = \"HK\"\nfield = \"battery_v\"\nstuck_s = 9.0\n", "rules.toml");
+      "[[field]]\nstream = \"PWR\"\nfield = \"battery_v\"\nstuck_s = 9.0\n", "rules.toml");
   const auto report = checks::run_checks(h5, config);
   std::vector<products::Anomaly> stuck;
   for (const auto& a : report.anomalies)
     if (a.kind == "stuck") stuck.push_back(a);
   REQUIRE(stuck.size() == 1);  // rows 15..24 span 9 s; rows 5..6 (8.6 twice) span 1 s
-  CHECK(stuck[0].rule == "HK.battery_v");
+  CHECK(stuck[0].rule == "PWR.battery_v");
   CHECK(stuck[0].limit == 9.0);
 }
 
@@ -115,13 +115,13 @@ TEST_CASE("a rule naming a field the product lacks fails, naming the rule's file
   aosat::testing::TempDir dir("field-missing");
   const auto h5 = make_product(dir.path());
   const auto config = checks::parse_check_config(
-      "[pass]\nclock_jump = \"off\"\n\n[[field]]\nstream = \"HK\"\nfield = \"battery_vv\"\n"
+      "[pass]\nclock_jump = \"off\"\n\n[[field]]\nstream = \"PWR\"\nfield = \"battery_vv\"\n"
       "max_gap_s = 2\n",
       "rules.toml");
   CHECK_THROWS_WITH(checks::run_checks(h5, config),
                     Catch::Contains("rules.toml:4") && Catch::Contains("battery_vv"));
   const auto no_stream = checks::parse_check_config(
-      "[[field]]\nstream = \"HKK\"\nfield = \"battery_v\"\nmax_gap_s = 2\n", "rules.toml");
+      "[[field]]\nstream = \"PWRR\"\nfield = \"battery_v\"\nmax_gap_s = 2\n", "rules.toml");
   CHECK_THROWS_WITH(checks::run_checks(h5, no_stream),
-                    Catch::Contains("rules.toml:1") && Catch::Contains("no stream 'HKK'"));
+                    Catch::Contains("rules.toml:1") && Catch::Contains("no stream 'PWRR'"));
 }
