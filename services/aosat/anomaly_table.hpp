@@ -46,6 +46,7 @@ inline void print_anomaly_table(const std::vector<AnomalyRow>& rows, std::int64_
     const auto& a = r.anomaly;
     const std::string where = a.stream.empty() ? a.field : a.stream + " " + a.field;
     std::string utc = products::tai_ns_to_utc_iso(a.start_tai_ns, tai_minus_utc_s);
+    if (utc.size() > 24) utc = utc.substr(0, 23) + "Z";  // to the millisecond in the table
     std::printf("  %-28s %-8s %-18s %-22s %-24s %9.3f %12.6g %12.6g%s\n", a.id.c_str(),
                 a.severity.c_str(), a.rule.c_str(), where.c_str(), utc.c_str(),
                 (a.stop_tai_ns - a.start_tai_ns) * 1e-9, a.value, a.limit,
