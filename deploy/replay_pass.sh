@@ -15,14 +15,14 @@ echo "== aosat reconstruct $pass"
 "$aosat" reconstruct "$pass"
 echo
 # After reconstruct, so the spin rule uses /reconstruct/spin. The catalogue beside the product
-# (aosat-archiverd's) gets the anomalies table rows.
+# (aosat-archiverd's) gets the anomalies table rows. A failed check does not stop the replay.
 cat="$dir/catalogue.sqlite"
 if [ -f "$cat" ]; then
   echo "== aosat check $pass --catalogue $cat"
-  "$aosat" check "$pass" --catalogue "$cat"
+  "$aosat" check "$pass" --catalogue "$cat" || echo "replay_pass: aosat check failed (above)"
 else
   echo "== aosat check $pass"
-  "$aosat" check "$pass"
+  "$aosat" check "$pass" || echo "replay_pass: aosat check failed (above)"
 fi
 echo
 echo "== aosat experiments $pass"
