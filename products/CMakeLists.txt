@@ -4,6 +4,7 @@ add_library(aosat_products
   src/h5util.cpp
   src/pass_product.cpp
   src/product_reader.cpp
+  src/pass_reader.cpp
   src/time_format.cpp
   src/catalogue.cpp
   src/raw_archive.cpp

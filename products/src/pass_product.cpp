@@ -13,6 +13,7 @@
 #include "aosat/products/time_format.hpp"
 #include "experiment_table.hpp"
 #include "h5util.hpp"
+#include "loss_counters.hpp"
 
 namespace aosat::products {
 
@@ -185,36 +186,16 @@ Handle ensure_group(hid_t file, const std::string& path) {
                           "cannot create group " + path);
 }
 
-const std::vector<std::pair<std::string, std::uint64_t ingest::DecodeStats::*>>& link_fields() {
-  using S = ingest::DecodeStats;
-  static const std::vector<std::pair<std::string, std::uint64_t S::*>> fields = {
-      {"bytes_in", &S::bytes_in},
-      {"bytes_skipped", &S::bytes_skipped},
-      {"cadus_synced", &S::cadus_synced},
-      {"codeblocks_clean", &S::codeblocks_clean},
-      {"codeblocks_corrected", &S::codeblocks_corrected},
-      {"rs_symbols_corrected", &S::rs_symbols_corrected},
-      {"frames_ok", &S::frames_ok},
-      {"frames_idle", &S::frames_idle},
-      {"frames_lost_in_gaps", &S::frames_lost_in_gaps},
-      {"packets_ok", &S::packets_ok},
-      {"packets_idle", &S::packets_idle},
-      {"samples_out", &S::samples_out},
-      {"images_out", &S::images_out},
-  };
-  return fields;
-}
-
 std::vector<std::string> link_counter_names() {
   std::vector<std::string> names;
-  for (const auto& [n, _] : link_fields()) names.push_back(n);
-  for (int vc = 0; vc < 8; ++vc) names.push_back("frames_vc" + std::to_string(vc));
+  for (const auto& [n, _] : losses::link_fields()) names.push_back(n);
+  for (int vc = 0; vc < 8; ++vc) names.push_back(losses::frames_vc_name(vc));
   return names;
 }
 
 std::vector<std::uint64_t> link_counter_values(const ingest::DecodeStats& s) {
   std::vector<std::uint64_t> v;
-  for (const auto& [_, member] : link_fields()) v.push_back(s.*member);
+  for (const auto& [_, member] : losses::link_fields()) v.push_back(s.*member);
   for (int vc = 0; vc < 8; ++vc) v.push_back(s.frames_per_vc[vc]);
   return v;
 }

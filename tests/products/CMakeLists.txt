@@ -11,3 +11,5 @@ aosat_add_test(products_experiment_table_tests SOURCES experiment_table_test.cpp
                product_fixtures.cpp LIBS aosat_products hdf5::hdf5 SQLite::SQLite3)
 aosat_add_test(products_twin_match_tests SOURCES twin_match_test.cpp product_fixtures.cpp
                LIBS aosat_products hdf5::hdf5 hdf5::hdf5_hl)
+aosat_add_test(products_pass_reader_tests SOURCES pass_reader_test.cpp product_fixtures.cpp
+               LIBS aosat_products)
