@@ -23,3 +23,8 @@ if(EXISTS "${CMAKE_CURRENT_SOURCE_DIR}/cmd_reconstruct.cpp" AND TARGET aosat_rec
   target_link_libraries(aosat PRIVATE aosat_reconstruct hdf5::hdf5 hdf5::hdf5_hl)
   target_compile_definitions(aosat PRIVATE AOSAT_HAVE_RECONSTRUCT)
 endif()
+if(TARGET aosat_playback)
+  target_sources(aosat PRIVATE cmd_replay.cpp)
+  target_link_libraries(aosat PRIVATE aosat_playback)
+  target_compile_definitions(aosat PRIVATE AOSAT_HAVE_PLAYBACK)
+endif()

@@ -13,5 +13,7 @@ int cmd_twin(int argc, char** argv);
 // `aosat twin --pass ...` (cmd_twin_replay.cpp): the synchronised twin on a pass product.
 int cmd_twin_replay(int argc, char** argv, const char* version);
 int cmd_reconstruct(int argc, char** argv);
+// `aosat replay` (cmd_replay.cpp): a stored pass republished on DDS (services/playback).
+int cmd_replay(int argc, char** argv);
 
 }  // namespace aosat::cli

@@ -25,6 +25,10 @@ commands:
                      R"(  twin          run the DEM twin of the chamber on a scene
 )"
 #endif
+#ifdef AOSAT_HAVE_PLAYBACK
+                     R"(  replay        republish a stored pass on DDS (speed, range, pause, seek)
+)"
+#endif
 #ifdef AOSAT_HAVE_RECONSTRUCT
                      R"(  reconstruct   reconstruct spin state and grain tracks from a product
 )"
@@ -64,6 +68,9 @@ int main(int argc, char** argv) {
   if (command == "plot") return cmd_plot(sub_argc, sub_argv);
 #ifdef AOSAT_HAVE_TWIN
   if (command == "twin") return cmd_twin(sub_argc, sub_argv);
+#endif
+#ifdef AOSAT_HAVE_PLAYBACK
+  if (command == "replay") return cmd_replay(sub_argc, sub_argv);
 #endif
 #ifdef AOSAT_HAVE_RECONSTRUCT
   if (command == "reconstruct") return cmd_reconstruct(sub_argc, sub_argv);

@@ -52,7 +52,7 @@ Config Config::load(const std::filesystem::path& file) {
   Config c;
   const config::Table a = t.sub("archiverd");
   a.allow_only({"product", "catalogue", "missing_report", "pass_name", "station", "dictionary",
-                "flush_interval_s", "finish_idle_s", "exit_after_pass"});
+                "flush_interval_s", "finish_idle_s", "exit_after_pass", "pass_id", "replay"});
   c.product = resolve(a.string("product"));
   c.catalogue = resolve(a.string_or("catalogue", ""));
   c.missing_report = resolve(a.string_or("missing_report", ""));
@@ -65,6 +65,12 @@ Config Config::load(const std::filesystem::path& file) {
   c.finish_idle = std::chrono::milliseconds(
       static_cast<long>(a.number_in_or("finish_idle_s", 0.1, 3600.0, 2.0) * 1000.0));
   c.exit_after_pass = a.boolean_or("exit_after_pass", true);
+  if (a.has("pass_id")) {
+    const std::int64_t pid = a.integer_or("pass_id", 0);
+    if (pid < 0 || pid > 0xFFFFFFFFll) a.fail("pass_id", "must be 0..4294967295");
+    c.pass_id = static_cast<std::uint32_t>(pid);
+  }
+  c.replay = a.boolean_or("replay", false);
   if (auto h = t.sub_if("health")) {
     h->allow_only({"period_ms"});
     c.health_period = std::chrono::milliseconds(
@@ -113,6 +119,12 @@ int run(const Config& cfg, const std::atomic<bool>& stop) {
   auto last_flush = last_data;
 
   dds::TelemetrySubscriber::Handlers h;
+  std::uint64_t foreign = 0;  // data of another pass, or live/replayed when the other is wanted
+  h.accept = [&](std::uint32_t pass_id, bool replay) {
+    const bool ours = replay == cfg.replay && (!cfg.pass_id || pass_id == *cfg.pass_id);
+    if (!ours) ++foreign;
+    return ours;
+  };
   h.sample = [&](const ingest::StreamDef& def, const ingest::Sample& s, std::uint32_t) {
     last_data = std::chrono::steady_clock::now();
     if (!seen.insert({def.name, s.from.sequence_count, s.sclk_ticks}).second) {
@@ -156,6 +168,7 @@ int run(const Config& cfg, const std::atomic<bool>& stop) {
       health.set_counter("samples_archived", w.samples);
       health.set_counter("images_archived", w.images);
       health.set_counter("duplicates_dropped", duplicates);
+      health.set_counter("foreign_dropped", foreign);
       health.set_counter("dds_samples_lost", sub.samples_lost());
       last_flush = now;
     }

@@ -11,6 +11,7 @@
 #include <chrono>
 #include <cstdint>
 #include <filesystem>
+#include <optional>
 #include <string>
 
 #include "aosat/dds/qos_config.hpp"
@@ -24,6 +25,11 @@ struct Config {
   std::string pass_name = "AOSAT-PASS";
   std::string station = "lab";
   std::string dictionary;  // "" = embedded
+  // Which pass to archive: only data of this DDS pass id (none: any), and only replayed data
+  // (`aosat replay`, SampleMeta.replay) when replay is true, only live data when false, so one
+  // product never mixes a live pass with a replay or two passes.
+  std::optional<std::uint32_t> pass_id;
+  bool replay = false;
   std::chrono::milliseconds flush_interval{1000};
   // After the ingest daemon reports the pass complete, finish once nothing new arrived for this
   // long (topics are independent: the last samples may land after the statistics).

@@ -1,6 +1,9 @@
 if(EXISTS "${CMAKE_CURRENT_SOURCE_DIR}/dds/CMakeLists.txt")
   add_subdirectory(dds)
 endif()
+if(TARGET aosat_playback)
+  add_subdirectory(playback)
+endif()
 
 # Tests of the `aosat` tool: they run the built executable (its path comes in as AOSAT_EXE).
 if(TARGET aosat)

@@ -231,8 +231,9 @@ struct Binding {
 };
 
 void fill_meta(aosat_topics_SampleMeta& m, const StreamDef& def, const Sample& s,
-               std::uint32_t pass_id) {
+               std::uint32_t pass_id, bool replay) {
   m.pass_id = pass_id;
+  m.replay = replay;
   m.sclk_ticks = s.sclk_ticks;
   m.t_tai_ns = s.t_tai_ns;
   m.t_ert_ns = s.from.t_ert_ns;
@@ -274,10 +275,12 @@ struct StreamTopic {
 struct TelemetryPublisher::Impl {
   const Node& node;
   std::uint32_t pass_id;
+  bool replay;
   std::string source;
   // Per stream name: converts and writes; returns false on a write timeout.
   std::map<std::string, std::function<bool(const StreamDef&, const Sample&)>> by_stream;
   std::vector<std::shared_ptr<void>> keep;  // topics and writers, type-erased
+  std::vector<std::function<bool(std::chrono::nanoseconds)>> acks;  // per writer
 
   template <class T>
   void add(const ingest::TelemetryDictionary& dict, const std::string& stream,
@@ -289,10 +292,12 @@ struct TelemetryPublisher::Impl {
     auto binding = std::make_shared<Binding<T>>(*def, source);
     keep.push_back(topic);
     keep.push_back(writer);
+    acks.push_back([w = writer.get()](std::chrono::nanoseconds t) { return w->wait_for_acks(t); });
     const std::uint32_t pid = pass_id;
-    by_stream[stream] = [writer, binding, pid](const StreamDef& d, const Sample& s) {
+    const bool rep = replay;
+    by_stream[stream] = [writer, binding, pid, rep](const StreamDef& d, const Sample& s) {
       T out{};
-      fill_meta(out.meta, d, s, pid);
+      fill_meta(out.meta, d, s, pid, rep);
       set_keys(out, d);
       binding->to_dds(s, out);
       return writer->write(out) == WriteResult::kOk;
@@ -310,9 +315,9 @@ struct TelemetryPublisher::Impl {
 
 TelemetryPublisher::TelemetryPublisher(const Node& node,
                                        const ingest::TelemetryDictionary& dictionary,
-                                       std::uint32_t pass_id)
-    : impl_(std::make_unique<Impl>(
-          Impl{node, pass_id, "telemetry dictionary", {}, {}, {}, {}, {}, {}, {}, {}})) {
+                                       std::uint32_t pass_id, bool replay)
+    : impl_(std::make_unique<Impl>(Impl{
+          node, pass_id, replay, "telemetry dictionary", {}, {}, {}, {}, {}, {}, {}, {}, {}})) {
   Impl& m = *impl_;
   m.add<aosat_topics_Hk>(dictionary, "HK", topic::kHk);
   m.add<aosat_topics_ImuSample>(dictionary, "IMU_A", topic::kImu);
@@ -338,10 +343,26 @@ TelemetryPublisher::TelemetryPublisher(const Node& node,
   m.stats_topic = std::make_shared<Topic<aosat_topics_DecodeStats>>(
       node.topic<aosat_topics_DecodeStats>(topic::kDecodeStats));
   m.stats_writer = std::make_shared<Writer<aosat_topics_DecodeStats>>(node.writer(*m.stats_topic));
+  m.acks.push_back([w = m.image_writer.get()](auto t) { return w->wait_for_acks(t); });
+  m.acks.push_back([w = m.tc_writer.get()](auto t) { return w->wait_for_acks(t); });
+  m.acks.push_back([w = m.stats_writer.get()](auto t) { return w->wait_for_acks(t); });
+}
+
+bool TelemetryPublisher::wait_for_acks(std::chrono::nanoseconds timeout) const {
+  const auto deadline = std::chrono::steady_clock::now() + timeout;
+  bool all = true;
+  for (const auto& ack : impl_->acks) {
+    const auto left =
+        std::max(std::chrono::nanoseconds(0), std::chrono::duration_cast<std::chrono::nanoseconds>(
+                                                  deadline - std::chrono::steady_clock::now()));
+    all = ack(left) && all;
+  }
+  return all;
 }
 
 TelemetryPublisher::~TelemetryPublisher() {
   // Writers before topics: a topic with live writers cannot be deleted.
+  impl_->acks.clear();
   impl_->by_stream.clear();
   impl_->image_writer.reset();
   impl_->tc_writer.reset();
@@ -366,6 +387,7 @@ void TelemetryPublisher::on_image(const ingest::DecodedImage& image) {
   aosat_topics_Image out{};
   out.camera = image.camera;
   out.meta.pass_id = impl_->pass_id;
+  out.meta.replay = impl_->replay;
   out.meta.sclk_ticks = image.sclk_ticks;
   out.meta.t_tai_ns = image.t_tai_ns;
   out.meta.t_ert_ns = image.from.t_ert_ns;
@@ -399,6 +421,7 @@ void TelemetryPublisher::on_time_correlation(const ingest::TimeCorrelation& fit)
   }
   aosat_topics_TimeCorrelation out{};
   out.pass_id = impl_->pass_id;
+  out.replay = impl_->replay;
   out.segments._buffer = segs.data();
   out.segments._length = out.segments._maximum = static_cast<std::uint32_t>(segs.size());
   out.segments._release = false;
@@ -454,6 +477,7 @@ void TelemetryPublisher::publish_stats(const ingest::DecodeStats& stats, bool pa
   aosat_topics_DecodeStats out{};
   to_dds(stats, out);
   out.pass_id = impl_->pass_id;
+  out.replay = impl_->replay;
   out.pass_complete = pass_complete;
   out.restarts = restarts;
   out.t_utc_ns = std::chrono::duration_cast<std::chrono::nanoseconds>(
@@ -502,6 +526,7 @@ struct TelemetrySubscriber::Impl {
             std::size_t which = 0;
             if constexpr (std::is_same_v<T, aosat_topics_ImuSample>) which = in.imu_id;
             if (which >= bindings.size() || !bindings[which] || !h.sample) return;
+            if (h.accept && !h.accept(in.meta.pass_id, in.meta.replay)) return;
             Sample s;
             read_meta(in.meta, s);
             bindings[which]->from_dds(in, s);
@@ -538,6 +563,7 @@ TelemetrySubscriber::TelemetrySubscriber(const Node& node,
     return images.take_each(
         [&](const aosat_topics_Image& in, const dds_sample_info_t&) {
           if (!h.image) return;
+          if (h.accept && !h.accept(in.meta.pass_id, in.meta.replay)) return;
           ingest::DecodedImage img;
           img.camera = in.camera;
           img.image_no = in.image_no;
@@ -563,6 +589,7 @@ TelemetrySubscriber::TelemetrySubscriber(const Node& node,
   m.pollers.push_back([&tc, tai_minus_utc](const Handlers& h) {
     return tc.take_each([&](const aosat_topics_TimeCorrelation& in, const dds_sample_info_t&) {
       if (!h.time_correlation) return;
+      if (h.accept && !h.accept(in.pass_id, in.replay)) return;
       ingest::TimeCorrelation fit;
       fit.tai_minus_utc_ns = tai_minus_utc;
       for (std::uint32_t i = 0; i < in.segments._length; ++i) {
@@ -576,6 +603,7 @@ TelemetrySubscriber::TelemetrySubscriber(const Node& node,
   auto& stats = m.reader<aosat_topics_DecodeStats>(topic::kDecodeStats);
   m.pollers.push_back([&stats](const Handlers& h) {
     return stats.take_each([&](const aosat_topics_DecodeStats& in, const dds_sample_info_t&) {
+      if (h.accept && !h.accept(in.pass_id, in.replay)) return;
       if (h.stats) h.stats(from_dds(in), in);
     });
   });

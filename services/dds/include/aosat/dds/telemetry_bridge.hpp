@@ -35,8 +35,10 @@ ingest::DecodeStats from_dds(const aosat_topics_DecodeStats& in);
 
 class TelemetryPublisher final : public ingest::TelemetrySink {
  public:
+  // replay: set on everything published (SampleMeta.replay, TimeCorrelation.replay,
+  // DecodeStats.replay); true only for `aosat replay` (services/playback), false for live data.
   TelemetryPublisher(const Node& node, const ingest::TelemetryDictionary& dictionary,
-                     std::uint32_t pass_id);
+                     std::uint32_t pass_id, bool replay = false);
   ~TelemetryPublisher() override;
 
   void on_sample(const ingest::StreamDef& stream, const ingest::Sample& sample) override;
@@ -45,6 +47,10 @@ class TelemetryPublisher final : public ingest::TelemetrySink {
   void on_reject(ingest::RejectCause cause, const std::string& context) override;
 
   void publish_stats(const ingest::DecodeStats& stats, bool pass_complete, std::uint32_t restarts);
+
+  // Waits until every matched reliable reader acknowledged everything written so far (all
+  // writers), up to timeout in total; false when some reader had not acknowledged in time.
+  bool wait_for_acks(std::chrono::nanoseconds timeout) const;
 
   std::uint64_t samples_published() const { return samples_; }
   std::uint64_t images_published() const { return images_; }
@@ -68,6 +74,9 @@ class TelemetrySubscriber {
     std::function<void(const ingest::DecodedImage&, std::uint32_t pass_id)> image;
     std::function<void(const ingest::TimeCorrelation&, std::uint32_t pass_id)> time_correlation;
     std::function<void(const ingest::DecodeStats&, const aosat_topics_DecodeStats&)> stats;
+    // Optional filter, asked before any handler above with the pass id and replay flag of what
+    // arrived: false drops it (an archiver keeps one pass, live or replayed, never a mix).
+    std::function<bool(std::uint32_t pass_id, bool replay)> accept;
   };
   // qos_class: "" = each topic's own class (science: the whole pass so far for a late joiner);
   // "live" for a display.

@@ -1,0 +1,6 @@
+# aosat_playback: a stored pass product republished on DDS (`aosat replay`, docs/dds.md
+# "Playback"); products (PassReader) in, the telemetry topics out. Not the DEM twin replay
+# (services/replay).
+add_library(aosat_playback src/pass_playback.cpp)
+target_include_directories(aosat_playback PUBLIC include)
+target_link_libraries(aosat_playback PUBLIC aosat_dds_telemetry aosat_products)

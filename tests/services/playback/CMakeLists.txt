@@ -1,0 +1,5 @@
+# Tests of services/playback (`aosat replay`): in-process playbacks on a private DDS domain, and
+# the CLI feeding aosat-archiverd as separate processes.
+aosat_add_test(playback_tests SOURCES playback_test.cpp
+               LIBS aosat_playback aosat_dds_telemetry aosat_products)
+add_dependencies(playback_tests aosat aosat-archiverd)
