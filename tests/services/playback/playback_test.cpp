@@ -182,16 +182,16 @@ std::map<std::string, std::vector<std::pair<std::uint16_t, std::uint64_t>>> got_
   return out;
 }
 
-// A playback on its own participant in a thread; joined (stopped first if need be) at the end.
+// A playback in a thread (on the test's participant: one domain per process, so one Node);
+// joined, stopped first if need be, at the end.
 struct Running {
-  dds::Node node;
   playback::PassPlayback pb;
   std::atomic<bool> stop{false};
   playback::Result result;
   std::thread thread;
-  Running(const dds::NodeConfig& cfg, const ingest::TelemetryDictionary& dict, const fs::path& p,
+  Running(const dds::Node& node, const ingest::TelemetryDictionary& dict, const fs::path& p,
           const playback::Options& o)
-      : node(cfg), pb(node, dict, p, o) {}
+      : pb(node, dict, p, o) {}
   void start() {
     thread = std::thread([this] { result = pb.run(stop); });
   }
@@ -222,8 +222,7 @@ TEST_CASE("at max speed every stored sample and image arrives once, in the reque
   aosat::testing::TempDir dir("playback");
   const auto dict = ingest::TelemetryDictionary::embedded_default();
   const StoredPass pass = make_pass(dir.path() / "pass.h5", dict);
-  const auto cfg = dds::test::loopback_config();
-  dds::Node node(cfg);
+  dds::Node node(dds::test::loopback_config());
   dds::TelemetrySubscriber sub(node, dict);
   std::uint32_t pass_id = 0x80000100;
   for (auto order : {products::PassOrder::kGeneration, products::PassOrder::kArrival}) {
@@ -234,7 +233,7 @@ TEST_CASE("at max speed every stored sample and image arrives once, in the reque
     o.pass_id = ++pass_id;
     Delivered d;
     auto h = d.handlers(o.pass_id);
-    Running run(cfg, dict, pass.path, o);
+    Running run(node, dict, pass.path, o);
     std::size_t total = 0;
     for (const auto& [_, n] : pass.samples_per_stream) total += n;
     REQUIRE(run.pb.records() == total + pass.images);
@@ -278,8 +277,7 @@ TEST_CASE("a paced replay takes span / speed of wall time (within 5 %), at 10x a
   aosat::testing::TempDir dir("playback");
   const auto dict = ingest::TelemetryDictionary::embedded_default();
   const StoredPass pass = make_pass(dir.path() / "pass.h5", dict);
-  const auto cfg = dds::test::loopback_config();
-  dds::Node node(cfg);
+  dds::Node node(dds::test::loopback_config());
   dds::TelemetrySubscriber sub(node, dict);
   struct Case {
     double speed;
@@ -295,7 +293,7 @@ TEST_CASE("a paced replay takes span / speed of wall time (within 5 %), at 10x a
     o.pass_id = ++pass_id;
     Delivered d;
     auto h = d.handlers(o.pass_id);
-    Running run(cfg, dict, pass.path, o);
+    Running run(node, dict, pass.path, o);
     const auto expected = expected_order(pass.path, dict, o.order, o.from_ns, o.to_ns);
     std::size_t want = 0;
     for (const auto& [_, v] : expected) want += v.size();
@@ -319,8 +317,7 @@ TEST_CASE("pause holds delivery, resume continues, seek jumps, step delivers one
   aosat::testing::TempDir dir("playback");
   const auto dict = ingest::TelemetryDictionary::embedded_default();
   const StoredPass pass = make_pass(dir.path() / "pass.h5", dict);
-  const auto cfg = dds::test::loopback_config();
-  dds::Node node(cfg);
+  dds::Node node(dds::test::loopback_config());
   dds::TelemetrySubscriber sub(node, dict);
   playback::Options o;
   o.speed = 2.0;
@@ -329,7 +326,7 @@ TEST_CASE("pause holds delivery, resume continues, seek jumps, step delivers one
   Delivered d;
   auto h = d.handlers(o.pass_id);
   playback::PlaybackRemote remote(node, o.pass_id);
-  Running run(cfg, dict, pass.path, o);
+  Running run(node, dict, pass.path, o);
   run.start();
   const auto applied = [&](std::uint64_t id) {
     return remote.wait_for(
@@ -443,7 +440,8 @@ TEST_CASE("an archiver fed by aosat replay writes the stored pass's telemetry, e
   INFO("replay: " << replay.err());
   REQUIRE(replay.wait(30s) == 0);
   REQUIRE(archiverd.wait(30s) == 0);
-  for (const char* group : {"/telemetry", "/events", "/images", "/time_correlation"}) {
+  for (const char* group :
+       {"/telemetry", "/events", "/images", "/time_correlation", "/experiments"}) {
     const std::string cmd =
         "h5diff '" + pass.path.string() + "' '" + archived.string() + "' " + group + " " + group;
     INFO(cmd);
