@@ -12,6 +12,7 @@
 #include <map>
 #include <set>
 #include <thread>
+#include <tuple>
 
 #include "../dds/dds_test_util.hpp"
 #include "../dds/process_util.hpp"
@@ -284,7 +285,7 @@ TEST_CASE("a paced replay takes span / speed of wall time (within 5 %), at 10x a
     std::int64_t from_s, to_s;
   };
   std::uint32_t pass_id = 0x80000200;
-  for (const Case c : {Case{10.0, 5, 25}, Case{1.0, 10, 12}}) {
+  for (const Case c : {Case{10.0, 5, 10}, Case{10.0, 5, 25}, Case{1.0, 10, 12}}) {
     INFO("speed " << c.speed);
     playback::Options o;
     o.speed = c.speed;
@@ -307,7 +308,7 @@ TEST_CASE("a paced replay takes span / speed of wall time (within 5 %), at 10x a
     const double wall_s =
         std::chrono::duration<double>(d.arrival.back() - d.arrival.front()).count();
     INFO("span " << span_s << " s, wall " << wall_s << " s");
-    REQUIRE(span_s > 1.9);
+    REQUIRE(span_s > 0.98 * static_cast<double>(c.to_s - c.from_s));
     if (!under_sanitizer()) REQUIRE(std::abs(wall_s - span_s / c.speed) <= 0.05 * span_s / c.speed);
   }
 }
@@ -451,4 +452,45 @@ TEST_CASE("an archiver fed by aosat replay writes the stored pass's telemetry, e
   REQUIRE(summary.complete);
   REQUIRE(summary.link_counters.at("bytes_in") == 4'000'000);
   REQUIRE(summary.rejected_by_cause.at("crc") == 2);
+}
+
+TEST_CASE("aosat replay: bad input is a clear error naming it, exit 1 (data) or 2 (usage)",
+          "[playback][cli]") {
+  aosat::testing::TempDir dir("playback");
+  const auto out = [&](const char* name) { return (dir.path() / name).string(); };
+  const auto run = [&](std::vector<std::string> args) {
+    args.insert(args.begin(), {kAosat, "replay"});
+    dds::test::Child c(args, out("cli.out"), out("cli.err"));
+    const auto rc = c.wait(20s);
+    std::ifstream f(out("cli.err"));
+    return std::pair{rc.value_or(-1), std::string(std::istreambuf_iterator<char>(f), {})};
+  };
+  std::ofstream(dir.path() / "corrupt.h5") << "not an HDF5 file at all";
+  auto [rc, err] = run({out("corrupt.h5"), "--max"});
+  REQUIRE(rc == 1);
+  REQUIRE_THAT(err, Catch::Contains("corrupt.h5") && Catch::Contains("not an HDF5 file"));
+  std::tie(rc, err) = run({out("absent.h5")});
+  REQUIRE(rc == 1);
+  REQUIRE_THAT(err, Catch::Contains("absent.h5"));
+  std::tie(rc, err) = run({out("absent.h5"), "--speed", "-1"});
+  REQUIRE(rc == 2);
+  REQUIRE_THAT(err, Catch::Contains("--speed"));
+  std::tie(rc, err) = run({out("absent.h5"), "--speed", "2", "--max"});
+  REQUIRE(rc == 2);
+  std::tie(rc, err) = run({out("absent.h5"), "--order", "sideways"});
+  REQUIRE(rc == 2);
+  REQUIRE_THAT(err, Catch::Contains("sideways"));
+  std::ofstream(dir.path() / "bad.toml") << "[playback]\nspeed = 3\n";
+  std::tie(rc, err) = run({out("absent.h5"), "--config", out("bad.toml")});
+  REQUIRE(rc == 2);
+  REQUIRE_THAT(err, Catch::Contains("bad.toml") && Catch::Contains("speed"));
+  const auto dict = ingest::TelemetryDictionary::embedded_default();
+  const StoredPass pass = make_pass(dir.path() / "pass.h5", dict);
+  std::tie(rc, err) = run({pass.path.string(), "--from", "yesterday"});
+  REQUIRE(rc == 2);
+  REQUIRE_THAT(err, Catch::Contains("yesterday"));
+  std::tie(rc, err) =
+      run({pass.path.string(), "--from", "2030-01-01T00:00:00Z", "--to", "2029-01-01T00:00:00Z"});
+  REQUIRE(rc == 2);
+  REQUIRE_THAT(err, Catch::Contains("--from is after --to"));
 }
