@@ -321,8 +321,12 @@ Result PassPlayback::run(const std::atomic<bool>& stop) {
     m.state = aosat_topics_PLAYBACK_STOPPED;
     m.publish_status(pacer);
   }
-  // Reliable readers get everything before the writers go (their history goes with them).
-  result.acknowledged = m.publisher.wait_for_acks(m.opt.ack_timeout);
+  // Reliable readers get everything before the writers go (their history goes with them); an
+  // operator's Ctrl-C waits at most 2 s for that.
+  const auto ack_timeout = result.stopped ? std::min<std::chrono::milliseconds>(
+                                                m.opt.ack_timeout, std::chrono::seconds(2))
+                                          : m.opt.ack_timeout;
+  result.acknowledged = m.publisher.wait_for_acks(ack_timeout);
   m.status_writer.wait_for_acks(std::chrono::milliseconds(500));
   return result;
 }
