@@ -18,5 +18,7 @@ int cmd_reconstruct(int argc, char** argv);
 // `aosat check` / `aosat anomalies` (cmd_check.cpp, cmd_anomalies.cpp): the anomaly checks.
 int cmd_check(int argc, char** argv, const char* version);
 int cmd_anomalies(int argc, char** argv);
+// `aosat replay` (cmd_replay.cpp): a stored pass republished on DDS (services/playback).
+int cmd_replay(int argc, char** argv);
 
 }  // namespace aosat::cli
