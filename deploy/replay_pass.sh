@@ -1,9 +1,10 @@
 #!/usr/bin/env bash
 # The main job's last stage: the pass just archived is reconstructed (spin state, tracks, bed
-# profiles), checked for anomalies (docs/checks.md: /anomalies and the catalogue's table, the
-# anomalies raised printed as a table), its experiments listed, the first penetrometer experiment replayed in the DEM twin
+# profiles), its experiments listed, the first penetrometer experiment replayed in the DEM twin
 # on the pass's own clock (preset preview: minutes on 2 cores) and its telemetry plotted against
-# the twin. Usage: bash deploy/replay_pass.sh BUILD_DIR PASS.h5 [PRESET]
+# the twin, the pass checked for anomalies (docs/checks.md: /anomalies and the catalogue's table,
+# printed as a table) and the static report written (docs/report.md).
+# Usage: bash deploy/replay_pass.sh BUILD_DIR PASS.h5 [PRESET]
 set -euo pipefail
 build="$1"
 pass="$2"
@@ -14,19 +15,22 @@ echo
 echo "== aosat reconstruct $pass"
 "$aosat" reconstruct "$pass"
 echo
-# After reconstruct, so the spin rule uses /reconstruct/spin. The catalogue beside the product
-# (aosat-archiverd's) gets the anomalies table rows. A failed check does not stop the replay.
-cat="$dir/catalogue.sqlite"
-if [ -f "$cat" ]; then
-  echo "== aosat check $pass --catalogue $cat"
-  "$aosat" check "$pass" --catalogue "$cat" || echo "replay_pass: aosat check failed (above)"
-else
-  echo "== aosat check $pass"
-  "$aosat" check "$pass" || echo "replay_pass: aosat check failed (above)"
-fi
-echo
 echo "== aosat experiments $pass"
 "$aosat" experiments "$pass"
+# The anomaly checks (docs/checks.md), after reconstruct and the twin replay, so the spin rule
+# uses /reconstruct/spin and the twin rule sees the run. The catalogue beside the product
+# (aosat-archiverd's) gets the anomalies table rows. A failed check does not stop the job.
+check_pass() {
+  echo
+  cat="$dir/catalogue.sqlite"
+  if [ -f "$cat" ]; then
+    echo "== aosat check $pass --catalogue $cat"
+    "$aosat" check "$pass" --catalogue "$cat" || echo "replay_pass: aosat check failed (above)"
+  else
+    echo "== aosat check $pass"
+    "$aosat" check "$pass" || echo "replay_pass: aosat check failed (above)"
+  fi
+}
 # The static report of the pass (docs/report.md): the job's last step, whichever way it ends.
 report_pass() {
   echo
@@ -38,6 +42,7 @@ id=$("$aosat" experiments "$pass" --json |
      /usr/bin/python3 -c 'import json,sys; e=[x for p in json.load(sys.stdin)["passes"] for x in p["experiments"] if x["kind"]==2]; print(e[0]["experiment_id"] if e else "")')
 if [ -z "$id" ]; then
   echo "replay_pass: no penetrometer experiment in $pass: nothing to replay"
+  check_pass
   report_pass
   exit 0
 fi
@@ -51,4 +56,5 @@ echo
 echo "== aosat plot $pass --experiment $id"
 "$aosat" plot "$pass" --experiment "$id" --out "$dir/experiment_${id}.png"
 echo "replay_pass: figure $dir/experiment_${id}.png (telemetry against the twin, residuals under each)"
+check_pass
 report_pass
