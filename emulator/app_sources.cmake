@@ -5,4 +5,5 @@ list(APPEND AOSAT_EMULATOR_APP_SOURCES
   src/instruments.cpp
   src/image_renderer.cpp
   src/pass_emulator.cpp
+  src/experiment_physics.cpp
 )

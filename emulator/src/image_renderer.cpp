@@ -112,8 +112,9 @@ cv::Mat ImageRenderer::render_led(const geometry::Camera& cam, double t_s, std::
 }
 
 cv::Mat ImageRenderer::render_laser(const geometry::Camera& cam, const geometry::LaserSheet& laser,
-                                    std::uint64_t noise_seed,
-                                    std::vector<TruthLaserPoint>& truth) const {
+                                    std::uint64_t noise_seed, std::vector<TruthLaserPoint>& truth,
+                                    const BedProfile* bed) const {
+  const BedProfile& surface = bed ? *bed : bed_;
   cv::Mat img(cam.height_px, cam.width_px, CV_32F, cv::Scalar(kBackground));
   // Horizontal direction within the sheet; points p(s) = offset n + s u, lifted to the surface.
   const Eigen::Vector3d n = laser.normal_B.normalized();
@@ -129,7 +130,7 @@ cv::Mat ImageRenderer::render_laser(const geometry::Camera& cam, const geometry:
     if (p.x() < box.min_B.x() || p.x() > box.max_B.x() || p.y() < box.min_B.y() ||
         p.y() > box.max_B.y())
       continue;
-    p.z() = bed_.height_m(p.x(), p.y());
+    p.z() = surface.height_m(p.x(), p.y());
     Eigen::Vector2d pix;
     if (!cam.project(p, pix)) continue;
     px.push_back(pix);

@@ -32,7 +32,8 @@ class ImageRenderer {
   cv::Mat render_led(const geometry::Camera& cam, double t_s, std::uint64_t noise_seed,
                      std::vector<TruthGrain>& truth) const;
   cv::Mat render_laser(const geometry::Camera& cam, const geometry::LaserSheet& laser,
-                       std::uint64_t noise_seed, std::vector<TruthLaserPoint>& truth) const;
+                       std::uint64_t noise_seed, std::vector<TruthLaserPoint>& truth,
+                       const BedProfile* bed = nullptr) const;  // null: the renderer's bed
   // 0 raw mono8 row-major, 1 PNG, 2 JPEG (quality 90).
   static std::vector<std::uint8_t> encode(const cv::Mat& mono8, std::uint8_t encoding);
 

@@ -79,6 +79,7 @@ double Instruments::pen_extension_m(double t_s) const {
 }
 
 double Instruments::pen_force_n(double t_s) const {
+  if (physics_) return physics_->plate_force_at(t_s);
   const auto& p = lab_.penetrometer;
   const Eigen::Vector3d plate = p.plate_centre_B(pen_extension_m(t_s));
   const double surface = bed_.height_m(plate.x(), plate.y());
@@ -117,7 +118,8 @@ SkinRecord Instruments::skin(double t_s) {
   for (std::size_t i = 0; i < kTaxels && i < lab_.taxels.size(); ++i) {
     const geometry::Taxel& tx = lab_.taxels[i];
     const double area = tx.size_m * tx.size_m;
-    const double surface = bed_.height_m(tx.centre_B.x(), tx.centre_B.y());
+    const double surface =
+        physics_ ? physics_->bed_height_at(t_s) : bed_.height_m(tx.centre_B.x(), tx.centre_B.y());
     double fn = 0, fs_tangential = 0;
     if (i < 132) {
       // Floor: weight of the regolith column above the taxel in the local effective gravity.

@@ -5,6 +5,7 @@
 
 #include <random>
 
+#include "aosat/emulator/pass_emulator.hpp"
 #include "aosat/emulator/truth.hpp"
 #include "aosat/geometry/geometry.hpp"
 #include "packet_encoder.hpp"
@@ -23,6 +24,8 @@ class Instruments {
               std::uint64_t seed);
 
   void set_penetrometer(PenetrometerCommand cmd) { pen_cmd_ = cmd; }
+  // Twin-driven mode: PEN force and the skin's bed surface from these tables (not owned).
+  void set_experiment_physics(const ExperimentPhysics* physics) { physics_ = physics; }
   // Effective (centrifugal) acceleration magnitude at r_B, omega^2 times the distance from the
   // spin axis (ICD 5).
   double g_eff(const Eigen::Vector3d& r_B, double t_s) const;
@@ -49,6 +52,7 @@ class Instruments {
   std::normal_distribution<double> gauss_{0.0, 1.0};
   std::array<Eigen::Vector3d, 2> gyro_bias_;
   PenetrometerCommand pen_cmd_{};
+  const ExperimentPhysics* physics_ = nullptr;
 };
 
 }  // namespace aosat::emulator

@@ -58,6 +58,44 @@ void PassConfig::validate() const {
   check(playback_chunk_packets >= 1, "playback_chunk_packets", ">= 1");
   check(!faults || !faults->truncate_to_bytes, "faults.truncate_to_bytes",
         "unset (cut the stream yourself)");
+  if (experiment_physics) experiment_physics->validate();
+}
+
+namespace {
+
+// Spin about +X: the initial rate since long before the recording, then SPIN_CMD's ramp.
+std::vector<SpinSegment> spin_segments(const PassConfig& cfg) {
+  const double w0 = cfg.spin_rpm * kRpmToRadS;
+  std::vector<SpinSegment> segs{{-cfg.playback_age_s - 1000.0, w0, w0, 0.0}};
+  SpinSegment cmd;
+  cmd.t0_s = cfg.spin_cmd_at_s;
+  cmd.omega0_rad_s = w0;
+  cmd.target_rad_s = cfg.spin_cmd_rpm * kRpmToRadS;
+  cmd.ramp_rad_s2 = cfg.spin_ramp_rpm_s * kRpmToRadS;
+  if (cmd.t0_s > segs.front().t0_s) segs.push_back(cmd);
+  return segs;
+}
+
+// Bed: about 7 cm of regolith (surface near z = -0.09 m) with three gentle undulations. A
+// higher bed (z = -0.075 m) crowds the LED-image grains into less volume above it, and the
+// emulator-truth reconstruction test's centroid RMSE then grows from 0.4 to 2.6 px.
+constexpr double kBedMeanHeightM = -0.09;
+
+}  // namespace
+
+// The experiment's schedule within the recording window [r0, r0 + r] (event_timeline).
+ExperimentPlan plan_experiment(const PassConfig& cfg) {
+  const double r0 = -cfg.playback_age_s, r = cfg.recorded_s;
+  ExperimentPlan p;
+  p.experiment_id = static_cast<std::uint16_t>(1 + cfg.seed % 60000);
+  p.start_s = r0 + 0.05 * r;
+  p.stop_s = r0 + 0.95 * r;
+  p.pen_cmd_s = r0 + 0.08 * r;
+  p.pen_target_m = 0.15;
+  p.pen_speed_m_s = p.pen_target_m / (0.8 * r);
+  p.spin.segments = spin_segments(cfg);
+  p.bed_mean_height_m = kBedMeanHeightM;
+  return p;
 }
 
 PassConfig parse_pass_config(const std::string& toml_text, const std::string& source_name) {
@@ -215,27 +253,22 @@ struct PassEmulator::Impl {
     truth.clock.jump_s = cfg.clock_jump_s;
     std::mt19937_64 rng(cfg.seed * 0x9E3779B97F4A7C15ull + 17);
     std::uniform_real_distribution<double> uni(0.0, 1.0);
-    // Spin about +X: the initial rate since long before the recording, then SPIN_CMD's ramp.
-    const double w0 = cfg.spin_rpm * kRpmToRadS;
-    truth.spin.segments.push_back({rec_begin - 1000.0, w0, w0, 0.0});
-    SpinSegment cmd;
-    cmd.t0_s = cfg.spin_cmd_at_s;
-    cmd.omega0_rad_s = w0;
-    cmd.target_rad_s = cfg.spin_cmd_rpm * kRpmToRadS;
-    cmd.ramp_rad_s2 = cfg.spin_ramp_rpm_s * kRpmToRadS;
-    if (cmd.t0_s > truth.spin.segments.front().t0_s) truth.spin.segments.push_back(cmd);
+    truth.spin.segments = spin_segments(cfg);
     const Eigen::Vector3d axis(uni(rng) - 0.5, uni(rng) - 0.5, uni(rng) - 0.5);
     truth.spin.q_BN0 = Eigen::Quaterniond(Eigen::AngleAxisd(uni(rng) * M_PI, axis.normalized()));
-    // Bed: about 7 cm of regolith (surface near z = -0.09 m) with three gentle undulations. A
-    // higher bed (z = -0.075 m) crowds the LED-image grains into less volume above it, and the
-    // emulator-truth reconstruction test's centroid RMSE then grows from 0.4 to 2.6 px.
-    truth.bed.mean_height_m = -0.09;
+    truth.bed.mean_height_m = kBedMeanHeightM;
     for (int k = 0; k < 3; ++k) {
       const double lambda = 0.06 + 0.14 * uni(rng);
       const double dir = uni(rng) * 2 * M_PI;
       truth.bed.modes.push_back({2 * M_PI / lambda * std::cos(dir),
                                  2 * M_PI / lambda * std::sin(dir), 0.0015 + 0.0025 * uni(rng),
                                  uni(rng) * 2 * M_PI});
+    }
+    // Twin-driven: a level bed at the twin's surface (at the experiment start) for the LED
+    // images' grains; the laser images and the skin follow the twin's surface over time.
+    if (cfg.experiment_physics) {
+      truth.bed.modes.clear();
+      truth.bed.mean_height_m = cfg.experiment_physics->bed_height_at(plan_experiment(cfg).start_s);
     }
   }
 
@@ -253,23 +286,21 @@ struct PassEmulator::Impl {
   // The events of the experiment in the recording window (and SPIN_CMD wherever it falls).
   std::vector<std::pair<double, EventRecord>> event_timeline(Instruments& ins) {
     const double r = cfg.recorded_s;
-    const auto exp_id = static_cast<std::uint16_t>(1 + cfg.seed % 60000);
+    const ExperimentPlan plan = plan_experiment(cfg);
+    const auto exp_id = plan.experiment_id;
     std::vector<std::pair<double, EventRecord>> ev;
-    ev.emplace_back(rec_begin + 0.05 * r, event_experiment(true, exp_id, 2));
+    ev.emplace_back(plan.start_s, event_experiment(true, exp_id, 2));
     ev.emplace_back(rec_begin + 0.06 * r, event_light(0x0F, 0x03));
-    const double pen_t = rec_begin + 0.08 * r;
-    const double pen_target_m = 0.15;
-    const double pen_speed = pen_target_m / (0.8 * r);
-    ev.emplace_back(pen_t, event_pen_cmd(static_cast<float>(pen_target_m * 1e3),
-                                         static_cast<float>(pen_speed * 1e3)));
-    ins.set_penetrometer({pen_t, pen_target_m, pen_speed});
+    ev.emplace_back(plan.pen_cmd_s, event_pen_cmd(static_cast<float>(plan.pen_target_m * 1e3),
+                                                  static_cast<float>(plan.pen_speed_m_s * 1e3)));
+    ins.set_penetrometer({plan.pen_cmd_s, plan.pen_target_m, plan.pen_speed_m_s});
     ev.emplace_back(rec_begin + 0.25 * r, event_vibrator(3, true, 40.0f, 20.0f));
     ev.emplace_back(rec_begin + 0.27 * r, event_vibrator(3, false, 40.0f, 20.0f));
     ev.emplace_back(cfg.spin_cmd_at_s, event_spin_cmd(static_cast<float>(cfg.spin_cmd_rpm)));
     ev.emplace_back(rec_begin + 0.5 * r, event_bead(0, 0.5f, 0.4875f));
     ev.emplace_back(rec_begin + 0.6 * r, event_gasjet(50, 600.0f));
     ev.emplace_back(rec_begin + 0.7 * r, event_door(true));
-    ev.emplace_back(rec_begin + 0.95 * r, event_experiment(false, exp_id, 2));
+    ev.emplace_back(plan.stop_s, event_experiment(false, exp_id, 2));
     std::stable_sort(ev.begin(), ev.end(),
                      [](const auto& a, const auto& b) { return a.first < b.first; });
     return ev;
@@ -280,6 +311,7 @@ struct PassEmulator::Impl {
 
   void generate_recording() {
     Instruments ins(lab, truth.spin, truth.bed, cfg.seed);
+    if (cfg.experiment_physics) ins.set_experiment_physics(&*cfg.experiment_physics);
     events = event_timeline(ins);
     for (const auto& [t, e] : events) {
       EncodedPacket p = encode_event(rec_seq, truth.clock.sclk_ticks(t), e);
@@ -366,10 +398,14 @@ struct PassEmulator::Impl {
       ti.width = static_cast<std::uint16_t>(cam.width_px);
       ti.height = static_cast<std::uint16_t>(cam.height_px);
       const std::uint64_t noise_seed = cfg.seed * 1000003ull + static_cast<std::uint64_t>(k);
-      cv::Mat img = shot.illumination == 0x01
-                        ? renderer.render_led(cam, t, noise_seed, ti.grains)
-                        : renderer.render_laser(cam, lab.laser(shot.illumination == 0x02 ? 1 : 2),
-                                                noise_seed, ti.laser_line);
+      // twin-driven: the laser draws the twin's (level) bed surface at the image's time
+      BedProfile twin_bed;
+      if (cfg.experiment_physics) twin_bed.mean_height_m = cfg.experiment_physics->bed_height_at(t);
+      cv::Mat img =
+          shot.illumination == 0x01
+              ? renderer.render_led(cam, t, noise_seed, ti.grains)
+              : renderer.render_laser(cam, lab.laser(shot.illumination == 0x02 ? 1 : 2), noise_seed,
+                                      ti.laser_line, cfg.experiment_physics ? &twin_bed : nullptr);
       ti.bytes = ImageRenderer::encode(img, ti.encoding);
       ti.sclk_ticks = truth.clock.sclk_ticks(t);
       ti.t_tai_ns = truth.clock.tai_ns(t);

@@ -5,6 +5,7 @@
 #include <cmath>
 #include <cstdint>
 #include <cstdlib>
+#include <filesystem>
 #include <iostream>
 #include <optional>
 #include <string>
@@ -42,6 +43,16 @@ inline std::optional<double> parse_double(const std::string& s) {
   const double v = std::strtod(s.c_str(), &end);
   if (*end != '\0' || !std::isfinite(v)) return std::nullopt;
   return v;
+}
+
+// The twin's bed library (replay, rehearsal): $AOSAT_BED_LIBRARY, else the user's cache.
+inline std::filesystem::path default_bed_library() {
+  if (const char* e = std::getenv("AOSAT_BED_LIBRARY"); e && *e) return e;
+  if (const char* x = std::getenv("XDG_CACHE_HOME"); x && *x)
+    return std::filesystem::path(x) / "aosat" / "beds";
+  if (const char* h = std::getenv("HOME"); h && *h)
+    return std::filesystem::path(h) / ".cache" / "aosat" / "beds";
+  return "aosat-beds";
 }
 
 // Walks argv[1..]: `next_value()` returns the value of an option or nullopt at the end.

@@ -8,6 +8,7 @@
 
 #include <cerrno>
 #include <chrono>
+#include <cmath>
 #include <cstring>
 #include <fstream>
 #include <iostream>
@@ -22,6 +23,10 @@
 #include "aosat/emulator/fault_injection.hpp"
 #include "aosat/emulator/pass_emulator.hpp"
 #include "aosat/products/raw_archive.hpp"
+#ifdef AOSAT_HAVE_TWIN
+#include "aosat/replay/rehearsal.hpp"
+#include "aosat/replay/replay.hpp"
+#endif
 #include "cli_util.hpp"
 #include "commands.hpp"
 
@@ -52,6 +57,21 @@ options:
   --config FILE     emulator settings ([pass] table, configs/emulator.toml format)
   --truth FILE      write the ground truth counts (packets per APID, samples per stream,
                     images) and every EVENT sent as JSON
+  --twin-materials FILE
+                    twin-driven mode: the penetrometer experiment is first run in the DEM twin
+                    with the [[material]] tables "regolith" and "wall" of FILE (the format of
+                    'aosat twin --materials'); the PEN force and the bed surface the laser images
+                    show come from that run (emulator/README.md "Twin-driven mode"); --truth
+                    then records the materials and the twin's observables
+  --twin-preset NAME
+                    fidelity preset of that run: preview (default), standard, science
+  --twin-region-half-width M
+                    half-width of the region modelled around the plate (default: the preset's)
+  --twin-seed N     bed seed of that run (default 1000 + --seed: not a seed a replay uses by
+                    default, so a replay never runs the emulator's own bed)
+  --twin-bed-library DIR
+                    settled beds (default $AOSAT_BED_LIBRARY, else ~/.cache/aosat/beds)
+  --twin-threads N  OpenMP threads of that run
   --quiet           no progress on stderr
   -h, --help        this text
 
@@ -60,6 +80,10 @@ exit status: 0 done, 1 failure (I/O, client went away), 2 bad usage
 
 struct Options {
   std::string out, port_file, config, truth;
+  std::string twin_materials, twin_preset = "preview", twin_bed_library;
+  double twin_region_half_width_m = 0.0;
+  std::optional<std::uint64_t> twin_seed;
+  int twin_threads = 0;
   std::optional<int> tcp_port;
   std::optional<double> duration_s, bit_rate_bps;
   std::optional<std::uint64_t> seed;
@@ -83,7 +107,8 @@ void send_all(int fd, const std::uint8_t* data, std::size_t n) {
   }
 }
 
-nlohmann::json truth_json(const emulator::PassTruth& t, const emulator::PassConfig& cfg) {
+nlohmann::json truth_json(const emulator::PassTruth& t, const emulator::PassConfig& cfg,
+                          const nlohmann::json& twin) {
   using nlohmann::json;
   std::map<std::string, std::uint64_t> samples, samples_redump;
   std::map<std::string, std::uint16_t> stream_apid;
@@ -136,7 +161,8 @@ nlohmann::json truth_json(const emulator::PassTruth& t, const emulator::PassConf
           {"packets_redumped", t.packets_redumped},
           {"packets_left_in_store", t.packets_left_in_store},
           {"cadus", t.cadus},
-          {"idle_cadus", t.idle_cadus}};
+          {"idle_cadus", t.idle_cadus},
+          {"twin", twin}};
 }
 
 int parse_options(int argc, char** argv, Options& o, bool& help) {
@@ -152,6 +178,28 @@ int parse_options(int argc, char** argv, Options& o, bool& help) {
       o.rate_x = 1.0;
     } else if (a == "--second-pass") {
       o.second_pass = true;
+    } else if (a == "--twin-materials" || a == "--twin-bed-library" || a == "--twin-preset") {
+      const auto v = args.value();
+      if (!v || v->empty()) return usage_error(kCmd, a + " needs a value");
+      (a == "--twin-materials" ? o.twin_materials
+       : a == "--twin-preset"  ? o.twin_preset
+                               : o.twin_bed_library) = *v;
+    } else if (a == "--twin-seed" || a == "--twin-threads") {
+      const auto v = args.value();
+      const auto p = v ? parse_int(*v) : std::nullopt;
+      if (!p || *p < 0 || (a == "--twin-threads" && (*p < 1 || *p > 1024)))
+        return usage_error(kCmd, a == "--twin-seed" ? "--twin-seed needs a whole number >= 0"
+                                                    : "--twin-threads needs 1..1024");
+      if (a == "--twin-seed")
+        o.twin_seed = static_cast<std::uint64_t>(*p);
+      else
+        o.twin_threads = static_cast<int>(*p);
+    } else if (a == "--twin-region-half-width") {
+      const auto v = args.value();
+      const auto d = v ? parse_double(*v) : std::nullopt;
+      if (!d || *d <= 0 || *d > 0.2)
+        return usage_error(kCmd, "--twin-region-half-width needs a length in (0, 0.2] m");
+      o.twin_region_half_width_m = *d;
     } else if (a == "--out" || a == "--port-file" || a == "--config" || a == "--truth") {
       const auto v = args.value();
       if (!v || v->empty()) return usage_error(kCmd, a + " needs a file name");
@@ -197,7 +245,85 @@ int parse_options(int argc, char** argv, Options& o, bool& help) {
     return usage_error(kCmd, "give exactly one of --out FILE or --tcp PORT");
   if (!o.port_file.empty() && !o.tcp_port) return usage_error(kCmd, "--port-file needs --tcp");
   if (o.rate_x > 0 && !o.tcp_port) return usage_error(kCmd, "--realtime/--rate-x need --tcp");
+  if (o.twin_materials.empty() &&
+      (o.twin_seed || o.twin_threads > 0 || !o.twin_bed_library.empty() ||
+       o.twin_region_half_width_m > 0 || o.twin_preset != "preview"))
+    return usage_error(kCmd, "the --twin-* options need --twin-materials FILE");
   return -1;
+}
+
+// Twin-driven mode: the pass's penetrometer experiment as planned (emulator::plan_experiment)
+// rehearsed in the twin (replay::rehearse_experiment), its observables handed to the emulator as
+// tables, and recorded with the materials for the truth file. nullopt (message printed) on a
+// failure.
+std::optional<emulator::ExperimentPhysics> rehearse(const Options& o,
+                                                    const emulator::PassConfig& cfg,
+                                                    nlohmann::json& truth) {
+#ifdef AOSAT_HAVE_TWIN
+  const emulator::ExperimentPlan plan = emulator::plan_experiment(cfg);
+  replay::RehearsalOptions r;
+  r.experiment_id = plan.experiment_id;
+  r.start_tai_ns =
+      cfg.pass_start_tai_ns + static_cast<std::int64_t>(std::llround(plan.start_s * 1e9));
+  r.duration_s = plan.stop_s - plan.start_s;
+  // the spin rate every second (it changes on minutes), a second beyond either end
+  for (double t = -1.0; t <= r.duration_s + 1.0; t += 1.0) {
+    const Eigen::Vector3d w = plan.spin.omega_BN_B(plan.start_s + t);
+    r.spin_t_s.push_back(t);
+    r.spin_omega_BN_B_rad_s.push_back({w.x(), w.y(), w.z()});
+  }
+  r.pen_commands = {{plan.pen_cmd_s - plan.start_s, plan.pen_target_m, plan.pen_speed_m_s}};
+  r.bed_top_z_m = plan.bed_mean_height_m;
+  r.preset = o.twin_preset;
+  r.materials_file = o.twin_materials;
+  r.bed_library = o.twin_bed_library.empty() ? default_bed_library() : o.twin_bed_library;
+  r.region_half_width_m = o.twin_region_half_width_m;
+  r.seed = o.twin_seed ? *o.twin_seed : 1000 + cfg.seed;
+  r.threads = o.twin_threads;
+  r.quiet = o.quiet;
+  replay::Rehearsal run;
+  try {
+    run = replay::rehearse_experiment(r, std::cerr);
+  } catch (const replay::ReplayError& e) {
+    failure(kCmd, std::string("twin-driven mode: ") + e.what());
+    return std::nullopt;
+  }
+  emulator::ExperimentPhysics p;
+  p.description = "penetrometer experiment " + std::to_string(plan.experiment_id) +
+                  " run in the twin (preset " + run.preset + ", bed seed " +
+                  std::to_string(run.bed_seed) + ", materials " + o.twin_materials + ")";
+  std::vector<std::int64_t> t_tai_ns;
+  for (std::size_t k = 0; k < run.t_s.size(); ++k) {
+    p.t_s.push_back(plan.start_s + run.t_s[k]);
+    t_tai_ns.push_back(r.start_tai_ns + static_cast<std::int64_t>(std::llround(run.t_s[k] * 1e9)));
+  }
+  p.plate_force_n = run.plate_force_n;
+  p.bed_height_m = run.bed_height_m;
+  truth = {{"description", p.description},
+           {"materials_file", o.twin_materials},
+           {"material_parameters", run.material_parameters},
+           {"experiment_id", plan.experiment_id},
+           {"preset", run.preset},
+           {"preset_description", run.preset_description},
+           {"bed_seed", run.bed_seed},
+           {"bed_checkpoint", run.bed_checkpoint.string()},
+           {"grains", run.grains},
+           {"time_scale", run.time_scale},
+           {"wall_time_s", run.wall_time_s},
+           {"scene_toml", run.scene_toml},
+           {"observables",
+            {{"t_tai_ns", t_tai_ns},
+             {"pen_force_n", run.plate_force_n},
+             {"pen_extension_m", run.plate_extension_m},
+             {"bed_height_z_B_m", run.bed_height_m}}}};
+  return p;
+#else
+  (void)cfg;
+  (void)truth;
+  failure(kCmd, "--twin-materials " + o.twin_materials +
+                    ": this build has no twin (aosat_twin): twin-driven mode is unavailable");
+  return std::nullopt;
+#endif
 }
 
 }  // namespace
@@ -232,6 +358,12 @@ int cmd_emulate(int argc, char** argv) {
     const std::int64_t start_tai_ns =
         cfg.pass_start_tai_ns +
         static_cast<std::int64_t>(cfg.pass_interval_s * (cfg.pass_number - 1) * 1e9);
+    nlohmann::json twin_truth;  // null unless twin-driven
+    if (!o.twin_materials.empty()) {
+      const auto physics = rehearse(o, cfg, twin_truth);
+      if (!physics) return kExitFailure;
+      cfg.experiment_physics = *physics;
+    }
     emulator::PassEmulator emu(cfg);
     std::optional<emulator::FaultInjector> faults;
     if (o.ber > 0 || o.drop > 0) {
@@ -330,7 +462,7 @@ int cmd_emulate(int argc, char** argv) {
     client_fd = listen_fd = -1;
     if (!o.truth.empty()) {
       std::ofstream t(o.truth);
-      t << truth_json(emu.truth(), cfg).dump(2) << "\n";
+      t << truth_json(emu.truth(), cfg, twin_truth).dump(2) << "\n";
       if (!t) return failure(kCmd, "cannot write '" + o.truth + "'");
     }
     if (!o.quiet)

@@ -8,6 +8,7 @@
 #include <string>
 
 #include "aosat/replay/replay.hpp"
+#include "cli_util.hpp"
 #include "commands.hpp"
 
 namespace aosat::cli {
@@ -58,15 +59,6 @@ bool parse_u64(const char* s, std::uint64_t& out) {
   if (end == s || *end != '\0' || s[0] == '-') return false;
   out = v;
   return true;
-}
-
-std::filesystem::path default_bed_library() {
-  if (const char* e = std::getenv("AOSAT_BED_LIBRARY"); e && *e) return e;
-  if (const char* x = std::getenv("XDG_CACHE_HOME"); x && *x)
-    return std::filesystem::path(x) / "aosat" / "beds";
-  if (const char* h = std::getenv("HOME"); h && *h)
-    return std::filesystem::path(h) / ".cache" / "aosat" / "beds";
-  return "aosat-beds";
 }
 
 }  // namespace

@@ -2,6 +2,8 @@
 # twin and writes the matched product. Shared by `aosat twin --pass` and the twin daemon.
 add_library(aosat_replay
   src/replay.cpp
+  src/scene_run.cpp
+  src/rehearsal.cpp
   src/presets.cpp
   src/bed_library.cpp
   src/replay_config.cpp

@@ -29,6 +29,17 @@ if(TARGET aosat)
                    LIBS aosat_products SQLite::SQLite3 hdf5::hdf5)
     target_compile_definitions(aosat_twin_replay_tests PRIVATE AOSAT_EXE="$<TARGET_FILE:aosat>")
     add_dependencies(aosat_twin_replay_tests aosat)
+    # The closed loop (docs/twin_replay.md): emulate in twin-driven mode, ingest, reconstruct,
+    # replay with the emulator's material and with mu_s +50 % (13 beds settled and run).
+    aosat_add_test(aosat_twin_closed_loop_tests SOURCES aosat_twin_closed_loop_test.cpp
+                   LIBS aosat_products nlohmann_json::nlohmann_json)
+    target_compile_definitions(aosat_twin_closed_loop_tests PRIVATE AOSAT_EXE="$<TARGET_FILE:aosat>")
+    add_dependencies(aosat_twin_closed_loop_tests aosat)
+    # `aosat emulate --twin-materials`: refusals and the truth file of a twin-driven pass.
+    aosat_add_test(aosat_emulate_twin_tests SOURCES aosat_emulate_twin_test.cpp
+                   LIBS nlohmann_json::nlohmann_json)
+    target_compile_definitions(aosat_emulate_twin_tests PRIVATE AOSAT_EXE="$<TARGET_FILE:aosat>")
+    add_dependencies(aosat_emulate_twin_tests aosat)
   endif()
   aosat_add_test(aosat_plot_tests SOURCES aosat_plot_test.cpp
                  LIBS aosat_products aosat_plots opencv_imgcodecs)

@@ -17,6 +17,23 @@
 
 namespace aosat::emulator {
 
+// Tabulated physics of the pass's penetrometer experiment, from a twin run (`aosat emulate
+// --twin-materials`: replay::rehearse_experiment). Where given it replaces the analytic models
+// (emulator/README.md "Twin-driven mode"): the PEN force, and the bed surface that the laser
+// images are drawn at and the skin's columns stand on (a level bed at that height). Linear
+// interpolation between the samples; before the first and after the last the end values hold.
+// The emulator knows nothing of the twin: these are plain numbers.
+struct ExperimentPhysics {
+  std::vector<double> t_s;            // emulator time (s from pass 1 start), ascending
+  std::vector<double> plate_force_n;  // noiseless PEN force_n (+ = compression)
+  std::vector<double> bed_height_m;   // bed surface z_B
+  std::string description;            // where the numbers come from (for the truth file)
+
+  double plate_force_at(double t_s) const;
+  double bed_height_at(double t_s) const;
+  void validate() const;  // throws std::invalid_argument naming the field
+};
+
 // Units in the names; ranges are checked by validate() (and by the TOML loader).
 struct PassConfig {
   std::uint64_t seed = 1;
@@ -49,9 +66,22 @@ struct PassConfig {
   // Channel faults applied to the CADU stream as it is produced (FaultInjector, seeded);
   // truncate_to_bytes is not supported here (cut the stream yourself).
   std::optional<FaultConfig> faults;
+  // The penetrometer experiment's physics from a twin run instead of the analytic models.
+  std::optional<ExperimentPhysics> experiment_physics;
 
   void validate() const;  // throws std::invalid_argument naming the parameter and the bound
 };
+
+// The pass's penetrometer experiment as the emulator will fly it (its EVENTs): what a rehearsal
+// of it in the twin needs. Times are emulator time (s from pass 1 start).
+struct ExperimentPlan {
+  std::uint16_t experiment_id = 0;
+  double start_s = 0.0, stop_s = 0.0;  // EVENT_EXPERIMENT start and stop
+  double pen_cmd_s = 0.0, pen_target_m = 0.0, pen_speed_m_s = 0.0;  // the one PEN_CMD
+  SpinProfile spin;                // the spin rate profile (attitude not drawn)
+  double bed_mean_height_m = 0.0;  // the analytic bed's mean surface height z_B
+};
+ExperimentPlan plan_experiment(const PassConfig& config);
 
 // Reads configs/emulator.toml ([pass] table, every key optional, unknown keys rejected with
 // file:line:key); values not given keep PassConfig's defaults.
