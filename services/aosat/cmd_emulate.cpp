@@ -276,7 +276,8 @@ std::optional<emulator::ExperimentPhysics> rehearse(const Options& o,
   r.bed_top_z_m = plan.bed_mean_height_m;
   r.preset = o.twin_preset;
   r.materials_file = o.twin_materials;
-  r.bed_library = o.twin_bed_library.empty() ? default_bed_library() : o.twin_bed_library;
+  r.bed_library = o.twin_bed_library.empty() ? default_bed_library()
+                                             : std::filesystem::path(o.twin_bed_library);
   r.region_half_width_m = o.twin_region_half_width_m;
   r.seed = o.twin_seed ? *o.twin_seed : 1000 + cfg.seed;
   r.threads = o.twin_threads;

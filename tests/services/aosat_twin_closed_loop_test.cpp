@@ -12,6 +12,7 @@
 #include <string>
 
 #include "aosat/products/experiments.hpp"
+#include "aosat/products/pass_product.hpp"
 #include "aosat/products/twin_match.hpp"
 #include "run_process.hpp"
 #include "temp_dir.hpp"

@@ -84,8 +84,21 @@ Rehearsal rehearse_experiment(const RehearsalOptions& o, std::ostream& log) {
   in.duration_s = o.duration_s;
   in.spin_t_s = o.spin_t_s;
   for (const auto& w : o.spin_omega_BN_B_rad_s) in.spin_omega_BN_B.emplace_back(w[0], w[1], w[2]);
-  plate_knots(o.pen_commands, o.duration_s, lab.penetrometer.stroke_m, in.drive_t_s,
-              in.drive_extension_m);
+  {
+    // The commanded path, then knots on the replay's drive grid (configs/replay.toml
+    // drive_step_s) as a replay of the flown experiment has them: the twin is stepped from the
+    // knot before the plate comes within the idle clearance of the bed, so sparse knots (the
+    // command's start and arrival only) would start it at the command, minutes early.
+    std::vector<double> t, x;
+    plate_knots(o.pen_commands, o.duration_s, lab.penetrometer.stroke_m, t, x);
+    for (std::size_t k = 0; double(k) * cfg.drive_step_s < o.duration_s - 1e-9; ++k) {
+      const double tk = double(k) * cfg.drive_step_s;
+      in.drive_t_s.push_back(tk);
+      in.drive_extension_m.push_back(interpolate(t, x, tk));
+    }
+    in.drive_t_s.push_back(o.duration_s);
+    in.drive_extension_m.push_back(interpolate(t, x, o.duration_s));
+  }
   in.bed_top_z_m = o.bed_top_z_m;
   in.bed_top_origin = "the plan's";
   in.preset = preset;

@@ -12,7 +12,7 @@
 #include <sstream>
 
 #include "aosat/geometry/geometry.hpp"
-#include "aosat/products/time_format.hpp"
+#include "aosat/products/pass_product.hpp"
 #include "aosat/twin/checkpoint.hpp"
 #include "aosat/twin/engine.hpp"
 #include "aosat/twin/h5md_writer.hpp"
@@ -282,7 +282,7 @@ SceneRun run_penetrometer_scene(const SceneInputs& in, std::ostream& log) {
       while (next_bed < bed_times_tau.size() &&
              bed_times_tau[next_bed] <= engine.time_s() + 0.5 * tr.dt_s) {
         tr.bed_tau_s.push_back(bed_times_tau[next_bed]);
-        tr.in.bed_top_z_m_z_m.push_back(bed_surface_z(engine, box_lo, box_hi, cfg.surface_cell_m));
+        tr.bed_top_z_m.push_back(bed_surface_z(engine, box_lo, box_hi, cfg.surface_cell_m));
         ++next_bed;
       }
     };
