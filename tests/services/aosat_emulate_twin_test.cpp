@@ -95,7 +95,7 @@ TEST_CASE("aosat emulate --twin-materials: truth records the materials and the t
                       "--twin-materials",
                       p("m.toml"),
                       "--twin-region-half-width",
-                      "0.02",
+                      "0.015",
                       "--twin-bed-library",
                       p("beds"),
                       "--twin-threads",

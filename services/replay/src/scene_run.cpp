@@ -110,8 +110,8 @@ SceneRun run_penetrometer_scene(const SceneInputs& in, std::ostream& log) {
   }
   const double floor_z = box_lo.z();
   if (!(in.bed_top_z_m > floor_z + 0.005) || in.bed_top_z_m > box_hi.z())
-    throw ReplayError(in.source + ": bed height " + num(in.bed_top_z_m) +
-                      " m lies outside the chamber's floor-to-lid range");
+    throw ReplayError(in.source + ": bed height " + num(in.bed_top_z_m) + " m (" +
+                      in.bed_top_origin + ") lies outside the chamber's floor-to-lid range");
   // when the plate face first comes within the clearance of the bed
   double engage_s = -1;
   for (std::size_t k = 0; k < in.drive_t_s.size(); ++k) {
