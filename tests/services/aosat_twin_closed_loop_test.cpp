@@ -86,16 +86,18 @@ TEST_CASE("closed loop: twin-driven emulation replayed with its own material, an
   {
     // 3 RPM throughout (the SPIN_CMD of the pass commands the same rate)
     std::ofstream f(p("emulator.toml"));
-    f << "[pass]\nspin_rpm = 3.0\nspin_cmd_rpm = 3.0\n";
+    // two images a second, so the laser profiles give a few bed heights in the experiment
+    f << "[pass]\nspin_rpm = 3.0\nspin_cmd_rpm = 3.0\nimage_rate_hz = 2.0\n";
   }
-  // A 60 s pass; a 40 mm column around the plate keeps each bed at a few hundred grains.
-  const std::vector<std::string> twin_scene = {"--region-half-width", "0.02", "--threads", "1"};
+  // A 30 s pass; a 30 mm column around the plate keeps each bed near 270 grains (the numbers of
+  // docs/twin_replay.md "Closed loop" are this test's).
+  const std::vector<std::string> twin_scene = {"--region-half-width", "0.015", "--threads", "1"};
   auto r = run({kAosat,
                 "emulate",
                 "--out",
                 p("pass.cadu"),
                 "--duration",
-                "60",
+                "30",
                 "--seed",
                 "5",
                 "--config",
@@ -105,7 +107,7 @@ TEST_CASE("closed loop: twin-driven emulation replayed with its own material, an
                 "--twin-materials",
                 p("A.toml"),
                 "--twin-region-half-width",
-                "0.02",
+                "0.015",
                 "--twin-bed-library",
                 p("beds"),
                 "--twin-threads",
