@@ -6,4 +6,5 @@ list(APPEND AOSAT_EMULATOR_APP_SOURCES
   src/image_renderer.cpp
   src/pass_emulator.cpp
   src/anomaly_injection.cpp
+  src/experiment_physics.cpp
 )
