@@ -137,9 +137,10 @@ CheckConfig parse_check_config(const std::string& text, const std::string& sourc
     p.imu_pair_severity = severity(*t, "severity", p.imu_pair_severity);
   }
   if (const auto t = top.sub_if("twin")) {
-    t->allow_only({"enabled", "n_sigma", "severity"});
+    t->allow_only({"enabled", "n_sigma", "merge_s", "severity"});
     p.twin_enabled = t->boolean_or("enabled", p.twin_enabled);
     p.twin_n_sigma = t->number_in_or("n_sigma", 0.1, 1e6, p.twin_n_sigma);
+    p.twin_merge_s = t->number_in_or("merge_s", 0, 1e6, p.twin_merge_s);
     p.twin_severity = severity(*t, "severity", p.twin_severity);
   }
   if (const auto t = top.sub_if("dictionary_range")) {

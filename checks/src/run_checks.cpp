@@ -33,8 +33,10 @@ std::string num(double v) {
 // Merges consecutive violating rows of one (rule, kind, stream, field) into anomalies.
 class Merger {
  public:
-  Merger(std::vector<Anomaly>& out, Anomaly proto, std::string what)
-      : out_(out), proto_(std::move(proto)), what_(std::move(what)) {}
+  // merge_gap_ns > 0: violations apart by at most this much are one anomaly even with rows
+  // within the limit between them (a residual that dips below its limit now and then).
+  Merger(std::vector<Anomaly>& out, Anomaly proto, std::string what, std::int64_t merge_gap_ns = 0)
+      : out_(out), proto_(std::move(proto)), what_(std::move(what)), merge_gap_ns_(merge_gap_ns) {}
   ~Merger() { close(); }
   Merger(const Merger&) = delete;
   Merger& operator=(const Merger&) = delete;
@@ -42,7 +44,9 @@ class Merger {
   // excess: how far beyond the limit (>= 0), to pick the worst sample of the run.
   void add(std::size_t row, std::int64_t t, double value, double limit, double excess,
            Severity sev) {
-    if (open_ && row != last_row_ + 1) close();
+    if (open_ && row != last_row_ + 1 &&
+        !(merge_gap_ns_ > 0 && t - cur_.stop_tai_ns <= merge_gap_ns_))
+      close();
     if (!open_) {
       cur_ = proto_;
       cur_.start_tai_ns = t;
@@ -78,6 +82,7 @@ class Merger {
   std::vector<Anomaly>& out_;
   Anomaly proto_;
   std::string what_;
+  std::int64_t merge_gap_ns_ = 0;
   bool open_ = false;
   std::size_t last_row_ = 0;
   Anomaly cur_;
@@ -623,7 +628,8 @@ void check_twin(Context& cx) {
             proto(rule, "twin_residual",
                   "twin/" + std::to_string(run.experiment_id) + "/" + run.run_name, label, "sigma"),
             "experiment " + std::to_string(run.experiment_id) + " twin run '" + run.run_name +
-                "' " + label + " beyond " + num(p.twin_n_sigma) + " sigma of the telemetry");
+                "' " + label + " beyond " + num(p.twin_n_sigma) + " sigma of the telemetry",
+            static_cast<std::int64_t>(p.twin_merge_s * 1e9));
         for (std::size_t i = 0; i < s.t_tai_ns.size(); ++i) {
           const std::size_t j = i * s.channels + ch;
           if (j >= s.observed.size() || j >= s.twin.size()) break;

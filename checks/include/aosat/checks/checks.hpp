@@ -80,6 +80,9 @@ struct PassRules {
   // Twin residuals beyond n sigma (from /twin runs).
   bool twin_enabled = true;
   double twin_n_sigma = 5.0;
+  // Violations within merge_s of each other are one anomaly (a model that is off over a whole
+  // stroke is one finding, not one per dip of its residual below the limit).
+  double twin_merge_s = 10.0;
   Severity twin_severity = Severity::kWarning;
   // Rows the product flagged out of the dictionary's range (kept by ingest).
   bool dictionary_range_enabled = true;
