@@ -8,9 +8,16 @@ bash deploy/install_deps.sh
 jobs="${AOSAT_JOBS:-2}"
 fuzz_seconds="${AOSAT_FUZZ_SECONDS:-60}"
 status=0
+# ccache, where the machine has it, makes a rebuild of an unchanged tree cheap (CI reruns on the same
+# machine); paths are taken relative to the checkout so another clone of the same tree hits too.
+launcher=()
+if command -v ccache > /dev/null; then
+  export CCACHE_BASEDIR="$PWD"
+  launcher=(-DCMAKE_CXX_COMPILER_LAUNCHER=ccache -DCMAKE_C_COMPILER_LAUNCHER=ccache)
+fi
 
 echo "== build (RelWithDebInfo)"
-cmake -S . -B build -DCMAKE_BUILD_TYPE=RelWithDebInfo -DAOSAT_BUILD_BENCH=ON > build.cmake.log
+cmake -S . -B build -DCMAKE_BUILD_TYPE=RelWithDebInfo -DAOSAT_BUILD_BENCH=ON "${launcher[@]}" > build.cmake.log
 cmake --build build -j"$jobs"
 echo "== tests"
 (cd build && ctest --output-on-failure -j"$jobs" --timeout 600 --output-junit ctest-junit.xml) || status=1
@@ -18,7 +25,7 @@ echo "== tests"
 if [ "${AOSAT_SKIP_SANITIZE:-0}" != "1" ]; then
   echo "== build (ASan + UBSan)"
   cmake -S . -B build-asan -DCMAKE_BUILD_TYPE=Debug -DAOSAT_SANITIZE=ON -DAOSAT_BUILD_BENCH=OFF \
-    -DCMAKE_CXX_FLAGS="-O1" > build-asan.cmake.log
+    -DCMAKE_CXX_FLAGS="-O1" "${launcher[@]}" > build-asan.cmake.log
   cmake --build build-asan -j"$jobs"
   echo "== tests under ASan + UBSan"
   (cd build-asan && ASAN_OPTIONS=detect_leaks=1:abort_on_error=0 UBSAN_OPTIONS=print_stacktrace=1 \
@@ -28,7 +35,7 @@ fi
 if [ "$fuzz_seconds" != "0" ]; then
   echo "== libFuzzer (clang), ${fuzz_seconds} s per target"
   CC=clang CXX=clang++ cmake -S . -B build-fuzz -DCMAKE_BUILD_TYPE=RelWithDebInfo -DAOSAT_FUZZ=ON \
-    -DAOSAT_BUILD_TESTS=OFF -DAOSAT_BUILD_BENCH=OFF > build-fuzz.cmake.log
+    -DAOSAT_BUILD_TESTS=OFF -DAOSAT_BUILD_BENCH=OFF "${launcher[@]}" > build-fuzz.cmake.log
   cmake --build build-fuzz -j"$jobs" --target aosat_fuzz_targets
   bash tests/fuzz/run_fuzzers.sh build-fuzz "$fuzz_seconds" || status=1
 fi
