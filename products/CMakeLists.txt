@@ -3,6 +3,8 @@
 add_library(aosat_products
   src/h5util.cpp
   src/pass_product.cpp
+  src/pass_archiver.cpp
+  src/reconstruct_product.cpp
   src/product_reader.cpp
   src/pass_reader.cpp
   src/time_format.cpp

@@ -90,6 +90,7 @@ struct TelemetryDecoder::Impl {
   DecodeStats stats;
   std::map<std::uint16_t, std::uint64_t> per_apid;
   ImageAssembler images;
+  std::int64_t last_ert_ns = 0;  // of the last packet seen: the time of end-of-pass rejections
 
   Impl(TelemetryDictionary d, TelemetrySink& s)
       : dictionary(std::move(d)), sink(s), fitter(dictionary.time_settings()) {}
@@ -107,7 +108,7 @@ struct TelemetryDecoder::Impl {
     s.fill('0');
     s << (p.bytes.size() >= 2 ? p.apid() : 0) << std::dec << " seq "
       << (p.bytes.size() >= 4 ? p.sequence_count() : 0) << " VC " << int(p.vc) << ": " << what;
-    sink.on_reject(cause, s.str());
+    sink.on_reject(cause, s.str(), p.t_ert_ns);
   }
 
   std::int64_t tai(std::uint64_t sclk) const {
@@ -142,6 +143,7 @@ struct TelemetryDecoder::Impl {
   }
 
   void on_packet(const SpacePacket& p) {
+    last_ert_ns = p.t_ert_ns;
     if (p.bytes.size() < kPacketPrimaryHeaderBytes ||
         p.bytes.size() != kPacketPrimaryHeaderBytes + p.data_field_bytes()) {
       reject(RejectCause::kBadLength, p, "packet size disagrees with its data length field");
@@ -341,7 +343,7 @@ struct TelemetryDecoder::Impl {
   void finish() {
     for (const auto& rej : images.finish()) {
       ++stats.rejects(rej.cause);
-      sink.on_reject(rej.cause, "end of pass: " + rej.what);
+      sink.on_reject(rej.cause, "end of pass: " + rej.what, last_ert_ns);
     }
   }
 };

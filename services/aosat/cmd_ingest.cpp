@@ -17,8 +17,7 @@
 #include "aosat/common/toml_config.hpp"
 #include "aosat/ingest/byte_source.hpp"
 #include "aosat/ingest/receiver.hpp"
-#include "aosat/products/catalogue.hpp"
-#include "aosat/products/pass_product.hpp"
+#include "aosat/products/pass_archiver.hpp"
 #include "aosat/products/raw_archive.hpp"
 #include "aosat/products/time_format.hpp"
 #include "cli_util.hpp"
@@ -69,29 +68,6 @@ struct Options {
   double flush_interval_s = 1.0;
   double connect_timeout_s = 10.0;
   bool quiet = false;
-};
-
-// Receives decoded telemetry and hands it to the product.
-class ProductSink final : public ingest::TelemetrySink {
- public:
-  ProductSink(products::PassProduct& product, const ingest::LinkClock& clock)
-      : product_(product), clock_(clock) {}
-  void on_sample(const ingest::StreamDef& stream, const ingest::Sample& sample) override {
-    product_.add_sample(stream, sample);
-  }
-  void on_image(const ingest::DecodedImage& image) override { product_.add_image(image); }
-  void on_time_correlation(const ingest::TimeCorrelation& fit) override {
-    product_.set_time_correlation(fit);
-  }
-  void on_reject(ingest::RejectCause cause, const std::string& context) override {
-    // The rejection is noticed while the current bytes are decoded: their reception time.
-    product_.add_rejection(cause, context, clock_.ert_ns(bytes_decoded));
-  }
-  std::uint64_t bytes_decoded = 0;
-
- private:
-  products::PassProduct& product_;
-  const ingest::LinkClock& clock_;
 };
 
 std::int64_t tai_minus_utc_s_of(const std::string& dictionary_text, const std::string& source) {
@@ -233,29 +209,22 @@ int cmd_ingest(int argc, char** argv) {
                        ? sidecar->pass_id
                        : "AOSAT-" + compact_utc(meta.t_start_tai_ns, tai_minus_utc_s);
 
-    products::PassInfo info{meta.pass_id, meta.station, std::string("aosat ") + AOSAT_VERSION,
-                            dict_name, tai_minus_utc_s};
-    products::PassProduct product(o.out, info, dictionary.streams());
+    // One archive path (products::PassArchiver): the same as aosat-archiverd's over DDS.
+    products::ArchiveTarget target;
+    target.product = o.out;
+    target.catalogue = o.catalogue;
+    target.info = {meta.pass_id, meta.station, std::string("aosat ") + AOSAT_VERSION,
+                   products::dictionary_label(o.dictionary), tai_minus_utc_s};
+    target.raw_path = o.raw.empty() ? "" : std::filesystem::absolute(o.raw).string();
+    target.start_tai_ns = meta.t_start_tai_ns;
+    products::PassArchiver archive(target, dictionary.streams());
     std::optional<products::RawArchive> raw;
     if (!o.raw.empty()) raw.emplace(o.raw, meta);
-    std::optional<products::Catalogue> catalogue;
-    products::PassRecord record;
-    record.pass_id = meta.pass_id;
-    record.station = meta.station;
-    record.product_path = std::filesystem::absolute(o.out).string();
-    record.raw_path = o.raw.empty() ? "" : std::filesystem::absolute(o.raw).string();
-    record.start_tai_ns = record.stop_tai_ns = meta.t_start_tai_ns;
-    record.tai_minus_utc_s = tai_minus_utc_s;
-    if (!o.catalogue.empty()) {
-      catalogue.emplace(o.catalogue);
-      catalogue->upsert_pass(record);  // "incomplete" until the product is finished
-    }
 
     ingest::LinkDecoderConfig link_config;
     link_config.clock.t_start_tai_ns = meta.t_start_tai_ns;
     link_config.clock.bit_rate_bps = meta.bit_rate_bps;
-    ProductSink sink(product, link_config.clock);
-    ingest::Receiver receiver(link_config, dictionary, sink);
+    ingest::Receiver receiver(link_config, dictionary, archive.sink());
 
     const auto flush_every = std::chrono::duration<double>(o.flush_interval_s);
     auto last_flush = std::chrono::steady_clock::now();
@@ -285,33 +254,20 @@ int cmd_ingest(int argc, char** argv) {
       if (raw) raw->append(chunk);
       receiver.push(chunk);
       bytes += n;
-      sink.bytes_decoded = bytes;
       if (std::chrono::steady_clock::now() - last_flush >= flush_every) {
-        product.set_stats(receiver.stats());
+        archive.set_stats(receiver.stats());
         if (raw) raw->sync();  // the archive is durable before the product claims more
-        report(product.flush(), bytes);
+        report(archive.flush(), bytes);
         last_flush = std::chrono::steady_clock::now();
       }
     }
     receiver.finish();
     const auto stats = receiver.stats();
-    product.set_stats(stats);
+    archive.set_stats(stats);
     if (raw) raw->sync();
-    report(product.flush(), bytes);
-    product.finish();
-
-    const auto summary = products::read_summary(o.out);
-    if (catalogue) {
-      record.status = summary.complete ? "complete" : "incomplete";
-      if (summary.start_tai_ns != 0 || summary.stop_tai_ns != 0) {
-        record.start_tai_ns = summary.start_tai_ns;
-        record.stop_tai_ns = summary.stop_tai_ns;
-      }
-      record.bytes = stats.bytes_in;
-      record.frames = stats.frames_ok;
-      record.packets = stats.packets_ok;
-      catalogue->record_pass(record, summary);
-    }
+    report(archive.flush(), bytes);
+    const products::ArchiveResult result = archive.finish(true);
+    const products::ProductSummary& summary = result.summary;
     std::uint64_t rejected = 0;
     for (auto r : stats.rejected) rejected += r;
     std::printf(

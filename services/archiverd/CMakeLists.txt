@@ -1,7 +1,8 @@
-# aosat-archiverd: a thin main over aosat_archiverd (DDS -> HDF5 product + SQLite catalogue).
+# aosat-archiverd: a thin main over aosat_archiverd (DDS -> products::PassArchiver: HDF5 product +
+# SQLite catalogue + missing report).
 add_library(aosat_archiverd archive_daemon.cpp)
 target_include_directories(aosat_archiverd PUBLIC .)
-target_link_libraries(aosat_archiverd PUBLIC aosat_dds_telemetry aosat_products
-                      PRIVATE nlohmann_json::nlohmann_json)
+target_link_libraries(aosat_archiverd PUBLIC aosat_dds_telemetry aosat_products)
+target_compile_definitions(aosat_archiverd PRIVATE AOSAT_VERSION="${PROJECT_VERSION}")
 add_executable(aosat-archiverd main.cpp)
 target_link_libraries(aosat-archiverd PRIVATE aosat_archiverd)

@@ -1,43 +1,15 @@
 #include "archive_daemon.hpp"
 
-#include <fstream>
-#include <map>
-#include <nlohmann/json.hpp>
-#include <optional>
 #include <set>
-#include <sstream>
 
 #include "aosat/dds/health.hpp"
 #include "aosat/dds/telemetry_bridge.hpp"
-#include "aosat/products/catalogue.hpp"
-#include "aosat/products/pass_product.hpp"
+#include "aosat/products/pass_archiver.hpp"
 
 namespace aosat::archiverd {
 
 namespace {
 const char* kName = "archiverd";
-
-struct Range {
-  std::uint64_t first, last;
-};
-
-// Holes between the smallest and largest value seen (values unwrapped by the caller).
-std::vector<Range> holes(const std::set<std::uint64_t>& seen) {
-  std::vector<Range> out;
-  std::optional<std::uint64_t> prev;
-  for (std::uint64_t v : seen) {
-    if (prev && v > *prev + 1) out.push_back({*prev + 1, v - 1});
-    prev = v;
-  }
-  return out;
-}
-
-std::string hex_apid(std::uint16_t apid) {
-  char b[8];
-  std::snprintf(b, sizeof b, "0x%03X", apid);
-  return b;
-}
-
 }  // namespace
 
 Config Config::load(const std::filesystem::path& file) {
@@ -88,31 +60,18 @@ int run(const Config& cfg, const std::atomic<bool>& stop) {
   dds::Node node(cfg.dds);
   dds::HealthPublisher health(node, kName, cfg.health_period);
   dds::TelemetrySubscriber sub(node, dictionary);
-  if (!std::filesystem::path(cfg.product).parent_path().empty()) {
-    std::filesystem::create_directories(std::filesystem::path(cfg.product).parent_path());
-  }
-  products::PassInfo info{cfg.pass_name, cfg.station, "aosat-archiverd", "embedded",
-                          tai_minus_utc_s};
-  products::PassProduct product(cfg.product, info, dictionary.streams());
-  std::optional<products::Catalogue> catalogue;
-  products::PassRecord record;
-  record.pass_id = cfg.pass_name;
-  record.station = cfg.station;
-  record.product_path = std::filesystem::absolute(cfg.product).string();
-  record.tai_minus_utc_s = tai_minus_utc_s;
-  if (!cfg.catalogue.empty()) {
-    catalogue.emplace(cfg.catalogue);
-    catalogue->upsert_pass(record);  // "incomplete" until finished
-  }
+  products::ArchiveTarget target;
+  target.product = cfg.product;
+  target.catalogue = cfg.catalogue;
+  target.info = {cfg.pass_name, cfg.station, "aosat-archiverd " AOSAT_VERSION,
+                 products::dictionary_label(cfg.dictionary), tai_minus_utc_s};
+  products::PassArchiver archive(target, dictionary.streams());
   health.event("up: product " + cfg.product +
                (cfg.catalogue.empty() ? "" : ", catalogue " + cfg.catalogue));
 
-  std::set<dds::SampleId> seen;
-  std::set<std::tuple<int, std::uint32_t, std::uint64_t>> images_seen;
-  std::map<std::pair<std::uint16_t, std::uint8_t>, std::set<std::uint64_t>> seq_seen;
-  std::set<std::uint64_t> image_numbers;
-  std::uint64_t archived = 0, images = 0, duplicates = 0;
-  std::optional<ingest::DecodeStats> last_stats;
+  // The rejection log by the ingest run's numbering: a restarted ingest daemon republishes the
+  // log of its raw archive from index 0 again.
+  std::set<std::uint64_t> rejections_seen;
   bool pass_complete = false;
   std::uint32_t restarts = 0;
   auto last_data = std::chrono::steady_clock::now();
@@ -127,30 +86,22 @@ int run(const Config& cfg, const std::atomic<bool>& stop) {
   };
   h.sample = [&](const ingest::StreamDef& def, const ingest::Sample& s, std::uint32_t) {
     last_data = std::chrono::steady_clock::now();
-    if (!seen.insert({def.name, s.from.sequence_count, s.sclk_ticks}).second) {
-      ++duplicates;
-      return;
-    }
-    seq_seen[{def.apid, s.from.vc}].insert(s.from.sequence_count);
-    product.add_sample(def, s);
-    ++archived;
+    archive.add_sample(def, s);
   };
   h.image = [&](const ingest::DecodedImage& img, std::uint32_t) {
     last_data = std::chrono::steady_clock::now();
-    if (!images_seen.insert({img.camera, img.image_no, img.sclk_ticks}).second) {
-      ++duplicates;
-      return;
-    }
-    image_numbers.insert(img.image_no);
-    product.add_image(img);
-    ++images;
+    archive.add_image(img);
   };
   h.time_correlation = [&](const ingest::TimeCorrelation& fit, std::uint32_t) {
-    product.set_time_correlation(fit);
+    archive.set_time_correlation(fit);
+  };
+  h.rejection = [&](ingest::RejectCause cause, const std::string& context, std::int64_t t_ert_ns,
+                    std::uint64_t index, std::uint32_t) {
+    last_data = std::chrono::steady_clock::now();
+    if (rejections_seen.insert(index).second) archive.add_rejection(cause, context, t_ert_ns);
   };
   h.stats = [&](const ingest::DecodeStats& s, const aosat_topics_DecodeStats& raw) {
-    last_stats = s;
-    product.set_stats(s);
+    archive.set_stats(s);
     restarts = raw.restarts;
     if (raw.pass_complete && !pass_complete) {
       pass_complete = true;
@@ -164,10 +115,11 @@ int run(const Config& cfg, const std::atomic<bool>& stop) {
     sub.poll(h, std::chrono::milliseconds(100));
     const auto now = std::chrono::steady_clock::now();
     if (now - last_flush >= cfg.flush_interval) {
-      const auto w = product.flush();
+      const auto w = archive.flush();
       health.set_counter("samples_archived", w.samples);
       health.set_counter("images_archived", w.images);
-      health.set_counter("duplicates_dropped", duplicates);
+      health.set_counter("rejections_logged", w.rejections_logged);
+      health.set_counter("duplicates_dropped", archive.duplicates());
       health.set_counter("foreign_dropped", foreign);
       health.set_counter("dds_samples_lost", sub.samples_lost());
       last_flush = now;
@@ -178,74 +130,17 @@ int run(const Config& cfg, const std::atomic<bool>& stop) {
   if (stop.load()) health.event("SIGTERM: finishing the product");
   health.set_state(aosat_topics_STOPPING);
 
-  // What never arrived: holes in the sequence counts per (APID, VC), and in the image numbers.
-  // Sequence counts are mod 16384 (133.0-B); a pass holds far fewer packets of one APID than
-  // that, so a jump of more than half the range is a wrap and is unwrapped first.
-  nlohmann::json report;
-  report["pass"] = cfg.pass_name;
-  report["samples_archived"] = archived;
-  report["images_archived"] = images;
-  report["duplicates_dropped"] = duplicates;
-  report["ingest_restarts"] = restarts;
-  report["missing_packets"] = nlohmann::json::array();
-  std::uint64_t missing_packets = 0;
-  for (const auto& [key, counts] : seq_seen) {
-    std::set<std::uint64_t> unwrapped;
-    const std::uint64_t lo = *counts.begin(), hi = *counts.rbegin();
-    const bool wraps = hi - lo > 8192;
-    for (std::uint64_t c : counts) unwrapped.insert(wraps && c < 8192 ? c + 16384 : c);
-    for (const Range& r : holes(unwrapped)) {
-      report["missing_packets"].push_back({{"apid", key.first},
-                                           {"vc", key.second},
-                                           {"first_seq", r.first % 16384},
-                                           {"last_seq", r.last % 16384},
-                                           {"count", r.last - r.first + 1}});
-      missing_packets += r.last - r.first + 1;
-      product.add_rejection(ingest::RejectCause::kFrameGap,
-                            "archiverd: APID " + hex_apid(key.first) + " VC " +
-                                std::to_string(key.second) + " packets seq " +
-                                std::to_string(r.first % 16384) + ".." +
-                                std::to_string(r.last % 16384) + " never arrived",
-                            0);
-    }
+  const products::ArchiveResult result = archive.finish(pass_complete);
+  try {
+    products::write_missing_report(cfg.missing_report, cfg.pass_name, result, restarts);
+  } catch (const products::ProductError& e) {
+    health.event(e.what());
   }
-  report["missing_images"] = nlohmann::json::array();
-  std::uint64_t missing_images = 0;
-  for (const Range& r : holes(image_numbers)) {
-    report["missing_images"].push_back({{"first_image_no", r.first}, {"last_image_no", r.last}});
-    missing_images += r.last - r.first + 1;
-    product.add_rejection(ingest::RejectCause::kBadLength,
-                          "archiverd: images " + std::to_string(r.first) + ".." +
-                              std::to_string(r.last) + " never arrived",
-                          0);
-  }
-  report["missing_packet_count"] = missing_packets;
-  report["missing_image_count"] = missing_images;
-  report["complete"] = pass_complete && missing_packets == 0 && missing_images == 0;
-  if (last_stats) product.set_stats(*last_stats);
-  product.flush();
-  product.finish();
-  {
-    std::ofstream f(cfg.missing_report);
-    f << report.dump(2) << "\n";
-    if (!f) health.event("cannot write missing report " + cfg.missing_report);
-  }
-  const auto summary = products::read_summary(cfg.product);
-  if (catalogue) {
-    record.status = summary.complete && pass_complete ? "complete" : "incomplete";
-    record.start_tai_ns = summary.start_tai_ns;
-    record.stop_tai_ns = summary.stop_tai_ns;
-    if (last_stats) {
-      record.bytes = last_stats->bytes_in;
-      record.frames = last_stats->frames_ok;
-      record.packets = last_stats->packets_ok;
-    }
-    catalogue->record_pass(record, summary);
-  }
-  health.event("product " + cfg.product + " finished: " + std::to_string(archived) + " samples, " +
-               std::to_string(images) + " images, " + std::to_string(duplicates) +
-               " duplicates dropped, " + std::to_string(missing_packets) + " packets and " +
-               std::to_string(missing_images) + " images missing (" + cfg.missing_report + ")");
+  health.event(
+      "product " + cfg.product + " finished: " + std::to_string(result.samples) + " samples, " +
+      std::to_string(result.images) + " images, " + std::to_string(result.duplicates) +
+      " duplicates dropped, " + std::to_string(result.missing_packet_count) + " packets and " +
+      std::to_string(result.missing_image_count) + " images missing (" + cfg.missing_report + ")");
   health.tick(true);
   return 0;
 }

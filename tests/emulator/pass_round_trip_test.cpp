@@ -29,7 +29,7 @@ struct Collector : ingest::TelemetrySink {
   }
   void on_image(const ingest::DecodedImage& im) override { images.push_back(im); }
   void on_time_correlation(const ingest::TimeCorrelation&) override { ++fits; }
-  void on_reject(RejectCause c, const std::string& what) override {
+  void on_reject(RejectCause c, const std::string& what, std::int64_t) override {
     rejects.push_back(std::string(ingest::reject_cause_name(c)) + ": " + what);
   }
 };

@@ -58,7 +58,9 @@ struct Recorder : TelemetrySink {
   void on_sample(const StreamDef& s, const Sample& x) override { samples.push_back({s.name, x}); }
   void on_image(const DecodedImage& im) override { images.push_back(im); }
   void on_time_correlation(const TimeCorrelation&) override { ++fits; }
-  void on_reject(RejectCause c, const std::string& what) override { rejects.emplace_back(c, what); }
+  void on_reject(RejectCause c, const std::string& what, std::int64_t) override {
+    rejects.emplace_back(c, what);
+  }
 };
 
 inline double f(const FieldValue& v) {

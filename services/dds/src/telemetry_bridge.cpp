@@ -310,14 +310,29 @@ struct TelemetryPublisher::Impl {
   std::shared_ptr<Writer<aosat_topics_TimeCorrelation>> tc_writer;
   std::shared_ptr<Topic<aosat_topics_DecodeStats>> stats_topic;
   std::shared_ptr<Writer<aosat_topics_DecodeStats>> stats_writer;
+  std::shared_ptr<Topic<aosat_topics_Rejection>> reject_topic;
+  std::shared_ptr<Writer<aosat_topics_Rejection>> reject_writer;
   // Declared last: destroyed first, before the topics they write to.
 };
 
 TelemetryPublisher::TelemetryPublisher(const Node& node,
                                        const ingest::TelemetryDictionary& dictionary,
                                        std::uint32_t pass_id, bool replay)
-    : impl_(std::make_unique<Impl>(Impl{
-          node, pass_id, replay, "telemetry dictionary", {}, {}, {}, {}, {}, {}, {}, {}, {}})) {
+    : impl_(std::make_unique<Impl>(Impl{node,
+                                        pass_id,
+                                        replay,
+                                        "telemetry dictionary",
+                                        {},
+                                        {},
+                                        {},
+                                        {},
+                                        {},
+                                        {},
+                                        {},
+                                        {},
+                                        {},
+                                        {},
+                                        {}})) {
   Impl& m = *impl_;
   m.add<aosat_topics_Hk>(dictionary, "HK", topic::kHk);
   m.add<aosat_topics_ImuSample>(dictionary, "IMU_A", topic::kImu);
@@ -343,6 +358,10 @@ TelemetryPublisher::TelemetryPublisher(const Node& node,
   m.stats_topic = std::make_shared<Topic<aosat_topics_DecodeStats>>(
       node.topic<aosat_topics_DecodeStats>(topic::kDecodeStats));
   m.stats_writer = std::make_shared<Writer<aosat_topics_DecodeStats>>(node.writer(*m.stats_topic));
+  m.reject_topic = std::make_shared<Topic<aosat_topics_Rejection>>(
+      node.topic<aosat_topics_Rejection>(topic::kRejection));
+  m.reject_writer = std::make_shared<Writer<aosat_topics_Rejection>>(node.writer(*m.reject_topic));
+  m.acks.push_back([w = m.reject_writer.get()](auto t) { return w->wait_for_acks(t); });
   m.acks.push_back([w = m.image_writer.get()](auto t) { return w->wait_for_acks(t); });
   m.acks.push_back([w = m.tc_writer.get()](auto t) { return w->wait_for_acks(t); });
   m.acks.push_back([w = m.stats_writer.get()](auto t) { return w->wait_for_acks(t); });
@@ -367,6 +386,7 @@ TelemetryPublisher::~TelemetryPublisher() {
   impl_->image_writer.reset();
   impl_->tc_writer.reset();
   impl_->stats_writer.reset();
+  impl_->reject_writer.reset();
   for (auto it = impl_->keep.rbegin(); it != impl_->keep.rend(); ++it) it->reset();
 }
 
@@ -428,8 +448,17 @@ void TelemetryPublisher::on_time_correlation(const ingest::TimeCorrelation& fit)
   if (impl_->tc_writer->write(out) != WriteResult::kOk) ++timeouts_;
 }
 
-void TelemetryPublisher::on_reject(ingest::RejectCause cause, const std::string& context) {
+void TelemetryPublisher::on_reject(ingest::RejectCause cause, const std::string& context,
+                                   std::int64_t t_ert_ns) {
   last_reject_ = std::string(ingest::reject_cause_name(cause)) + ": " + context;
+  aosat_topics_Rejection out{};
+  out.pass_id = impl_->pass_id;
+  out.replay = impl_->replay;
+  out.index = rejections_++;
+  out.cause = static_cast<std::uint8_t>(cause);
+  out.t_ert_ns = t_ert_ns;
+  out.context = const_cast<char*>(context.c_str());  // serialised before write returns
+  if (impl_->reject_writer->write(out) != WriteResult::kOk) ++timeouts_;
 }
 
 void to_dds(const ingest::DecodeStats& s, aosat_topics_DecodeStats& o) {
@@ -605,6 +634,15 @@ TelemetrySubscriber::TelemetrySubscriber(const Node& node,
     return stats.take_each([&](const aosat_topics_DecodeStats& in, const dds_sample_info_t&) {
       if (h.accept && !h.accept(in.pass_id, in.replay)) return;
       if (h.stats) h.stats(from_dds(in), in);
+    });
+  });
+  auto& rejections = m.reader<aosat_topics_Rejection>(topic::kRejection);
+  m.pollers.push_back([&rejections](const Handlers& h) {
+    return rejections.take_each([&](const aosat_topics_Rejection& in, const dds_sample_info_t&) {
+      if (!h.rejection || in.cause >= ingest::kRejectCauseCount) return;
+      if (h.accept && !h.accept(in.pass_id, in.replay)) return;
+      h.rejection(static_cast<ingest::RejectCause>(in.cause), in.context ? in.context : "",
+                  in.t_ert_ns, in.index, in.pass_id);
     });
   });
 }

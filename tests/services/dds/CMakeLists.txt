@@ -11,6 +11,11 @@ target_link_libraries(dds_test_station PRIVATE aosat_emulator nlohmann_json::nlo
 aosat_add_test(dds_pipeline_test SOURCES dds_pipeline_test.cpp
                LIBS aosat_dds_telemetry aosat_products nlohmann_json::nlohmann_json hdf5::hdf5)
 add_dependencies(dds_pipeline_test dds_test_station aosat-ingestd aosat-archiverd)
+if(TARGET aosat)
+  # The comparison with `aosat ingest` of the raw archive (one archive path).
+  target_compile_definitions(dds_pipeline_test PRIVATE AOSAT_EXE="$<TARGET_FILE:aosat>")
+  add_dependencies(dds_pipeline_test aosat)
+endif()
 # Two network namespaces joined by a veth pair; skipped (77) where namespaces cannot be made.
 add_test(NAME dds_netns_test
          COMMAND bash ${CMAKE_CURRENT_SOURCE_DIR}/dds_netns_test.sh ${PROJECT_BINARY_DIR}

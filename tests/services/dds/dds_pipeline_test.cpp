@@ -354,3 +354,75 @@ TEST_CASE("SIGKILL of the ingest daemon mid-pass: restart resumes, nothing twice
   restarted.signal(SIGTERM);
   CHECK(restarted.wait(10s) == 0);
 }
+
+// One archive path (products::PassArchiver): a lossy pass (1 % of CADUs dropped on the link:
+// frame gaps, rejected packets, incomplete images) through ingestd -> DDS -> archiverd gives the
+// product that `aosat ingest` makes of ingestd's raw archive: h5diff finds no difference in any
+// dataset or attribute but the root's, and of the root's only software_version differs. The
+// rejection log (Rejection topic) and the configured dictionary's name cross DDS.
+#ifdef AOSAT_EXE
+TEST_CASE("a lossy pass through ingestd and archiverd equals aosat ingest of its raw archive",
+          "[dds][multiprocess][archive]") {
+  Setup s("dds_same_product");
+  Child station({kStation, (s.dir / "port").string(), (s.dir / "truth.json").string(),
+                 std::to_string(kRateX), "20", "0.01"},
+                (s.dir / "station.out").string(), (s.dir / "station.err").string());
+  const int port = s.wait_port(station);
+  REQUIRE(port > 0);
+  const std::string dictionary =
+      std::string(AOSAT_SOURCE_DIR) + "/configs/telemetry_dictionary.toml";
+  std::ofstream(s.dir / "ingestd.toml")
+      << "[ingestd]\nsource = \"tcp://127.0.0.1:" << port << "\"\nconnect_timeout_s = 10\n"
+      << "pass_id = 9\npass_name = \"SAME-PASS\"\nraw_archive = \"raw/pass.cadu\"\n"
+      << "dictionary = \"" << dictionary << "\"\nstats_period_ms = 200\n"
+      << s.dds_table();
+  std::ofstream(s.dir / "archiverd.toml")
+      << "[archiverd]\nproduct = \"out/pass.h5\"\npass_name = \"SAME-PASS\"\n"
+      << "dictionary = \"" << dictionary << "\"\nflush_interval_s = 0.5\nfinish_idle_s = 1.5\n"
+      << s.dds_table();
+  Child archiverd({kArchiverd, (s.dir / "archiverd.toml").string()},
+                  (s.dir / "archiverd.out").string(), (s.dir / "archiverd.err").string());
+  Child ingestd({kIngestd, (s.dir / "ingestd.toml").string()}, (s.dir / "ingestd.out").string(),
+                (s.dir / "ingestd.err").string());
+  INFO("ingestd: " << ingestd.err() << "archiverd: " << archiverd.err());
+  REQUIRE(station.wait(60s) == 0);
+  REQUIRE(archiverd.wait(60s) == 0);
+  ingestd.signal(SIGTERM);
+  CHECK(ingestd.wait(10s) == 0);
+
+  const fs::path dds_product = s.dir / "out/pass.h5";
+  const fs::path cli_product = s.dir / "cli.h5";
+  Child ingest({AOSAT_EXE, "ingest", (s.dir / "raw/pass.cadu").string(), "--out",
+                cli_product.string(), "--dictionary", dictionary, "--quiet"},
+               (s.dir / "ingest.out").string(), (s.dir / "ingest.err").string());
+  REQUIRE(ingest.wait(60s) == 0);
+
+  const auto a = products::read_summary(cli_product);
+  const auto b = products::read_summary(dds_product);
+  REQUIRE(a.complete);
+  REQUIRE(b.complete);
+  // The pass really was lossy and its rejections were logged (both paths log the same rows).
+  std::uint64_t rejected = 0;
+  for (const auto& [cause, n] : a.rejected_by_cause) rejected += n;
+  CHECK(a.link_counters.at("frames_lost_in_gaps") > 0);
+  CHECK(rejected > 0);
+  CHECK(a.rejections_logged > 0);
+  CHECK(b.rejections_logged == a.rejections_logged);
+  CHECK(b.dictionary == dictionary);
+  CHECK(a.dictionary == b.dictionary);
+  CHECK(a.pass_id == b.pass_id);
+  CHECK(a.station == b.station);
+  CHECK(a.tai_minus_utc_s == b.tai_minus_utc_s);
+  CHECK(a.software_version != b.software_version);  // the one attribute that may differ
+  // Every object and attribute below the root (the root's attributes were compared above).
+  const std::string cmd = "h5diff --exclude-attribute / '" + cli_product.string() + "' '" +
+                          dds_product.string() + "' > '" + (s.dir / "h5diff.out").string() +
+                          "' 2>&1";
+  INFO(cmd);
+  std::ifstream diff_out;
+  const int rc = std::system(cmd.c_str());
+  diff_out.open(s.dir / "h5diff.out");
+  INFO(std::string(std::istreambuf_iterator<char>(diff_out), {}));
+  CHECK(rc == 0);
+}
+#endif

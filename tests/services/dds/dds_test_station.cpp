@@ -5,7 +5,9 @@
 // byte the kernel did not accept, so what is lost is exactly what sat in the dead connection.
 // At the end it writes the ground truth as JSON: every sample's (stream, apid, vc, seq, sclk),
 // every image's (camera, image_no, sclk), every packet's (apid, vc, seq).
-//   dds_test_station PORT_FILE TRUTH_JSON RATE_X DURATION_S
+//   dds_test_station PORT_FILE TRUTH_JSON RATE_X DURATION_S [DROP_PROBABILITY]
+// DROP_PROBABILITY (optional): each CADU is lost on the link with it (FaultConfig, seed 3), so
+// the pass has frame gaps, rejected packets and incomplete images.
 #include <netinet/in.h>
 #include <sys/socket.h>
 #include <unistd.h>
@@ -32,8 +34,10 @@ int accept_client(int listen_fd) {
 }  // namespace
 
 int main(int argc, char** argv) {
-  if (argc != 5) {
-    std::fprintf(stderr, "usage: dds_test_station PORT_FILE TRUTH_JSON RATE_X DURATION_S\n");
+  if (argc != 5 && argc != 6) {
+    std::fprintf(stderr,
+                 "usage: dds_test_station PORT_FILE TRUTH_JSON RATE_X DURATION_S "
+                 "[DROP_PROBABILITY]\n");
     return 2;
   }
   std::signal(SIGPIPE, SIG_IGN);
@@ -43,6 +47,12 @@ int main(int argc, char** argv) {
   pc.recorded_s = pc.duration_s;
   pc.playback_age_s = pc.duration_s + 30.0;
   pc.spin_cmd_at_s = pc.duration_s / 3.0;
+  if (argc == 6) {
+    aosat::emulator::FaultConfig faults;
+    faults.seed = 3;
+    faults.drop_probability = std::stod(argv[5]);
+    pc.faults = faults;
+  }
   aosat::emulator::PassEmulator emu(pc);
 
   const int lfd = ::socket(AF_INET, SOCK_STREAM, 0);

@@ -49,8 +49,11 @@ class TelemetrySink {
   virtual void on_image(const DecodedImage& /*image*/) {}
   // Called whenever the fit changes (a TIMECORR point arrived).
   virtual void on_time_correlation(const TimeCorrelation& /*fit*/) {}
-  // One per rejection, with a human-readable context ("APID 0x020 seq 17: n=40 over max 16").
-  virtual void on_reject(RejectCause /*cause*/, const std::string& /*context*/) {}
+  // One per rejection, with a human-readable context ("APID 0x020 seq 17: n=40 over max 16") and
+  // the Earth reception time of the rejected packet's first frame (at the end of the pass: of the
+  // last packet decoded), so every path that archives the rejection log gives it the same time.
+  virtual void on_reject(RejectCause /*cause*/, const std::string& /*context*/,
+                         std::int64_t /*t_ert_ns*/) {}
 };
 
 // Duplicate key of a packet (ICD 3: a re-dump has the same APID, same SCLK, same content).

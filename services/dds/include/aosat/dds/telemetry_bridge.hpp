@@ -44,7 +44,9 @@ class TelemetryPublisher final : public ingest::TelemetrySink {
   void on_sample(const ingest::StreamDef& stream, const ingest::Sample& sample) override;
   void on_image(const ingest::DecodedImage& image) override;
   void on_time_correlation(const ingest::TimeCorrelation& fit) override;
-  void on_reject(ingest::RejectCause cause, const std::string& context) override;
+  // Each rejection goes out on the Rejection topic (the log of the product), numbered from 0.
+  void on_reject(ingest::RejectCause cause, const std::string& context,
+                 std::int64_t t_ert_ns) override;
 
   void publish_stats(const ingest::DecodeStats& stats, bool pass_complete, std::uint32_t restarts);
 
@@ -62,7 +64,7 @@ class TelemetryPublisher final : public ingest::TelemetrySink {
 
  private:
   std::unique_ptr<Impl> impl_;
-  std::uint64_t samples_ = 0, images_ = 0, timeouts_ = 0, unknown_ = 0;
+  std::uint64_t samples_ = 0, images_ = 0, timeouts_ = 0, unknown_ = 0, rejections_ = 0;
   std::string last_reject_;
 };
 
@@ -74,6 +76,10 @@ class TelemetrySubscriber {
     std::function<void(const ingest::DecodedImage&, std::uint32_t pass_id)> image;
     std::function<void(const ingest::TimeCorrelation&, std::uint32_t pass_id)> time_correlation;
     std::function<void(const ingest::DecodeStats&, const aosat_topics_DecodeStats&)> stats;
+    // One logged rejection (Rejection topic): index numbers them per ingest run.
+    std::function<void(ingest::RejectCause cause, const std::string& context, std::int64_t t_ert_ns,
+                       std::uint64_t index, std::uint32_t pass_id)>
+        rejection;
     // Optional filter, asked before any handler above with the pass id and replay flag of what
     // arrived: false drops it (an archiver keeps one pass, live or replayed, never a mix).
     std::function<bool(std::uint32_t pass_id, bool replay)> accept;

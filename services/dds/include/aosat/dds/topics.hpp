@@ -32,6 +32,7 @@ AOSAT_DDS_TOPIC_TYPE(aosat_topics_Image);
 AOSAT_DDS_TOPIC_TYPE(aosat_topics_TimeCorrPoint);
 AOSAT_DDS_TOPIC_TYPE(aosat_topics_TimeCorrelation);
 AOSAT_DDS_TOPIC_TYPE(aosat_topics_DecodeStats);
+AOSAT_DDS_TOPIC_TYPE(aosat_topics_Rejection);
 AOSAT_DDS_TOPIC_TYPE(aosat_topics_Health);
 AOSAT_DDS_TOPIC_TYPE(aosat_topics_SpinState);
 AOSAT_DDS_TOPIC_TYPE(aosat_topics_GrainTrack);
@@ -61,6 +62,7 @@ inline constexpr const char* kImage = "aosat_tm_IMAGE";
 inline constexpr const char* kTimeCorrPoint = "aosat_tm_TIMECORR";
 inline constexpr const char* kTimeCorrelation = "aosat_gs_TIME_CORRELATION";
 inline constexpr const char* kDecodeStats = "aosat_gs_DECODE_STATS";
+inline constexpr const char* kRejection = "aosat_gs_REJECTION";  // the rejection log
 inline constexpr const char* kHealth = "aosat_gs_HEALTH";
 inline constexpr const char* kSpinState = "aosat_rc_SPIN_STATE";
 inline constexpr const char* kGrainTrack = "aosat_rc_GRAIN_TRACK";

@@ -1,0 +1,116 @@
+#include "aosat/products/reconstruct_product.hpp"
+
+#include "aosat/products/pass_product.hpp"
+#include "h5util.hpp"
+
+namespace aosat::products {
+
+namespace {
+
+constexpr const char* kGroup = "/reconstruct";
+
+struct Writer {
+  std::string file;
+
+  void f64(hid_t g, const std::string& where, const char* name, const std::vector<double>& v,
+           std::size_t cols, const char* units, const char* long_name) const {
+    if (v.size() % cols != 0)
+      throw ProductError(file + ": " + where + "/" + name + ": " + std::to_string(v.size()) +
+                         " values do not fill rows of " + std::to_string(cols));
+    h5::write_fixed(g, name, H5T_NATIVE_DOUBLE, v.data(), v.size() / cols, cols > 1 ? cols : 0);
+    h5::Handle d =
+        h5::dataset_handle(H5Dopen2(g, name, H5P_DEFAULT), file + ": " + where + "/" + name);
+    h5::write_attr_string(d, "units", units);
+    h5::write_attr_string(d, "long_name", long_name);
+  }
+  void i64(hid_t g, const char* name, const std::vector<std::int64_t>& v,
+           const char* long_name) const {
+    h5::write_fixed(g, name, H5T_NATIVE_INT64, v.data(), v.size());
+    h5::Handle d = h5::dataset_handle(H5Dopen2(g, name, H5P_DEFAULT), file + ": " + name);
+    h5::write_attr_string(d, "long_name", long_name);
+  }
+  h5::Handle group(hid_t loc, const std::string& name) const {
+    return h5::group_handle(H5Gcreate2(loc, name.c_str(), H5P_DEFAULT, H5P_DEFAULT, H5P_DEFAULT),
+                            file + ": cannot create group " + name);
+  }
+};
+
+void write_spin(const Writer& w, hid_t root, const SpinTable& s) {
+  h5::Handle g = w.group(root, "spin");
+  const std::string at = "/reconstruct/spin";
+  w.i64(g, "time_tai_ns", s.time_tai_ns,
+        "smoother step time, TAI ns since 2000-01-01T12:00:00 TAI");
+  w.f64(g, at, "omega_BN_B", s.omega_BN_B, 3, "rad/s",
+        "spin rate of B relative to N, body components");
+  w.f64(g, at, "omega_BN_B_sigma", s.omega_BN_B_sigma, 3, "rad/s", "1-sigma of omega_BN_B");
+  w.f64(g, at, "omega_dot_BN_B", s.omega_dot_BN_B, 3, "rad/s^2", "time derivative of omega_BN_B");
+  w.f64(g, at, "omega_dot_BN_B_sigma", s.omega_dot_BN_B_sigma, 3, "rad/s^2",
+        "1-sigma of omega_dot_BN_B");
+  w.f64(g, at, "q_BN", s.q_BN, 4, "1", "attitude, body to J2000, x y z w");
+  w.f64(g, at, "attitude_sigma", s.attitude_sigma, 3, "rad", "1-sigma attitude error, body axes");
+  w.f64(g, at, "gyro_bias_IMU_A", s.gyro_bias[0], 3, "rad/s", "IMU_A gyro bias, sensor axes");
+  w.f64(g, at, "gyro_bias_IMU_A_sigma", s.gyro_bias_sigma[0], 3, "rad/s", "1-sigma");
+  w.f64(g, at, "gyro_bias_IMU_B", s.gyro_bias[1], 3, "rad/s", "IMU_B gyro bias, sensor axes");
+  w.f64(g, at, "gyro_bias_IMU_B_sigma", s.gyro_bias_sigma[1], 3, "rad/s", "1-sigma");
+  w.f64(g, at, "floor_acceleration_B", s.floor_acceleration_B, 3, "m/s^2",
+        "apparent acceleration at (0, 0, -0.16) m");
+  w.f64(g, at, "floor_acceleration_sigma", s.floor_acceleration_sigma, 1, "m/s^2",
+        "1-sigma of its magnitude");
+  h5::write_attr_string(g, "model", s.model);
+  const hsize_t n = s.sample_counts.size();
+  h5::Handle space =
+      h5::space_handle(H5Screate_simple(1, &n, nullptr), w.file + ": spin counts dataspace");
+  h5::Handle a = h5::attr_handle(
+      H5Acreate2(g, "imu_a_used_imu_b_used_imu_a_rejected_imu_b_rejected_adcs_used_adcs_rejected",
+                 H5T_STD_U64LE, space, H5P_DEFAULT, H5P_DEFAULT),
+      w.file + ": cannot write the spin sample counts");
+  h5::check_status(H5Awrite(a, H5T_NATIVE_UINT64, s.sample_counts.data()),
+                   w.file + ": cannot write the spin sample counts");
+}
+
+void write_camera(const Writer& w, hid_t root, const CameraTables& c) {
+  const std::string name = "cam" + std::to_string(c.camera);
+  const std::string at = std::string(kGroup) + "/" + name;
+  h5::Handle g = w.group(root, name);
+  for (const ProfilePoints& p : c.profiles) {
+    const std::string pn =
+        "profile_" + std::to_string(p.image_no) + "_laser" + std::to_string(p.laser);
+    w.f64(g, at, pn.c_str(), p.points_B_m, 3, "m",
+          "bed surface points on the laser sheet, chamber frame B");
+    h5::Handle d = h5::dataset_handle(H5Dopen2(g, pn.c_str(), H5P_DEFAULT), w.file + ": " + pn);
+    h5::write_attr_i64(d, "time_tai_ns", p.time_tai_ns);
+  }
+  w.i64(g, "track_time_tai_ns", c.track_time_tai_ns, "image time of each track point");
+  w.f64(g, at, "track_id", c.track_id, 1, "1", "track of each point");
+  w.f64(g, at, "track_pixel", c.track_pixel, 2, "px",
+        "subpixel centroid (x right, y down; pixel centres at integers)");
+  w.f64(g, at, "track_radius", c.track_radius, 1, "px",
+        "equivalent radius of the half-maximum region");
+  w.f64(g, at, "track_r_B", c.track_r_B, 3, "m",
+        "chamber coordinates for laser-lit points, NaN otherwise");
+  w.i64(g, "bed_time_tai_ns", c.bed_time_tai_ns, "laser image time");
+  w.f64(g, at, "bed_height_z_B", c.bed_height_z_B, 1, "m", "median bed surface z along the sheet");
+  w.f64(g, at, "bed_laser", c.bed_laser, 1, "1", "laser sheet id");
+  w.f64(g, at, "bed_image_no", c.bed_image_no, 1, "1", "image number");
+}
+
+}  // namespace
+
+void write_reconstruct(const std::filesystem::path& pass_h5, const ReconstructTables& t) {
+  const Writer w{pass_h5.string()};
+  H5Eset_auto2(H5E_DEFAULT, nullptr, nullptr);
+  h5::Handle f = h5::file_handle(H5Fopen(w.file.c_str(), H5F_ACC_RDWR, H5P_DEFAULT),
+                                 "cannot open '" + w.file +
+                                     "' for writing (missing, not HDF5, or left flagged by a "
+                                     "killed ingest: h5clear -s)");
+  if (h5::link_exists(f, kGroup))
+    h5::check_status(H5Ldelete(f, kGroup, H5P_DEFAULT), w.file + ": cannot replace " + kGroup);
+  h5::Handle root = w.group(f, kGroup);
+  h5::write_attr_string(root, "software", t.software);
+  h5::write_attr_string(root, "spin_state", t.spin_state);
+  if (t.spin) write_spin(w, root, *t.spin);
+  for (const CameraTables& c : t.cameras) write_camera(w, root, c);
+  h5::check_status(H5Fflush(f, H5F_SCOPE_GLOBAL), w.file + ": cannot flush");
+}
+
+}  // namespace aosat::products
