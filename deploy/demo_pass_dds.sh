@@ -1,7 +1,9 @@
 #!/usr/bin/env bash
 # The main job through the daemons (docs/dds.md): an emulated pass served by the station front
 # end at 10x the link rate -> aosat-ingestd (raw archive, DDS) -> aosat-archiverd (HDF5 product,
-# SQLite catalogue), everything on loopback without multicast (deploy/cyclonedds-loopback.xml).
+# SQLite catalogue) + aosat-reconstructd (live spin state and bed profiles, the pass's
+# reconstruction at its end, which the archiver writes as /reconstruct), everything on loopback
+# without multicast (deploy/cyclonedds-loopback.xml).
 # The station front end is `aosat emulate --tcp` (services/aosat).
 # Usage: bash deploy/demo_pass_dds.sh BUILD_DIR [OUT_DIR]    (default out/; env AOSAT_DEMO_PASS_S)
 set -euo pipefail
@@ -41,10 +43,25 @@ cat > "$out/archiverd.toml" <<TOML
 product = "pass.h5"
 catalogue = "catalogue.sqlite"
 pass_name = "AOSAT-DEMO"
+reconstruct_wait_s = 300
 [dds]
 domain_id = $domain
 cyclone_config = "$loopback"
 TOML
+# -- reconstructd (issue 20 item 2): live SpinState/BedProfile, /reconstruct at the pass end --
+recd="$build/services/reconstructd/aosat-reconstructd"
+[ -x "$recd" ] || { echo "demo_pass_dds.sh: $recd not built" >&2; exit 1; }
+cat > "$out/reconstructd.toml" <<TOML
+[reconstructd]
+product = "pass.h5"
+[dds]
+domain_id = $domain
+cyclone_config = "$loopback"
+TOML
+"$recd" "$out/reconstructd.toml" 2> "$out/reconstructd.log" &
+recpid=$!
+pids+=($recpid)
+# -- end reconstructd --
 "$build/services/archiverd/aosat-archiverd" "$out/archiverd.toml" 2> "$out/archiverd.log" &
 arch=$!
 pids+=($arch)
@@ -52,9 +69,10 @@ pids+=($arch)
 ing=$!
 pids+=($ing)
 wait "$arch"
+wait "$recpid" || echo "demo_pass_dds.sh: reconstructd failed (see $out/reconstructd.log)" >&2
 kill -TERM "$ing"
 wait "$ing" || true
-cat "$out/ingestd.log" "$out/archiverd.log"
+cat "$out/ingestd.log" "$out/archiverd.log" "$out/reconstructd.log"
 echo "demo_pass_dds: product $out/pass.h5, catalogue $out/catalogue.sqlite, raw archive $out/pass.cadu"
 echo "demo_pass_dds: missing report $out/pass.h5.missing.json:"
 cat "$out/pass.h5.missing.json" | head -20

@@ -1,4 +1,4 @@
-foreach(part idl dds playback replay reconstruction aosat ingestd archiverd)
+foreach(part idl dds playback replay reconstruction aosat ingestd archiverd reconstructd)
   if(EXISTS "${CMAKE_CURRENT_SOURCE_DIR}/${part}/CMakeLists.txt")
     add_subdirectory(${part})
   endif()

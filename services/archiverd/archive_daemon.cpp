@@ -1,10 +1,12 @@
 #include "archive_daemon.hpp"
 
+#include <optional>
 #include <set>
 
 #include "aosat/dds/health.hpp"
 #include "aosat/dds/telemetry_bridge.hpp"
 #include "aosat/products/pass_archiver.hpp"
+#include "reconstruct_results.hpp"
 
 namespace aosat::archiverd {
 
@@ -24,7 +26,8 @@ Config Config::load(const std::filesystem::path& file) {
   Config c;
   const config::Table a = t.sub("archiverd");
   a.allow_only({"product", "catalogue", "missing_report", "pass_name", "station", "dictionary",
-                "flush_interval_s", "finish_idle_s", "exit_after_pass", "pass_id", "replay"});
+                "flush_interval_s", "finish_idle_s", "exit_after_pass", "pass_id", "replay",
+                "reconstruct_wait_s"});
   c.product = resolve(a.string("product"));
   c.catalogue = resolve(a.string_or("catalogue", ""));
   c.missing_report = resolve(a.string_or("missing_report", ""));
@@ -43,6 +46,8 @@ Config Config::load(const std::filesystem::path& file) {
     c.pass_id = static_cast<std::uint32_t>(pid);
   }
   c.replay = a.boolean_or("replay", false);
+  c.reconstruct_wait = std::chrono::milliseconds(
+      static_cast<long>(a.number_in_or("reconstruct_wait_s", 0.0, 36000.0, 0.0) * 1000.0));
   if (auto h = t.sub_if("health")) {
     h->allow_only({"period_ms"});
     c.health_period = std::chrono::milliseconds(
@@ -66,6 +71,9 @@ int run(const Config& cfg, const std::atomic<bool>& stop) {
   target.info = {cfg.pass_name, cfg.station, "aosat-archiverd " AOSAT_VERSION,
                  products::dictionary_label(cfg.dictionary), tai_minus_utc_s};
   products::PassArchiver archive(target, dictionary.streams());
+  // Later stages' results written into the finished product, each in its own file.
+  std::optional<ReconstructResults> reconstruct;
+  if (cfg.reconstruct_wait.count() > 0) reconstruct.emplace(node, cfg.pass_name, cfg.replay);
   health.event("up: product " + cfg.product +
                (cfg.catalogue.empty() ? "" : ", catalogue " + cfg.catalogue));
 
@@ -113,6 +121,7 @@ int run(const Config& cfg, const std::atomic<bool>& stop) {
   health.tick(true);
   while (!stop.load()) {
     sub.poll(h, std::chrono::milliseconds(100));
+    if (reconstruct) reconstruct->poll();
     const auto now = std::chrono::steady_clock::now();
     if (now - last_flush >= cfg.flush_interval) {
       const auto w = archive.flush();
@@ -142,6 +151,17 @@ int run(const Config& cfg, const std::atomic<bool>& stop) {
       " duplicates dropped, " + std::to_string(result.missing_packet_count) + " packets and " +
       std::to_string(result.missing_image_count) + " images missing (" + cfg.missing_report + ")");
   health.tick(true);
+  if (reconstruct) {
+    try {
+      health.event(reconstruct->write_into(cfg.product, cfg.reconstruct_wait, stop));
+    } catch (const std::exception& e) {
+      health.set_state(aosat_topics_DEGRADED);
+      health.event(std::string("cannot write /reconstruct: ") + e.what());
+      health.tick(true);
+      return 1;
+    }
+    health.tick(true);
+  }
   return 0;
 }
 

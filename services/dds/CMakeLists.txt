@@ -14,5 +14,10 @@ add_library(aosat_dds_telemetry src/telemetry_bridge.cpp)
 target_include_directories(aosat_dds_telemetry PUBLIC include)
 target_link_libraries(aosat_dds_telemetry PUBLIC aosat_dds aosat_ingest)
 
+# The reconstruction of a pass (products' plain tables) <-> the PassReconstruction topic.
+add_library(aosat_dds_reconstruct src/reconstruct_bridge.cpp)
+target_include_directories(aosat_dds_reconstruct PUBLIC include)
+target_link_libraries(aosat_dds_reconstruct PUBLIC aosat_dds aosat_products)
+
 add_executable(aosat-dds-probe tools/dds_probe.cpp)
 target_link_libraries(aosat-dds-probe PRIVATE aosat_dds)

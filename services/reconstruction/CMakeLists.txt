@@ -4,7 +4,7 @@
 if(NOT TARGET aosat_reconstruct)
   return()
 endif()
-add_library(aosat_pass_reconstruction src/pass_reconstruction.cpp)
+add_library(aosat_pass_reconstruction src/pass_reconstruction.cpp src/live_reconstruction.cpp)
 target_include_directories(aosat_pass_reconstruction PUBLIC include PRIVATE src)
 target_link_libraries(aosat_pass_reconstruction PUBLIC aosat_products aosat_geometry
                       PRIVATE aosat_reconstruct)

@@ -15,6 +15,9 @@ if(TARGET aosat)
   # The comparison with `aosat ingest` of the raw archive (one archive path).
   target_compile_definitions(dds_pipeline_test PRIVATE AOSAT_EXE="$<TARGET_FILE:aosat>")
   add_dependencies(dds_pipeline_test aosat)
+  if(TARGET aosat-reconstructd)
+    add_dependencies(dds_pipeline_test aosat-reconstructd)
+  endif()
 endif()
 # Two network namespaces joined by a veth pair; skipped (77) where namespaces cannot be made.
 add_test(NAME dds_netns_test

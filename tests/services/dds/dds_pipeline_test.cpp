@@ -8,10 +8,12 @@
 #include <hdf5.h>
 #include <catch2/catch.hpp>
 
+#include <cstdio>
 #include <filesystem>
 #include <fstream>
 #include <map>
 #include <nlohmann/json.hpp>
+#include <optional>
 #include <set>
 
 #include "aosat/dds/telemetry_bridge.hpp"
@@ -424,5 +426,116 @@ TEST_CASE("a lossy pass through ingestd and archiverd equals aosat ingest of its
   diff_out.open(s.dir / "h5diff.out");
   INFO(std::string(std::istreambuf_iterator<char>(diff_out), {}));
   CHECK(rc == 0);
+}
+#endif
+
+#ifdef AOSAT_EXE
+// aosat-reconstructd on loopback: while the pass arrives it publishes live SpinState and the
+// BedProfile of laser images; killed (SIGKILL) mid-pass and started again it recovers (the final
+// reconstruction reads the archiver's finished product); at the pass end its reconstruction,
+// written by aosat-archiverd, equals `aosat reconstruct` of that product: h5diff with no
+// tolerance (-d 0) finds no difference under /reconstruct, attributes of its datasets included.
+TEST_CASE("reconstructd, killed and restarted mid-pass: /reconstruct equals aosat reconstruct",
+          "[dds][multiprocess][reconstructd]") {
+  const std::string kReconstructd = kBin + "/services/reconstructd/aosat-reconstructd";
+  Setup s("dds_reconstructd");
+  Child station({kStation, (s.dir / "port").string(), (s.dir / "truth.json").string(),
+                 std::to_string(kRateX), std::to_string(kPassS)},
+                (s.dir / "station.out").string(), (s.dir / "station.err").string());
+  const int port = s.wait_port(station);
+  REQUIRE(port > 0);
+  s.write_configs(port);
+  {
+    std::ifstream in(s.dir / "archiverd.toml");
+    std::string text(std::istreambuf_iterator<char>(in), {});
+    const auto at = text.find("[health]");
+    text.insert(at, "reconstruct_wait_s = 120\n");
+    std::ofstream(s.dir / "archiverd.toml") << text;
+  }
+  std::ofstream(s.dir / "reconstructd.toml")
+      << "[reconstructd]\nproduct = \"out/pass.h5\"\nlive_period_s = 0.5\nfinish_idle_s = 1.0\n"
+      << "[health]\nperiod_ms = 200\n"
+      << s.dds_table();
+
+  dds::Node node(loopback_config(s.domain));
+  auto spin_topic = node.topic<aosat_topics_SpinState>(dds::topic::kSpinState);
+  auto spin_reader = node.reader(spin_topic);
+  auto bed_topic = node.topic<aosat_topics_BedProfile>(dds::topic::kBedProfile);
+  auto bed_reader = node.reader(bed_topic);
+  std::size_t spin_states = 0, bed_profiles = 0;
+  const auto drain = [&] {
+    spin_states += spin_reader.take_each([](const auto&, const auto&) {}, 100000);
+    bed_profiles += bed_reader.take_each([](const auto&, const auto&) {}, 100000);
+  };
+
+  Child archiverd({kArchiverd, (s.dir / "archiverd.toml").string()},
+                  (s.dir / "archiverd.out").string(), (s.dir / "archiverd.err").string());
+  Child reconstructd({kReconstructd, (s.dir / "reconstructd.toml").string()},
+                     (s.dir / "reconstructd.out").string(), (s.dir / "reconstructd.err").string());
+  Child ingestd({kIngestd, (s.dir / "ingestd.toml").string()}, (s.dir / "ingestd.out").string(),
+                (s.dir / "ingestd.err").string());
+  const auto t_start = Clock::now();
+  while (Clock::now() - t_start < 2s) {
+    drain();
+    std::this_thread::sleep_for(50ms);
+  }
+  const std::size_t live_before_kill = spin_states;
+  reconstructd.signal(SIGKILL);
+  REQUIRE(reconstructd.wait(5s) == 128 + SIGKILL);
+  Child restarted({kReconstructd, (s.dir / "reconstructd.toml").string()},
+                  (s.dir / "reconstructd2.out").string(), (s.dir / "reconstructd2.err").string());
+  INFO("archiverd: " << archiverd.err() << "reconstructd (restarted): " << restarted.err());
+  REQUIRE(station.wait(60s) == 0);
+  const auto t_pass_end = Clock::now();
+  std::optional<int> rc;
+  while (!(rc = archiverd.wait(0ms)) && Clock::now() < t_pass_end + 150s) {
+    drain();
+    std::this_thread::sleep_for(50ms);
+  }
+  REQUIRE(rc == 0);
+  CHECK(restarted.wait(20s) == 0);
+  drain();
+  ingestd.signal(SIGTERM);
+  CHECK(ingestd.wait(10s) == 0);
+  CHECK(live_before_kill > 0);  // live SpinState while the pass was arriving
+  CHECK(bed_profiles > 0);
+  CHECK(archiverd.err().find("wrote /reconstruct from aosat-reconstructd") != std::string::npos);
+  const double pass_end_to_reconstruct_s =
+      std::chrono::duration<double>(Clock::now() - t_pass_end).count();
+  std::printf(
+      "reconstructd: %zu SpinState samples (%zu live before the kill), %zu bed profiles; "
+      "station done -> archiver done with /reconstruct %.1f s\n",
+      spin_states, live_before_kill, bed_profiles, pass_end_to_reconstruct_s);
+
+  const fs::path product = s.dir / "out/pass.h5";
+  const fs::path cli = s.dir / "cli.h5";
+  fs::copy_file(product, cli);
+  Child reconstruct({AOSAT_EXE, "reconstruct", cli.string()}, (s.dir / "rc.out").string(),
+                    (s.dir / "rc.err").string());
+  REQUIRE(reconstruct.wait(120s) == 0);
+  // Everything but the attributes of the /reconstruct group itself (software names the writer).
+  const std::string cmd = "h5diff -d 0 --exclude-attribute /reconstruct '" + product.string() +
+                          "' '" + cli.string() + "' /reconstruct /reconstruct > '" +
+                          (s.dir / "h5diff.out").string() + "' 2>&1";
+  INFO(cmd);
+  const int diff_rc = std::system(cmd.c_str());
+  std::ifstream diff_out(s.dir / "h5diff.out");
+  INFO(std::string(std::istreambuf_iterator<char>(diff_out), {}));
+  CHECK(diff_rc == 0);
+  const auto spin_state = [](const fs::path& f) {
+    const hid_t file = H5Fopen(f.c_str(), H5F_ACC_RDONLY, H5P_DEFAULT);
+    REQUIRE(file >= 0);
+    const hid_t a = H5Aopen_by_name(file, "/reconstruct", "spin_state", H5P_DEFAULT, H5P_DEFAULT);
+    REQUIRE(a >= 0);
+    const hid_t t = H5Aget_type(a);
+    std::string v(H5Tget_size(t), '\0');
+    H5Aread(a, t, v.data());
+    H5Tclose(t);
+    H5Aclose(a);
+    H5Fclose(file);
+    return v;
+  };
+  CHECK(spin_state(product) == spin_state(cli));
+  CHECK(spin_state(product).rfind("smoothed", 0) == 0);
 }
 #endif

@@ -37,6 +37,7 @@ AOSAT_DDS_TOPIC_TYPE(aosat_topics_Health);
 AOSAT_DDS_TOPIC_TYPE(aosat_topics_SpinState);
 AOSAT_DDS_TOPIC_TYPE(aosat_topics_GrainTrack);
 AOSAT_DDS_TOPIC_TYPE(aosat_topics_BedProfile);
+AOSAT_DDS_TOPIC_TYPE(aosat_topics_PassReconstruction);
 AOSAT_DDS_TOPIC_TYPE(aosat_topics_TwinObservable);
 AOSAT_DDS_TOPIC_TYPE(aosat_topics_Anomaly);
 AOSAT_DDS_TOPIC_TYPE(aosat_topics_ReplayControl);
@@ -67,6 +68,7 @@ inline constexpr const char* kHealth = "aosat_gs_HEALTH";
 inline constexpr const char* kSpinState = "aosat_rc_SPIN_STATE";
 inline constexpr const char* kGrainTrack = "aosat_rc_GRAIN_TRACK";
 inline constexpr const char* kBedProfile = "aosat_rc_BED_PROFILE";
+inline constexpr const char* kPassReconstruction = "aosat_rc_PASS_RECONSTRUCTION";
 inline constexpr const char* kTwinObservable = "aosat_tw_OBSERVABLE";
 inline constexpr const char* kAnomaly = "aosat_gs_ANOMALY";
 // Playback of a stored pass (aosat replay): commands in, status out, keyed by pass id.
