@@ -18,7 +18,7 @@ namespace {
 const char* kName = "reconstructd";
 
 // The smoothed spin table as SpinState samples, one per smoother step.
-void publish_spin(Writer<aosat_topics_SpinState>& w, const products::SpinTable& s,
+void publish_spin(dds::Writer<aosat_topics_SpinState>& w, const products::SpinTable& s,
                   std::uint32_t pass_id) {
   for (std::size_t i = 0; i < s.time_tai_ns.size(); ++i) {
     aosat_topics_SpinState o{};
@@ -37,7 +37,7 @@ void publish_spin(Writer<aosat_topics_SpinState>& w, const products::SpinTable& 
 }
 
 // One GrainTrack per track of a camera's table (rows grouped by track id, in row order).
-std::size_t publish_tracks(Writer<aosat_topics_GrainTrack>& w, const products::CameraTables& c,
+std::size_t publish_tracks(dds::Writer<aosat_topics_GrainTrack>& w, const products::CameraTables& c,
                            std::uint32_t pass_id) {
   std::map<std::uint32_t, std::vector<aosat_topics_TrackPoint>> tracks;
   for (std::size_t i = 0; i < c.track_id.size(); ++i) {

@@ -1,6 +1,7 @@
 #include "aosat/dds/reconstruct_bridge.hpp"
 
 #include <deque>
+#include <type_traits>
 
 namespace aosat::dds {
 

@@ -1,6 +1,8 @@
 #include "aosat/reconstruction/live_reconstruction.hpp"
 
+#include <algorithm>
 #include <cmath>
+#include <cstdint>
 #include <stdexcept>
 #include <variant>
 

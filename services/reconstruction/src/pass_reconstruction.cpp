@@ -2,12 +2,15 @@
 
 #include <algorithm>
 #include <cmath>
+#include <cstdint>
 #include <cstdio>
 #include <cstdlib>
 #include <map>
 #include <numeric>
 #include <set>
 #include <stdexcept>
+#include <tuple>
+#include <variant>
 
 #include "aosat/ingest/telemetry_decoder.hpp"
 #include "aosat/products/pass_product.hpp"
