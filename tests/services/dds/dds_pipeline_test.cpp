@@ -15,6 +15,8 @@
 #include <nlohmann/json.hpp>
 #include <optional>
 #include <set>
+#include <sstream>
+#include <utility>
 
 #include "aosat/dds/telemetry_bridge.hpp"
 #include "aosat/products/catalogue.hpp"
@@ -159,6 +161,34 @@ std::multiset<Key> read_archived(const fs::path& product, const products::Produc
   return out;
 }
 
+// Runs a shell command, its stdout and stderr into `out`; returns (exit status, what it wrote).
+std::pair<int, std::string> shell(const std::string& cmd, const fs::path& out) {
+  const int rc = std::system((cmd + " > '" + out.string() + "' 2>&1").c_str());
+  std::ifstream in(out);
+  return {rc, std::string(std::istreambuf_iterator<char>(in), {})};
+}
+
+// h5diff exits 0 for objects it cannot compare (other shapes, empty datasets): with -c it names
+// them. Equal means exit 0 and no such object other than a dataset empty in both files (the
+// object lists, with shapes, are compared separately with h5ls -r).
+void require_h5diff_equal(const std::string& args, const fs::path& dir) {
+  const auto [rc, text] = shell("h5diff -c " + args, dir / "h5diff.out");
+  INFO("h5diff -c " << args << "\n" << text);
+  CHECK(rc == 0);
+  std::istringstream lines(text);
+  for (std::string line; std::getline(lines, line);) {
+    if (line.rfind("Not comparable:", 0) != 0) continue;
+    INFO(line);
+    CHECK(line.find("is an empty dataset") != std::string::npos);
+  }
+}
+
+// Every object's path and shape under `group`, as h5ls -r lists them.
+std::string h5ls_objects(const fs::path& file, const std::string& group, const fs::path& dir) {
+  const auto [rc, text] = shell("h5ls -r '" + file.string() + "'" + group, dir / "h5ls.out");
+  REQUIRE(rc == 0);
+  return text;
+}
 }  // namespace
 
 TEST_CASE("10x pass: every sample arrives once, a mid-pass subscriber gets the whole pass",
@@ -417,15 +447,9 @@ TEST_CASE("a lossy pass through ingestd and archiverd equals aosat ingest of its
   CHECK(a.tai_minus_utc_s == b.tai_minus_utc_s);
   CHECK(a.software_version != b.software_version);  // the one attribute that may differ
   // Every object and attribute below the root (the root's attributes were compared above).
-  const std::string cmd = "h5diff --exclude-attribute / '" + cli_product.string() + "' '" +
-                          dds_product.string() + "' > '" + (s.dir / "h5diff.out").string() +
-                          "' 2>&1";
-  INFO(cmd);
-  std::ifstream diff_out;
-  const int rc = std::system(cmd.c_str());
-  diff_out.open(s.dir / "h5diff.out");
-  INFO(std::string(std::istreambuf_iterator<char>(diff_out), {}));
-  CHECK(rc == 0);
+  CHECK(h5ls_objects(cli_product, "", s.dir) == h5ls_objects(dds_product, "", s.dir));
+  require_h5diff_equal(
+      "--exclude-attribute / '" + cli_product.string() + "' '" + dds_product.string() + "'", s.dir);
 }
 #endif
 
@@ -513,15 +537,12 @@ TEST_CASE("reconstructd, killed and restarted mid-pass: /reconstruct equals aosa
   Child reconstruct({AOSAT_EXE, "reconstruct", cli.string()}, (s.dir / "rc.out").string(),
                     (s.dir / "rc.err").string());
   REQUIRE(reconstruct.wait(120s) == 0);
-  // Everything but the attributes of the /reconstruct group itself (software names the writer).
-  const std::string cmd = "h5diff -d 0 --exclude-attribute /reconstruct '" + product.string() +
-                          "' '" + cli.string() + "' /reconstruct /reconstruct > '" +
-                          (s.dir / "h5diff.out").string() + "' 2>&1";
-  INFO(cmd);
-  const int diff_rc = std::system(cmd.c_str());
-  std::ifstream diff_out(s.dir / "h5diff.out");
-  INFO(std::string(std::istreambuf_iterator<char>(diff_out), {}));
-  CHECK(diff_rc == 0);
+  // Everything but the attributes of the /reconstruct group itself (software names the writer);
+  // outside /reconstruct the two files are copies.
+  CHECK(h5ls_objects(product, "/reconstruct", s.dir) == h5ls_objects(cli, "/reconstruct", s.dir));
+  require_h5diff_equal(
+      "-d 0 --exclude-attribute /reconstruct '" + product.string() + "' '" + cli.string() + "'",
+      s.dir);
   const auto spin_state = [](const fs::path& f) {
     const hid_t file = H5Fopen(f.c_str(), H5F_ACC_RDONLY, H5P_DEFAULT);
     REQUIRE(file >= 0);
