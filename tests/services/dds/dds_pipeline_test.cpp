@@ -8,11 +8,15 @@
 #include <hdf5.h>
 #include <catch2/catch.hpp>
 
+#include <cstdio>
 #include <filesystem>
 #include <fstream>
 #include <map>
 #include <nlohmann/json.hpp>
+#include <optional>
 #include <set>
+#include <sstream>
+#include <utility>
 
 #include "aosat/dds/telemetry_bridge.hpp"
 #include "aosat/products/catalogue.hpp"
@@ -157,6 +161,34 @@ std::multiset<Key> read_archived(const fs::path& product, const products::Produc
   return out;
 }
 
+// Runs a shell command, its stdout and stderr into `out`; returns (exit status, what it wrote).
+std::pair<int, std::string> shell(const std::string& cmd, const fs::path& out) {
+  const int rc = std::system((cmd + " > '" + out.string() + "' 2>&1").c_str());
+  std::ifstream in(out);
+  return {rc, std::string(std::istreambuf_iterator<char>(in), {})};
+}
+
+// h5diff exits 0 for objects it cannot compare (other shapes, empty datasets): with -c it names
+// them. Equal means exit 0 and no such object other than a dataset empty in both files (the
+// object lists, with shapes, are compared separately with h5ls -r).
+void require_h5diff_equal(const std::string& args, const fs::path& dir) {
+  const auto [rc, text] = shell("h5diff -c " + args, dir / "h5diff.out");
+  INFO("h5diff -c " << args << "\n" << text);
+  CHECK(rc == 0);
+  std::istringstream lines(text);
+  for (std::string line; std::getline(lines, line);) {
+    if (line.rfind("Not comparable:", 0) != 0) continue;
+    INFO(line);
+    CHECK(line.find("is an empty dataset") != std::string::npos);
+  }
+}
+
+// Every object's path and shape under `group`, as h5ls -r lists them.
+std::string h5ls_objects(const fs::path& file, const std::string& group, const fs::path& dir) {
+  const auto [rc, text] = shell("h5ls -r '" + file.string() + "'" + group, dir / "h5ls.out");
+  REQUIRE(rc == 0);
+  return text;
+}
 }  // namespace
 
 TEST_CASE("10x pass: every sample arrives once, a mid-pass subscriber gets the whole pass",
@@ -354,3 +386,177 @@ TEST_CASE("SIGKILL of the ingest daemon mid-pass: restart resumes, nothing twice
   restarted.signal(SIGTERM);
   CHECK(restarted.wait(10s) == 0);
 }
+
+// One archive path (products::PassArchiver): a lossy pass (1 % of CADUs dropped on the link:
+// frame gaps, rejected packets, incomplete images) through ingestd -> DDS -> archiverd gives the
+// product that `aosat ingest` makes of ingestd's raw archive: h5diff finds no difference in any
+// dataset or attribute but the root's, and of the root's only software_version differs. The
+// rejection log (Rejection topic) and the configured dictionary's name cross DDS.
+#ifdef AOSAT_EXE
+TEST_CASE("a lossy pass through ingestd and archiverd equals aosat ingest of its raw archive",
+          "[dds][multiprocess][archive]") {
+  Setup s("dds_same_product");
+  Child station({kStation, (s.dir / "port").string(), (s.dir / "truth.json").string(),
+                 std::to_string(kRateX), "20", "0.01"},
+                (s.dir / "station.out").string(), (s.dir / "station.err").string());
+  const int port = s.wait_port(station);
+  REQUIRE(port > 0);
+  const std::string dictionary =
+      std::string(AOSAT_SOURCE_DIR) + "/configs/telemetry_dictionary.toml";
+  std::ofstream(s.dir / "ingestd.toml")
+      << "[ingestd]\nsource = \"tcp://127.0.0.1:" << port << "\"\nconnect_timeout_s = 10\n"
+      << "pass_id = 9\npass_name = \"SAME-PASS\"\nraw_archive = \"raw/pass.cadu\"\n"
+      << "dictionary = \"" << dictionary << "\"\nstats_period_ms = 200\n"
+      << s.dds_table();
+  std::ofstream(s.dir / "archiverd.toml")
+      << "[archiverd]\nproduct = \"out/pass.h5\"\npass_name = \"SAME-PASS\"\n"
+      << "dictionary = \"" << dictionary << "\"\nflush_interval_s = 0.5\nfinish_idle_s = 1.5\n"
+      << s.dds_table();
+  Child archiverd({kArchiverd, (s.dir / "archiverd.toml").string()},
+                  (s.dir / "archiverd.out").string(), (s.dir / "archiverd.err").string());
+  Child ingestd({kIngestd, (s.dir / "ingestd.toml").string()}, (s.dir / "ingestd.out").string(),
+                (s.dir / "ingestd.err").string());
+  INFO("ingestd: " << ingestd.err() << "archiverd: " << archiverd.err());
+  REQUIRE(station.wait(60s) == 0);
+  REQUIRE(archiverd.wait(60s) == 0);
+  ingestd.signal(SIGTERM);
+  CHECK(ingestd.wait(10s) == 0);
+
+  const fs::path dds_product = s.dir / "out/pass.h5";
+  const fs::path cli_product = s.dir / "cli.h5";
+  Child ingest({AOSAT_EXE, "ingest", (s.dir / "raw/pass.cadu").string(), "--out",
+                cli_product.string(), "--dictionary", dictionary, "--quiet"},
+               (s.dir / "ingest.out").string(), (s.dir / "ingest.err").string());
+  REQUIRE(ingest.wait(60s) == 0);
+
+  const auto a = products::read_summary(cli_product);
+  const auto b = products::read_summary(dds_product);
+  REQUIRE(a.complete);
+  REQUIRE(b.complete);
+  // The pass really was lossy and its rejections were logged (both paths log the same rows).
+  std::uint64_t rejected = 0;
+  for (const auto& [cause, n] : a.rejected_by_cause) rejected += n;
+  CHECK(a.link_counters.at("frames_lost_in_gaps") > 0);
+  CHECK(rejected > 0);
+  CHECK(a.rejections_logged > 0);
+  CHECK(b.rejections_logged == a.rejections_logged);
+  CHECK(b.dictionary == dictionary);
+  CHECK(a.dictionary == b.dictionary);
+  CHECK(a.pass_id == b.pass_id);
+  CHECK(a.station == b.station);
+  CHECK(a.tai_minus_utc_s == b.tai_minus_utc_s);
+  CHECK(a.software_version != b.software_version);  // the one attribute that may differ
+  // Every object and attribute below the root (the root's attributes were compared above).
+  CHECK(h5ls_objects(cli_product, "", s.dir) == h5ls_objects(dds_product, "", s.dir));
+  require_h5diff_equal(
+      "--exclude-attribute / '" + cli_product.string() + "' '" + dds_product.string() + "'", s.dir);
+}
+#endif
+
+#ifdef AOSAT_EXE
+// aosat-reconstructd on loopback: while the pass arrives it publishes live SpinState and the
+// BedProfile of laser images; killed (SIGKILL) mid-pass and started again it recovers (the final
+// reconstruction reads the archiver's finished product); at the pass end its reconstruction,
+// written by aosat-archiverd, equals `aosat reconstruct` of that product: h5diff with no
+// tolerance (-d 0) finds no difference under /reconstruct, attributes of its datasets included.
+TEST_CASE("reconstructd, killed and restarted mid-pass: /reconstruct equals aosat reconstruct",
+          "[dds][multiprocess][reconstructd]") {
+  const std::string kReconstructd = kBin + "/services/reconstructd/aosat-reconstructd";
+  Setup s("dds_reconstructd");
+  Child station({kStation, (s.dir / "port").string(), (s.dir / "truth.json").string(),
+                 std::to_string(kRateX), std::to_string(kPassS)},
+                (s.dir / "station.out").string(), (s.dir / "station.err").string());
+  const int port = s.wait_port(station);
+  REQUIRE(port > 0);
+  s.write_configs(port);
+  {
+    std::ifstream in(s.dir / "archiverd.toml");
+    std::string text(std::istreambuf_iterator<char>(in), {});
+    const auto at = text.find("[health]");
+    text.insert(at, "reconstruct_wait_s = 120\n");
+    std::ofstream(s.dir / "archiverd.toml") << text;
+  }
+  std::ofstream(s.dir / "reconstructd.toml")
+      << "[reconstructd]\nproduct = \"out/pass.h5\"\nlive_period_s = 0.5\nfinish_idle_s = 1.0\n"
+      << "[health]\nperiod_ms = 200\n"
+      << s.dds_table();
+
+  dds::Node node(loopback_config(s.domain));
+  auto spin_topic = node.topic<aosat_topics_SpinState>(dds::topic::kSpinState);
+  auto spin_reader = node.reader(spin_topic);
+  auto bed_topic = node.topic<aosat_topics_BedProfile>(dds::topic::kBedProfile);
+  auto bed_reader = node.reader(bed_topic);
+  std::size_t spin_states = 0, bed_profiles = 0;
+  const auto drain = [&] {
+    spin_states += spin_reader.take_each([](const auto&, const auto&) {}, 100000);
+    bed_profiles += bed_reader.take_each([](const auto&, const auto&) {}, 100000);
+  };
+
+  Child archiverd({kArchiverd, (s.dir / "archiverd.toml").string()},
+                  (s.dir / "archiverd.out").string(), (s.dir / "archiverd.err").string());
+  Child reconstructd({kReconstructd, (s.dir / "reconstructd.toml").string()},
+                     (s.dir / "reconstructd.out").string(), (s.dir / "reconstructd.err").string());
+  Child ingestd({kIngestd, (s.dir / "ingestd.toml").string()}, (s.dir / "ingestd.out").string(),
+                (s.dir / "ingestd.err").string());
+  const auto t_start = Clock::now();
+  while (Clock::now() - t_start < 2s) {
+    drain();
+    std::this_thread::sleep_for(50ms);
+  }
+  const std::size_t live_before_kill = spin_states;
+  reconstructd.signal(SIGKILL);
+  REQUIRE(reconstructd.wait(5s) == 128 + SIGKILL);
+  Child restarted({kReconstructd, (s.dir / "reconstructd.toml").string()},
+                  (s.dir / "reconstructd2.out").string(), (s.dir / "reconstructd2.err").string());
+  INFO("archiverd: " << archiverd.err() << "reconstructd (restarted): " << restarted.err());
+  REQUIRE(station.wait(60s) == 0);
+  const auto t_pass_end = Clock::now();
+  std::optional<int> rc;
+  while (!(rc = archiverd.wait(0ms)) && Clock::now() < t_pass_end + 150s) {
+    drain();
+    std::this_thread::sleep_for(50ms);
+  }
+  REQUIRE(rc == 0);
+  CHECK(restarted.wait(20s) == 0);
+  drain();
+  ingestd.signal(SIGTERM);
+  CHECK(ingestd.wait(10s) == 0);
+  CHECK(live_before_kill > 0);  // live SpinState while the pass was arriving
+  CHECK(bed_profiles > 0);
+  CHECK(archiverd.err().find("wrote /reconstruct from aosat-reconstructd") != std::string::npos);
+  const double pass_end_to_reconstruct_s =
+      std::chrono::duration<double>(Clock::now() - t_pass_end).count();
+  std::printf(
+      "reconstructd: %zu SpinState samples (%zu live before the kill), %zu bed profiles; "
+      "station done -> archiver done with /reconstruct %.1f s\n",
+      spin_states, live_before_kill, bed_profiles, pass_end_to_reconstruct_s);
+
+  const fs::path product = s.dir / "out/pass.h5";
+  const fs::path cli = s.dir / "cli.h5";
+  fs::copy_file(product, cli);
+  Child reconstruct({AOSAT_EXE, "reconstruct", cli.string()}, (s.dir / "rc.out").string(),
+                    (s.dir / "rc.err").string());
+  REQUIRE(reconstruct.wait(120s) == 0);
+  // Everything but the attributes of the /reconstruct group itself (software names the writer);
+  // outside /reconstruct the two files are copies.
+  CHECK(h5ls_objects(product, "/reconstruct", s.dir) == h5ls_objects(cli, "/reconstruct", s.dir));
+  require_h5diff_equal(
+      "-d 0 --exclude-attribute /reconstruct '" + product.string() + "' '" + cli.string() + "'",
+      s.dir);
+  const auto spin_state = [](const fs::path& f) {
+    const hid_t file = H5Fopen(f.c_str(), H5F_ACC_RDONLY, H5P_DEFAULT);
+    REQUIRE(file >= 0);
+    const hid_t a = H5Aopen_by_name(file, "/reconstruct", "spin_state", H5P_DEFAULT, H5P_DEFAULT);
+    REQUIRE(a >= 0);
+    const hid_t t = H5Aget_type(a);
+    std::string v(H5Tget_size(t), '\0');
+    H5Aread(a, t, v.data());
+    H5Tclose(t);
+    H5Aclose(a);
+    H5Fclose(file);
+    return v;
+  };
+  CHECK(spin_state(product) == spin_state(cli));
+  CHECK(spin_state(product).rfind("smoothed", 0) == 0);
+}
+#endif
