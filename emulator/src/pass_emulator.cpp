@@ -355,6 +355,15 @@ struct PassEmulator::Impl {
     sample.gyro[a.imu_stuck_axis] = *stuck_value;
   }
 
+  // Injected anomaly: IMU B's gyro axis steps by an offset over the window.
+  void offset_imu_b(int imu, double t_s, ImuSample& sample) const {
+    const auto& a = cfg.anomalies;
+    if (imu != 1 || a.imu_b_gyro_offset_rad_s == 0 || t_s < a.imu_b_gyro_from_s ||
+        t_s >= a.imu_b_gyro_to_s)
+      return;
+    sample.gyro[a.imu_b_gyro_axis] += static_cast<float>(a.imu_b_gyro_offset_rad_s);
+  }
+
   // The crater of a bead fired at t_s at the gate speed (BedCrater in truth.hpp: the model and
   // its sources). The bead flies along the muzzle axis (-Z) to the surface below the muzzle; the
   // centrifugal and Coriolis deflections over its ~0.25 s flight are below 10 um, neglected.
@@ -407,6 +416,7 @@ struct PassEmulator::Impl {
           const double ti = sample_time(t, static_cast<std::size_t>(i));
           s.push_back(ins.imu(imu, ti));
           stick_gyro_axis(imu, ti, s.back());
+          offset_imu_b(imu, ti, s.back());
           if (imu == 0) {
             SpinState st;
             st.t_tai_ns = clk.tai_ns(ti);
@@ -429,7 +439,13 @@ struct PassEmulator::Impl {
       }
       {
         std::vector<PenSample> s;
-        for (int i = 0; i < kGroupSamples; ++i) s.push_back(ins.pen(sample_time(t, i)));
+        for (int i = 0; i < kGroupSamples; ++i) {
+          const double ti = sample_time(t, static_cast<std::size_t>(i));
+          s.push_back(ins.pen(ti));
+          const auto& inj = cfg.anomalies;  // injected: a load cell offset
+          if (ti >= inj.pen_force_from_s && ti < inj.pen_force_to_s)
+            s.back().force_n += static_cast<float>(inj.pen_force_offset_n);
+        }
         EncodedPacket p = encode_pen(rec_seq, sclk, kGroupPeriodUs, s);
         fill_truth_times(p, t, kGroupPeriodS / (1.0 + cfg.sclk_drift_ppm * 1e-6));
         store[kApidPen].push_back({ready, std::move(p), false});
@@ -540,7 +556,10 @@ struct PassEmulator::Impl {
     }
     // TIMECORR at 0.1 Hz at PPS edges (whole TAI seconds); SCLK latched at the same edge.
     for (double t = t_begin; t < t_end; t += 10.0) {
-      EncodedPacket p = encode_timecorr(rt_seq, clk.sclk_ticks(t), clk.tai_ns(t));
+      const auto& inj = cfg.anomalies;  // injected: a bad GPS fix offsets the reported TAI
+      const bool off = t >= inj.timecorr_offset_from_s && t < inj.timecorr_offset_to_s;
+      const auto offset_ns = off ? static_cast<std::int64_t>(std::llround(inj.timecorr_offset_ns)) : 0;
+      EncodedPacket p = encode_timecorr(rt_seq, clk.sclk_ticks(t), clk.tai_ns(t) + offset_ns);
       fill_truth_times(p, t, 0);
       realtime.push_back({t, std::move(p), false});
     }
@@ -682,6 +701,14 @@ struct PassEmulator::Impl {
     if (inj.drop_burst_s > 0 && t >= inj.drop_burst_from_s &&
         t < inj.drop_burst_from_s + inj.drop_burst_s)
       out.resize(frame_start);
+    // Injected RS symbol errors: the CADU is 4 sync bytes then 5 codewords interleaved symbol by
+    // symbol (131.0-B 4.3: symbol j of codeword i at i + 5 j); n symbols wrong in each.
+    if (inj.rs_errors_s > 0 && t >= inj.rs_errors_from_s &&
+        t < inj.rs_errors_from_s + inj.rs_errors_s && out.size() == frame_start + 1279) {
+      for (int j = 0; j < inj.rs_symbol_errors; ++j)
+        for (int i = 0; i < 5; ++i) out[frame_start + 4 + i + 5 * (7 * j + 3)] ^= 0x5A;
+      ++truth.rs_damaged_cadus;
+    }
     ++truth.cadus;
     if (vc == kVcIdle) ++truth.idle_cadus;
     ++frame_index;

@@ -185,6 +185,7 @@ nlohmann::json truth_json(const emulator::PassTruth& t, const emulator::PassConf
           {"packets_left_in_store", t.packets_left_in_store},
           {"cadus", t.cadus},
           {"idle_cadus", t.idle_cadus},
+          {"rs_damaged_cadus", t.rs_damaged_cadus},
           {"twin", twin}};
 }
 

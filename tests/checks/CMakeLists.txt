@@ -10,4 +10,12 @@ if(TARGET aosat)
   target_include_directories(checks_emulated_pass_tests PRIVATE "${PROJECT_SOURCE_DIR}/tests/services")
   target_compile_definitions(checks_emulated_pass_tests PRIVATE AOSAT_EXE="$<TARGET_FILE:aosat>")
   add_dependencies(checks_emulated_pass_tests aosat)
+  # The rules without an injection test before (one file per rule, emulator [anomalies] options).
+  aosat_add_test(checks_injected_rules_tests
+                 SOURCES rs_corrected_test.cpp time_residual_test.cpp pen_force_stroke_test.cpp
+                         imu_pair_test.cpp twin_residual_test.cpp
+                 LIBS aosat_products nlohmann_json::nlohmann_json)
+  target_include_directories(checks_injected_rules_tests PRIVATE "${PROJECT_SOURCE_DIR}/tests/services")
+  target_compile_definitions(checks_injected_rules_tests PRIVATE AOSAT_EXE="$<TARGET_FILE:aosat>")
+  add_dependencies(checks_injected_rules_tests aosat)
 endif()

@@ -180,6 +180,7 @@ struct PassTruth {
   std::uint64_t packets_left_in_store = 0;  // recorded packets the pass had no time to dump
   std::uint64_t cadus = 0;
   std::uint64_t idle_cadus = 0;
+  std::uint64_t rs_damaged_cadus = 0;  // [anomalies] rs_errors_*: CADUs sent with symbol errors
 };
 
 }  // namespace aosat::emulator
