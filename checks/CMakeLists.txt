@@ -3,6 +3,7 @@
 add_library(aosat_checks
   src/check_config.cpp
   src/run_checks.cpp
+  src/field_monitor.cpp
 )
 target_include_directories(aosat_checks PUBLIC include PRIVATE src)
 target_link_libraries(aosat_checks PUBLIC aosat_products PRIVATE aosat_common)

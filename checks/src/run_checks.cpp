@@ -12,9 +12,11 @@
 #include <set>
 
 #include "aosat/checks/checks.hpp"
+#include "aosat/checks/field_monitor.hpp"
 #include "aosat/products/pass_product.hpp"
 #include "aosat/products/pass_tables.hpp"
 #include "aosat/products/twin_match.hpp"
+#include "rule_parts.hpp"
 
 namespace aosat::checks {
 
@@ -24,82 +26,9 @@ using products::Anomaly;
 
 constexpr double kRpmToRadS = 2.0 * M_PI / 60.0;
 
-std::string num(double v) {
-  char b[32];
-  std::snprintf(b, sizeof b, "%.6g", v);
-  return b;
-}
-
-// Merges consecutive violating rows of one (rule, kind, stream, field) into anomalies.
-class Merger {
- public:
-  // merge_gap_ns > 0: violations apart by at most this much are one anomaly even with rows
-  // within the limit between them (a residual that dips below its limit now and then).
-  Merger(std::vector<Anomaly>& out, Anomaly proto, std::string what, std::int64_t merge_gap_ns = 0)
-      : out_(out), proto_(std::move(proto)), what_(std::move(what)), merge_gap_ns_(merge_gap_ns) {}
-  ~Merger() { close(); }
-  Merger(const Merger&) = delete;
-  Merger& operator=(const Merger&) = delete;
-
-  // excess: how far beyond the limit (>= 0), to pick the worst sample of the run.
-  void add(std::size_t row, std::int64_t t, double value, double limit, double excess,
-           Severity sev) {
-    if (open_ && row != last_row_ + 1 &&
-        !(merge_gap_ns_ > 0 && t - cur_.stop_tai_ns <= merge_gap_ns_))
-      close();
-    if (!open_) {
-      cur_ = proto_;
-      cur_.start_tai_ns = t;
-      cur_.samples = 0;
-      worst_ = -1.0;
-      worst_rank_ = -1;
-      open_ = true;
-    }
-    cur_.stop_tai_ns = t;
-    ++cur_.samples;
-    // The worst sample: the most severe, then the farthest beyond its limit.
-    const int rank = sev == Severity::kCritical ? 1 : 0;
-    if (rank > worst_rank_ || (rank == worst_rank_ && excess > worst_)) {
-      worst_rank_ = rank;
-      worst_ = excess;
-      cur_.value = value;
-      cur_.limit = limit;
-      cur_.severity = severity_name(sev);
-    }
-    last_row_ = row;
-  }
-  void close() {
-    if (!open_) return;
-    open_ = false;
-    cur_.message = what_ + ": worst " + num(cur_.value) + " " + cur_.unit + " against " +
-                   num(cur_.limit) + " " + cur_.unit + ", " + std::to_string(cur_.samples) +
-                   " sample" + (cur_.samples == 1 ? "" : "s") + " over " +
-                   num((cur_.stop_tai_ns - cur_.start_tai_ns) * 1e-9) + " s";
-    out_.push_back(cur_);
-  }
-
- private:
-  std::vector<Anomaly>& out_;
-  Anomaly proto_;
-  std::string what_;
-  std::int64_t merge_gap_ns_ = 0;
-  bool open_ = false;
-  std::size_t last_row_ = 0;
-  Anomaly cur_;
-  double worst_ = -1.0;
-  int worst_rank_ = -1;
-};
-
-Anomaly proto(const std::string& rule, const std::string& kind, const std::string& stream,
-              const std::string& field, const std::string& unit) {
-  Anomaly a;
-  a.rule = rule;
-  a.kind = kind;
-  a.stream = stream;
-  a.field = field;
-  a.unit = unit;
-  return a;
-}
+using detail::Merger;
+using detail::num;
+using detail::proto;
 
 std::string group_of(const std::filesystem::path& h5, const std::string& stream) {
   for (const char* top : {"/telemetry/", "/events/"}) {
@@ -133,96 +62,17 @@ void check_field(Context& cx, const FieldRule& r) {
                      cx.h5.string() + " has no field '" + r.field + "'");
   const auto table = products::read_table(cx.h5, group, {r.field});
   const auto& col = table.column(r.field);
-  const std::size_t n = table.rows();
-  std::vector<std::size_t> elements = r.elements;
-  if (elements.empty())
-    for (std::size_t e = 0; e < col.width; ++e) elements.push_back(e);
   cx.report.evaluated.push_back(r.name);
-  if (n == 0) {
+  if (table.rows() == 0) {
     cx.skip(r.name, "stream " + r.stream + " has no samples");
     return;
   }
-  for (std::size_t e : elements) {
-    if (e >= col.width)
-      throw CheckError(r.where + ": rule '" + r.name + "': element " + std::to_string(e) + " of " +
-                       r.field + " (it has " + std::to_string(col.width) + ")");
-    const std::string fname = col.width > 1 ? r.field + "[" + std::to_string(e) + "]" : r.field;
-    const auto v = [&](std::size_t i) { return col.values[i * col.width + e]; };
-    const auto t = [&](std::size_t i) { return table.t_tai_ns[i]; };
-    const std::string label = r.stream + " " + fname;
-    // Limits: outside the warning band (or the critical band) over consecutive samples.
-    if (r.warning.set() || r.critical.set()) {
-      Merger m(cx.out(), proto(r.name, "limit", r.stream, fname, col.units),
-               label + " beyond its limits");
-      for (std::size_t i = 0; i < n; ++i) {
-        const double x = v(i);
-        const bool crit = r.critical.set() && !r.critical.contains(x);
-        const bool warn = r.warning.set() && !r.warning.contains(x);
-        if (!crit && !warn) continue;
-        const Band& b = crit ? r.critical : r.warning;
-        const bool low = b.min && x < *b.min;
-        const double lim = low ? *b.min : (b.max ? *b.max : *b.min);
-        m.add(i, t(i), x, lim, std::abs(x - lim), crit ? Severity::kCritical : Severity::kWarning);
-      }
-    }
-    if (r.max_rate_per_s) {
-      Merger m(cx.out(), proto(r.name, "rate", r.stream, fname, col.units + "/s"),
-               label + " changes too fast");
-      for (std::size_t i = 1; i < n; ++i) {
-        const double dt = (t(i) - t(i - 1)) * 1e-9;
-        if (dt <= 0) continue;
-        const double rate = (v(i) - v(i - 1)) / dt;
-        if (std::abs(rate) > *r.max_rate_per_s)
-          m.add(i, t(i), rate, *r.max_rate_per_s, std::abs(rate) - *r.max_rate_per_s,
-                r.rate_severity);
-      }
-    }
-    if (r.stuck_samples || r.stuck_s) {
-      // Runs of identical values (exact: a live sensor's noise never repeats a float).
-      std::size_t i = 0;
-      while (i < n) {
-        std::size_t j = i + 1;
-        while (j < n && v(j) == v(i)) ++j;
-        const std::size_t len = j - i;
-        const double dur = (t(j - 1) - t(i)) * 1e-9;
-        const bool by_count = r.stuck_samples && len >= *r.stuck_samples;
-        const bool by_time = r.stuck_s && len >= 2 && dur >= *r.stuck_s;
-        if (by_count || by_time) {
-          Anomaly a = proto(r.name, "stuck", r.stream, fname, col.units);
-          a.severity = severity_name(r.stuck_severity);
-          a.start_tai_ns = t(i);
-          a.stop_tai_ns = t(j - 1);
-          a.samples = len;
-          a.value = v(i);
-          a.limit = by_count ? static_cast<double>(*r.stuck_samples) : *r.stuck_s;
-          a.message =
-              label + " stuck at " + num(v(i)) + " " + col.units + " for " + std::to_string(len) +
-              " samples (" + num(dur) + " s; limit " +
-              (by_count ? std::to_string(*r.stuck_samples) + " samples" : num(*r.stuck_s) + " s") +
-              ")";
-          cx.out().push_back(a);
-        }
-        i = j;
-      }
-    }
-    if (r.max_gap_s && e == elements.front()) {
-      // Cadence: a gap is the interval between the samples around it; one anomaly each.
-      for (std::size_t i = 1; i < n; ++i) {
-        const double gap = (t(i) - t(i - 1)) * 1e-9;
-        if (gap <= *r.max_gap_s) continue;
-        Anomaly a = proto(r.name, "cadence", r.stream, r.field, "s");
-        a.severity = severity_name(r.gap_severity);
-        a.start_tai_ns = t(i - 1);
-        a.stop_tai_ns = t(i);
-        a.samples = 1;
-        a.value = gap;
-        a.limit = *r.max_gap_s;
-        a.message = r.stream + ": no sample for " + num(gap) + " s (expected at most " +
-                    num(*r.max_gap_s) + " s)";
-        cx.out().push_back(a);
-      }
-    }
-  }
+  // The same incremental evaluation as the live daemon (field_monitor.hpp), fed every row.
+  FieldMonitor monitor(r, col.width, col.units);
+  for (std::size_t i = 0; i < table.rows(); ++i)
+    monitor.add(table.t_tai_ns[i], &col.values[i * col.width]);
+  monitor.finish();
+  for (auto& a : monitor.take()) cx.out().push_back(std::move(a));
 }
 
 // ---- Rows the product flagged outside the dictionary's range ----------------------------------

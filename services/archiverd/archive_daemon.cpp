@@ -1,5 +1,9 @@
 #include "archive_daemon.hpp"
 
+#include <thread>
+
+#include "anomaly_store.hpp"
+
 #include <fstream>
 #include <map>
 #include <nlohmann/json.hpp>
@@ -52,7 +56,8 @@ Config Config::load(const std::filesystem::path& file) {
   Config c;
   const config::Table a = t.sub("archiverd");
   a.allow_only({"product", "catalogue", "missing_report", "pass_name", "station", "dictionary",
-                "flush_interval_s", "finish_idle_s", "exit_after_pass", "pass_id", "replay"});
+                "flush_interval_s", "finish_idle_s", "exit_after_pass", "pass_id", "replay",
+                "anomalies_wait_s"});
   c.product = resolve(a.string("product"));
   c.catalogue = resolve(a.string_or("catalogue", ""));
   c.missing_report = resolve(a.string_or("missing_report", ""));
@@ -71,6 +76,8 @@ Config Config::load(const std::filesystem::path& file) {
     c.pass_id = static_cast<std::uint32_t>(pid);
   }
   c.replay = a.boolean_or("replay", false);
+  c.anomalies_wait = std::chrono::milliseconds(
+      static_cast<long>(a.number_in_or("anomalies_wait_s", 0.0, 86400.0, 0.0) * 1000.0));
   if (auto h = t.sub_if("health")) {
     h->allow_only({"period_ms"});
     c.health_period = std::chrono::milliseconds(
@@ -88,6 +95,7 @@ int run(const Config& cfg, const std::atomic<bool>& stop) {
   dds::Node node(cfg.dds);
   dds::HealthPublisher health(node, kName, cfg.health_period);
   dds::TelemetrySubscriber sub(node, dictionary);
+  AnomalyStore anomaly_store(node);
   if (!std::filesystem::path(cfg.product).parent_path().empty()) {
     std::filesystem::create_directories(std::filesystem::path(cfg.product).parent_path());
   }
@@ -120,9 +128,11 @@ int run(const Config& cfg, const std::atomic<bool>& stop) {
 
   dds::TelemetrySubscriber::Handlers h;
   std::uint64_t foreign = 0;  // data of another pass, or live/replayed when the other is wanted
+  std::optional<std::uint32_t> dds_pass_id = cfg.pass_id;
   h.accept = [&](std::uint32_t pass_id, bool replay) {
     const bool ours = replay == cfg.replay && (!cfg.pass_id || pass_id == *cfg.pass_id);
     if (!ours) ++foreign;
+    if (ours && !dds_pass_id) dds_pass_id = pass_id;
     return ours;
   };
   h.sample = [&](const ingest::StreamDef& def, const ingest::Sample& s, std::uint32_t) {
@@ -241,6 +251,29 @@ int run(const Config& cfg, const std::atomic<bool>& stop) {
       record.packets = last_stats->packets_ok;
     }
     catalogue->record_pass(record, summary);
+  }
+  // The later stages work from the finished product: announce it, then store the final
+  // anomalies of aosat-checkd when configured to wait for them (anomaly_store.hpp).
+  anomaly_store.announce(dds_pass_id.value_or(0), cfg.pass_name, cfg.product, cfg.catalogue,
+                         summary.complete && pass_complete);
+  if (cfg.anomalies_wait.count() > 0) {
+    const auto until = std::chrono::steady_clock::now() + cfg.anomalies_wait;
+    bool have = false;
+    while (!(have = anomaly_store.poll(cfg.pass_name)) && std::chrono::steady_clock::now() < until) {
+      std::this_thread::sleep_for(std::chrono::milliseconds(100));
+      health.tick();
+    }
+    if (have) {
+      const std::size_t n = anomaly_store.store(cfg.pass_name, cfg.product,
+                                                catalogue ? &*catalogue : nullptr, tai_minus_utc_s);
+      health.set_counter("anomalies_stored", n);
+      health.event("stored " + std::to_string(n) + " anomalies of aosat-checkd in " + cfg.product +
+                   (catalogue ? " and " + cfg.catalogue : ""));
+    } else {
+      health.set_state(aosat_topics_DEGRADED);
+      health.event("no final anomalies from aosat-checkd within anomalies_wait_s: /anomalies "
+                   "not written");
+    }
   }
   health.event("product " + cfg.product + " finished: " + std::to_string(archived) + " samples, " +
                std::to_string(images) + " images, " + std::to_string(duplicates) +

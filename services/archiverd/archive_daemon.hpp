@@ -35,6 +35,9 @@ struct Config {
   // long (topics are independent: the last samples may land after the statistics).
   std::chrono::milliseconds finish_idle{2000};
   bool exit_after_pass = true;
+  // After finishing the product: wait this long for aosat-checkd's final anomalies and store
+  // them (/anomalies, the catalogue; anomaly_store.hpp). 0: do not wait (no /anomalies).
+  std::chrono::milliseconds anomalies_wait{0};
   std::chrono::milliseconds health_period{1000};
   dds::NodeConfig dds;
   static Config load(const std::filesystem::path& file);

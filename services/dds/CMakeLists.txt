@@ -16,3 +16,8 @@ target_link_libraries(aosat_dds_telemetry PUBLIC aosat_dds aosat_ingest)
 
 add_executable(aosat-dds-probe tools/dds_probe.cpp)
 target_link_libraries(aosat-dds-probe PRIVATE aosat_dds)
+
+# Anomalies (products::Anomaly) <-> the Anomaly topic: aosat-checkd and aosat-archiverd.
+add_library(aosat_dds_anomaly src/anomaly_bridge.cpp)
+target_include_directories(aosat_dds_anomaly PUBLIC include)
+target_link_libraries(aosat_dds_anomaly PUBLIC aosat_dds aosat_products)

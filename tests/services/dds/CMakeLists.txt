@@ -11,6 +11,13 @@ target_link_libraries(dds_test_station PRIVATE aosat_emulator nlohmann_json::nlo
 aosat_add_test(dds_pipeline_test SOURCES dds_pipeline_test.cpp
                LIBS aosat_dds_telemetry aosat_products nlohmann_json::nlohmann_json hdf5::hdf5)
 add_dependencies(dds_pipeline_test dds_test_station aosat-ingestd aosat-archiverd)
+# aosat-checkd beside the archiver: its final anomalies, and what archiverd stores of them, equal
+# `aosat check` of the archived product.
+if(TARGET aosat-checkd AND TARGET aosat)
+  aosat_add_test(checkd_pipeline_test SOURCES checkd_pipeline_test.cpp
+                 LIBS aosat_dds_anomaly aosat_products nlohmann_json::nlohmann_json)
+  add_dependencies(checkd_pipeline_test aosat aosat-ingestd aosat-archiverd aosat-checkd)
+endif()
 # Two network namespaces joined by a veth pair; skipped (77) where namespaces cannot be made.
 add_test(NAME dds_netns_test
          COMMAND bash ${CMAKE_CURRENT_SOURCE_DIR}/dds_netns_test.sh ${PROJECT_BINARY_DIR}

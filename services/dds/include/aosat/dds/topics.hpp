@@ -38,6 +38,8 @@ AOSAT_DDS_TOPIC_TYPE(aosat_topics_GrainTrack);
 AOSAT_DDS_TOPIC_TYPE(aosat_topics_BedProfile);
 AOSAT_DDS_TOPIC_TYPE(aosat_topics_TwinObservable);
 AOSAT_DDS_TOPIC_TYPE(aosat_topics_Anomaly);
+AOSAT_DDS_TOPIC_TYPE(aosat_topics_AnomalyRun);
+AOSAT_DDS_TOPIC_TYPE(aosat_topics_ProductStatus);
 AOSAT_DDS_TOPIC_TYPE(aosat_topics_ReplayControl);
 AOSAT_DDS_TOPIC_TYPE(aosat_topics_ReplayStatus);
 
@@ -67,6 +69,8 @@ inline constexpr const char* kGrainTrack = "aosat_rc_GRAIN_TRACK";
 inline constexpr const char* kBedProfile = "aosat_rc_BED_PROFILE";
 inline constexpr const char* kTwinObservable = "aosat_tw_OBSERVABLE";
 inline constexpr const char* kAnomaly = "aosat_gs_ANOMALY";
+inline constexpr const char* kAnomalyRun = "aosat_gs_ANOMALY_RUN";
+inline constexpr const char* kProductStatus = "aosat_gs_PRODUCT_STATUS";
 // Playback of a stored pass (aosat replay): commands in, status out, keyed by pass id.
 inline constexpr const char* kReplayControl = "aosat_gs_REPLAY_CONTROL";
 inline constexpr const char* kReplayStatus = "aosat_gs_REPLAY_STATUS";
