@@ -1,7 +1,9 @@
 #!/usr/bin/env bash
 # The main job through the daemons (docs/dds.md): an emulated pass served by the station front
 # end at 10x the link rate -> aosat-ingestd (raw archive, DDS) -> aosat-archiverd (HDF5 product,
-# SQLite catalogue), everything on loopback without multicast (deploy/cyclonedds-loopback.xml).
+# SQLite catalogue), and aosat-checkd (anomaly checks: live per-field, final on the archived
+# product, stored by the archiver), everything on loopback without multicast
+# (deploy/cyclonedds-loopback.xml).
 # The station front end is `aosat emulate --tcp` (services/aosat).
 # Usage: bash deploy/demo_pass_dds.sh BUILD_DIR [OUT_DIR]    (default out/; env AOSAT_DEMO_PASS_S)
 set -euo pipefail
@@ -11,7 +13,9 @@ out="$(realpath -m "${2:-out}")/dds"
 mkdir -p "$out"
 rm -f "$out/pass.cadu" "$out/pass.cadu.json" "$out/pass.cadu.restarts" "$out/pass.h5"*
 aosat="$build/services/aosat/aosat"
-for b in "$aosat" "$build/services/ingestd/aosat-ingestd" "$build/services/archiverd/aosat-archiverd"; do
+checkd_bin="$build/services/checkd/aosat-checkd"
+for b in "$aosat" "$build/services/ingestd/aosat-ingestd" "$build/services/archiverd/aosat-archiverd" \
+  "$checkd_bin"; do
   [ -x "$b" ] || { echo "demo_pass_dds.sh: $b not built" >&2; exit 1; }
 done
 pids=()
@@ -41,10 +45,27 @@ cat > "$out/archiverd.toml" <<TOML
 product = "pass.h5"
 catalogue = "catalogue.sqlite"
 pass_name = "AOSAT-DEMO"
+anomalies_wait_s = 120
 [dds]
 domain_id = $domain
 cyclone_config = "$loopback"
 TOML
+
+# --- aosat-checkd (docs/checks.md "The check daemon"): per-field rules live as samples arrive,
+# every rule on the archived product at the pass end; archiverd stores its final anomalies.
+cat > "$out/checkd.toml" <<TOML
+[checkd]
+pass_name = "AOSAT-DEMO"
+product_wait_s = 120
+[dds]
+domain_id = $domain
+cyclone_config = "$loopback"
+TOML
+"$checkd_bin" "$out/checkd.toml" 2> "$out/checkd.log" &
+chk=$!
+pids+=($chk)
+# --- end of aosat-checkd
+
 "$build/services/archiverd/aosat-archiverd" "$out/archiverd.toml" 2> "$out/archiverd.log" &
 arch=$!
 pids+=($arch)
@@ -54,7 +75,10 @@ pids+=($ing)
 wait "$arch"
 kill -TERM "$ing"
 wait "$ing" || true
-cat "$out/ingestd.log" "$out/archiverd.log"
+wait "$chk" || echo "demo_pass_dds: aosat-checkd exited with $?"
+cat "$out/ingestd.log" "$out/archiverd.log" "$out/checkd.log"
 echo "demo_pass_dds: product $out/pass.h5, catalogue $out/catalogue.sqlite, raw archive $out/pass.cadu"
 echo "demo_pass_dds: missing report $out/pass.h5.missing.json:"
 cat "$out/pass.h5.missing.json" | head -20
+echo "demo_pass_dds: anomalies raised by aosat-checkd, stored by aosat-archiverd:"
+"$aosat" anomalies "$out/pass.h5" || true

@@ -1,7 +1,7 @@
 #!/usr/bin/env bash
 # The main job: emulate a whole pass, serve it as a ground-station front end would (loopback TCP),
 # and process it through the daemons: aosat-ingestd (raw archive, DDS out) -> aosat-archiverd
-# (HDF5 product + SQLite catalogue), all on loopback without multicast; then print where the
+# (HDF5 product + SQLite catalogue), aosat-checkd (anomalies), all on loopback without multicast; then print where the
 # outputs are and a summary of what was decoded.
 # Then the pass is reconstructed and its penetrometer experiment replayed in the DEM twin
 # (deploy/replay_pass.sh): matched telemetry/twin product in the pass, a PNG figure beside it.
@@ -17,7 +17,7 @@ if [ "${AOSAT_MAIN_JOB:-dds}" = "direct" ]; then
   bash deploy/demo_pass.sh build/services/aosat/aosat "$out"
   exec bash deploy/replay_pass.sh build "$(realpath -m "$out")/pass.h5"
 fi
-cmake --build build -j"${AOSAT_JOBS:-2}" --target aosat aosat-ingestd aosat-archiverd
+cmake --build build -j"${AOSAT_JOBS:-2}" --target aosat aosat-ingestd aosat-archiverd aosat-checkd
 bash deploy/demo_pass_dds.sh build "$out"
 echo
 echo "== summary of the archived product"

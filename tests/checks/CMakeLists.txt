@@ -2,6 +2,8 @@
 # each anomaly injected (through the built `aosat`: emulate -> ingest -> check).
 aosat_add_test(checks_config_tests SOURCES check_config_test.cpp LIBS aosat_checks aosat_common)
 aosat_add_test(checks_field_rules_tests SOURCES field_rules_test.cpp LIBS aosat_checks aosat_products)
+aosat_add_test(checks_field_monitor_tests SOURCES field_monitor_test.cpp
+               LIBS aosat_checks aosat_products)
 aosat_add_test(checks_dictionary_range_tests SOURCES dictionary_range_test.cpp
                LIBS aosat_checks aosat_products)
 if(TARGET aosat)
