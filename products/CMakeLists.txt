@@ -10,6 +10,7 @@ add_library(aosat_products
   src/raw_archive.cpp
   src/pass_tables.cpp
   src/bed_catalogue.cpp
+  src/twin_queue.cpp
   src/experiments.cpp
   src/experiment_table.cpp
   src/file_kind.cpp

@@ -18,6 +18,12 @@ if(TARGET aosat-checkd AND TARGET aosat)
                  LIBS aosat_dds_anomaly aosat_products nlohmann_json::nlohmann_json)
   add_dependencies(checkd_pipeline_test aosat aosat-ingestd aosat-archiverd aosat-checkd)
 endif()
+# aosat-twind's queue across a SIGKILL mid-replay (a small region: seconds of replay; skipped
+# under the sanitizers, AOSAT_UNDER_SANITIZER).
+if(TARGET aosat-twind AND TARGET aosat)
+  aosat_add_test(twind_queue_test SOURCES twind_queue_test.cpp LIBS aosat_dds aosat_products)
+  add_dependencies(twind_queue_test aosat aosat-twind)
+endif()
 # Two network namespaces joined by a veth pair; skipped (77) where namespaces cannot be made.
 add_test(NAME dds_netns_test
          COMMAND bash ${CMAKE_CURRENT_SOURCE_DIR}/dds_netns_test.sh ${PROJECT_BINARY_DIR}

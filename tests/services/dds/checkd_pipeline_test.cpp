@@ -217,3 +217,25 @@ TEST_CASE("checkd on loopback raises what aosat check raises on the archived pro
   }
   CHECK(checkd.err().find("2 of 2 live anomalies confirmed") != std::string::npos);
 }
+
+TEST_CASE("checkd refuses a bad config or rule file, naming file and key", "[dds][checkd]") {
+  aosat::testing::TempDir tmp("checkd-config");
+  const fs::path bad = tmp.path() / "checkd.toml";
+  std::ofstream(bad) << "[checkd]\npass_name = \"X\"\nfinish_idle = 3\n";
+  Child c1({kCheckd, bad.string()}, (tmp.path() / "c1.out").string(),
+           (tmp.path() / "c1.err").string());
+  CHECK(c1.wait(20s) == 2);
+  CHECK(c1.err().find(bad.string()) != std::string::npos);
+  CHECK(c1.err().find("finish_idle") != std::string::npos);
+  // A rule naming a field the dictionary lacks: refused before joining DDS, with file:line.
+  const fs::path rules = tmp.path() / "rules.toml";
+  std::ofstream(rules) << "[[field]]\nname = \"r\"\nstream = \"HK\"\nfield = \"no_such\"\n"
+                       << "warning_max = 1.0\n";
+  const fs::path good = tmp.path() / "checkd2.toml";
+  std::ofstream(good) << "[checkd]\nchecks = \"" << rules.string() << "\"\n";
+  Child c2({kCheckd, good.string()}, (tmp.path() / "c2.out").string(),
+           (tmp.path() / "c2.err").string());
+  CHECK(c2.wait(20s) == 1);
+  CHECK(c2.err().find(rules.string() + ":") != std::string::npos);
+  CHECK(c2.err().find("no field 'no_such'") != std::string::npos);
+}
