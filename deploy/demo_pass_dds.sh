@@ -11,11 +11,13 @@ cd "$(dirname "$0")/.."
 build="${1:?usage: demo_pass_dds.sh BUILD_DIR [OUT_DIR]}"
 out="$(realpath -m "${2:-out}")/dds"
 mkdir -p "$out"
-rm -f "$out/pass.cadu" "$out/pass.cadu.json" "$out/pass.cadu.restarts" "$out/pass.h5"*
+rm -f "$out/pass.cadu" "$out/pass.cadu.json" "$out/pass.cadu.restarts" "$out/pass.h5"* \
+  "$out/twin_queue.sqlite" "$out/twind.done"
 aosat="$build/services/aosat/aosat"
 checkd_bin="$build/services/checkd/aosat-checkd"
+twind_bin="$build/services/twind/aosat-twind"
 for b in "$aosat" "$build/services/ingestd/aosat-ingestd" "$build/services/archiverd/aosat-archiverd" \
-  "$checkd_bin"; do
+  "$checkd_bin" "$twind_bin"; do
   [ -x "$b" ] || { echo "demo_pass_dds.sh: $b not built" >&2; exit 1; }
 done
 pids=()
@@ -82,3 +84,30 @@ echo "demo_pass_dds: missing report $out/pass.h5.missing.json:"
 cat "$out/pass.h5.missing.json" | head -20
 echo "demo_pass_dds: anomalies raised by aosat-checkd, stored by aosat-archiverd:"
 "$aosat" anomalies "$out/pass.h5" || true
+
+# --- aosat-twind (docs/twin_replay.md "The twin daemon"): the archived pass's penetrometer
+# experiment replayed in the DEM twin (preset preview). The replay needs /reconstruct/spin, and no
+# reconstruct daemon announces it yet, so the product is reconstructed here first and handed to
+# twind with --enqueue (its SQLite queue, then the worker pool); twind publishes TwinObservable
+# and TwinRunStatus and writes /twin. deploy/replay_pass.sh then skips the steps done here.
+echo
+echo "== aosat reconstruct $out/pass.h5 (for aosat-twind)"
+"$aosat" reconstruct "$out/pass.h5"
+cat > "$out/twind.toml" <<TOML
+[twind]
+queue = "twin_queue.sqlite"
+bed_library = "${AOSAT_BED_LIBRARY:-$out/beds}"
+exit_when_idle = true
+[dds]
+domain_id = $domain
+cyclone_config = "$loopback"
+TOML
+if "$twind_bin" "$out/twind.toml" --enqueue "$out/pass.h5" 2> "$out/twind.log"; then
+  touch "$out/twind.done"
+else
+  echo "demo_pass_dds: aosat-twind failed (its log below); deploy/replay_pass.sh replays instead"
+fi
+cat "$out/twind.log"
+echo "demo_pass_dds: twin residual summary from aosat-twind:"
+grep -E "replayed experiment|FAILED experiment" "$out/twind.log" || echo "  (no replay)"
+# --- end of aosat-twind

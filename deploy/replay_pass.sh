@@ -11,9 +11,17 @@ pass="$2"
 preset="${3:-preview}"
 aosat="$build/services/aosat/aosat"
 dir="$(dirname "$pass")"
+# aosat-twind in deploy/demo_pass_dds.sh already reconstructed the pass and replayed it (marker
+# twind.done beside the product): those two steps are not run twice.
+twind_done=0
+[ -f "$dir/twind.done" ] && twind_done=1
 echo
-echo "== aosat reconstruct $pass"
-"$aosat" reconstruct "$pass"
+if [ "$twind_done" = 1 ]; then
+  echo "== reconstructed by the DDS part (for aosat-twind)"
+else
+  echo "== aosat reconstruct $pass"
+  "$aosat" reconstruct "$pass"
+fi
 echo
 echo "== aosat experiments $pass"
 "$aosat" experiments "$pass"
@@ -47,11 +55,15 @@ if [ -z "$id" ]; then
   exit 0
 fi
 echo
-echo "== aosat twin --pass $pass --experiment $id --preset $preset"
-# The bed library lives beside the outputs unless AOSAT_BED_LIBRARY says otherwise; a second run
-# reuses the bed it made.
-"$aosat" twin --pass "$pass" --experiment "$id" --preset "$preset" \
-  --bed-library "${AOSAT_BED_LIBRARY:-$dir/beds}"
+if [ "$twind_done" = 1 ] && [ "$preset" = preview ]; then
+  echo "== experiment $id replayed by aosat-twind (preset preview, above)"
+else
+  echo "== aosat twin --pass $pass --experiment $id --preset $preset"
+  # The bed library lives beside the outputs unless AOSAT_BED_LIBRARY says otherwise; a second run
+  # reuses the bed it made.
+  "$aosat" twin --pass "$pass" --experiment "$id" --preset "$preset" \
+    --bed-library "${AOSAT_BED_LIBRARY:-$dir/beds}"
+fi
 echo
 echo "== aosat plot $pass --experiment $id"
 "$aosat" plot "$pass" --experiment "$id" --out "$dir/experiment_${id}.png"

@@ -17,7 +17,8 @@ if [ "${AOSAT_MAIN_JOB:-dds}" = "direct" ]; then
   bash deploy/demo_pass.sh build/services/aosat/aosat "$out"
   exec bash deploy/replay_pass.sh build "$(realpath -m "$out")/pass.h5"
 fi
-cmake --build build -j"${AOSAT_JOBS:-2}" --target aosat aosat-ingestd aosat-archiverd aosat-checkd
+cmake --build build -j"${AOSAT_JOBS:-2}" --target aosat aosat-ingestd aosat-archiverd aosat-checkd \
+  aosat-twind
 bash deploy/demo_pass_dds.sh build "$out"
 echo
 echo "== summary of the archived product"

@@ -14,8 +14,10 @@ extern "C" void on_signal(int) {
 }  // namespace
 
 int main(int argc, char** argv) {
-  if (argc != 2 || std::string(argv[1]) == "--help") {
-    std::fprintf(stderr, "usage: aosat-twind CONFIG.toml   (see configs/twind.toml)\n");
+  const bool enqueue = argc == 4 && std::string(argv[2]) == "--enqueue";
+  if ((argc != 2 && !enqueue) || std::string(argv[1]) == "--help") {
+    std::fprintf(stderr,
+                 "usage: aosat-twind CONFIG.toml [--enqueue PASS.h5]   (see configs/twind.toml)\n");
     return 2;
   }
   std::signal(SIGTERM, on_signal);
@@ -24,6 +26,7 @@ int main(int argc, char** argv) {
   aosat::twind::Config cfg;
   try {
     cfg = aosat::twind::Config::load(argv[1]);
+    if (enqueue) cfg.enqueue = argv[3];
   } catch (const std::exception& e) {
     aosat::dds::log_line("twind", std::string("configuration: ") + e.what());
     return 2;

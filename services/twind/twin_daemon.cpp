@@ -80,6 +80,12 @@ int run(const Config& cfg, const std::atomic<bool>& stop) {
   std::mutex queue_mutex;                // one SQLite connection, several workers
   std::size_t requeued = 0;
   for (const auto& j : queue.jobs()) requeued += j.state == "queued" && j.attempts > 0 ? 1 : 0;
+  if (!cfg.enqueue.empty()) {
+    const auto summary = products::read_summary(cfg.enqueue);
+    for (const auto& x : summary.experiments)
+      if (x.kind == kPenetrometer && !x.stop_lost) queue.enqueue(0, x.experiment_id);
+    queue.set_product(0, summary.pass_id, std::filesystem::absolute(cfg.enqueue).string());
+  }
 
   dds::Node node(cfg.dds);
   dds::HealthPublisher health(node, kName, cfg.health_period);
@@ -118,7 +124,15 @@ int run(const Config& cfg, const std::atomic<bool>& stop) {
     std::string message;
     bool ok = false;
     try {
-      while (!products::has_group(job.product_path, "/reconstruct/spin")) {
+      // Reads of a product another process is writing may fail: that is "not yet" too.
+      const auto reconstructed = [&]() {
+        try {
+          return products::has_group(job.product_path, "/reconstruct/spin");
+        } catch (const std::exception&) {
+          return false;
+        }
+      };
+      while (!reconstructed()) {
         if (stop.load()) throw std::runtime_error("stopped before the product was reconstructed");
         if (std::chrono::steady_clock::now() - t0 > cfg.reconstruct_wait)
           throw std::runtime_error(job.product_path +

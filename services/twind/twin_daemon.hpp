@@ -39,6 +39,10 @@ struct Config {
   bool exit_when_idle = false;
   std::chrono::milliseconds health_period{1000};
   dds::NodeConfig dds;
+  // `aosat-twind CONFIG --enqueue PASS.h5`: an operator queues an archived (and reconstructed)
+  // product's penetrometer experiments by hand (DDS pass id 0), e.g. a pass archived while no
+  // twin daemon ran; then the daemon runs as usual.
+  std::string enqueue;
   static Config load(const std::filesystem::path& file);
 };
 

@@ -5,6 +5,7 @@
 // TwinObservable and one TwinRunStatus (attempts 2), and the product holds one twin run.
 #include <catch2/catch.hpp>
 
+#include <cstdlib>
 #include <filesystem>
 #include <fstream>
 
