@@ -59,10 +59,10 @@ struct FieldMonitor::Impl {
     a.samples = s.run_len;
     a.value = s.run_value;
     a.limit = by_count ? static_cast<double>(*r.stuck_samples) : *r.stuck_s;
-    a.message = s.label + " stuck at " + num(s.run_value) + " " + unit + " for " +
-                std::to_string(s.run_len) + " samples (" + num(dur) + " s; limit " +
-                (by_count ? std::to_string(*r.stuck_samples) + " samples" : num(*r.stuck_s) + " s") +
-                ")";
+    a.message =
+        s.label + " stuck at " + num(s.run_value) + " " + unit + " for " +
+        std::to_string(s.run_len) + " samples (" + num(dur) + " s; limit " +
+        (by_count ? std::to_string(*r.stuck_samples) + " samples" : num(*r.stuck_s) + " s") + ")";
     out.push_back(a);
   }
 };
@@ -204,8 +204,8 @@ LiveFieldChecks::LiveFieldChecks(const CheckConfig& config,
     const auto s = std::find_if(streams.begin(), streams.end(),
                                 [&](const auto& d) { return d.name == r.stream; });
     if (s == streams.end())
-      throw CheckError(r.where + ": rule '" + r.name + "': the telemetry dictionary has no stream '" +
-                       r.stream + "'");
+      throw CheckError(r.where + ": rule '" + r.name +
+                       "': the telemetry dictionary has no stream '" + r.stream + "'");
     std::size_t offset = 0;
     const ingest::FieldDef* field = nullptr;
     for (const auto& f : s->fields) {
@@ -262,8 +262,14 @@ std::vector<Anomaly> LiveFieldChecks::take() {
   return all;
 }
 
-std::uint64_t LiveFieldChecks::samples_checked() const { return impl_->checked; }
-std::uint64_t LiveFieldChecks::samples_out_of_order() const { return impl_->out_of_order; }
-std::uint64_t LiveFieldChecks::samples_untimed() const { return impl_->untimed; }
+std::uint64_t LiveFieldChecks::samples_checked() const {
+  return impl_->checked;
+}
+std::uint64_t LiveFieldChecks::samples_out_of_order() const {
+  return impl_->out_of_order;
+}
+std::uint64_t LiveFieldChecks::samples_untimed() const {
+  return impl_->untimed;
+}
 
 }  // namespace aosat::checks

@@ -83,7 +83,7 @@ class Merger {
 };
 
 inline Anomaly proto(const std::string& rule, const std::string& kind, const std::string& stream,
-              const std::string& field, const std::string& unit) {
+                     const std::string& field, const std::string& unit) {
   Anomaly a;
   a.rule = rule;
   a.kind = kind;

@@ -5,13 +5,30 @@
 namespace aosat::emulator {
 
 AnomalyInjection parse_anomaly_injection(const config::Table& t) {
-  t.allow_only({"hk_temp_channel", "hk_temp_offset_c", "hk_temp_from_s", "hk_temp_to_s",
-                "imu_stuck", "imu_stuck_axis", "imu_stuck_from_s", "imu_stuck_to_s",
-                "spin_cmd_ignored", "drop_burst_from_s", "drop_burst_s", "rs_errors_from_s",
-                "rs_errors_s", "rs_symbol_errors", "timecorr_offset_ns", "timecorr_offset_from_s",
-                "timecorr_offset_to_s", "pen_force_offset_n", "pen_force_from_s",
-                "pen_force_to_s", "imu_b_gyro_axis", "imu_b_gyro_offset_rad_s",
-                "imu_b_gyro_from_s", "imu_b_gyro_to_s"});
+  t.allow_only({"hk_temp_channel",
+                "hk_temp_offset_c",
+                "hk_temp_from_s",
+                "hk_temp_to_s",
+                "imu_stuck",
+                "imu_stuck_axis",
+                "imu_stuck_from_s",
+                "imu_stuck_to_s",
+                "spin_cmd_ignored",
+                "drop_burst_from_s",
+                "drop_burst_s",
+                "rs_errors_from_s",
+                "rs_errors_s",
+                "rs_symbol_errors",
+                "timecorr_offset_ns",
+                "timecorr_offset_from_s",
+                "timecorr_offset_to_s",
+                "pen_force_offset_n",
+                "pen_force_from_s",
+                "pen_force_to_s",
+                "imu_b_gyro_axis",
+                "imu_b_gyro_offset_rad_s",
+                "imu_b_gyro_from_s",
+                "imu_b_gyro_to_s"});
   AnomalyInjection a;
   auto index = [&](std::string_view key, std::int64_t hi) {
     const std::int64_t v = t.integer(key);

@@ -558,7 +558,8 @@ struct PassEmulator::Impl {
     for (double t = t_begin; t < t_end; t += 10.0) {
       const auto& inj = cfg.anomalies;  // injected: a bad GPS fix offsets the reported TAI
       const bool off = t >= inj.timecorr_offset_from_s && t < inj.timecorr_offset_to_s;
-      const auto offset_ns = off ? static_cast<std::int64_t>(std::llround(inj.timecorr_offset_ns)) : 0;
+      const auto offset_ns =
+          off ? static_cast<std::int64_t>(std::llround(inj.timecorr_offset_ns)) : 0;
       EncodedPacket p = encode_timecorr(rt_seq, clk.sclk_ticks(t), clk.tai_ns(t) + offset_ns);
       fill_truth_times(p, t, 0);
       realtime.push_back({t, std::move(p), false});

@@ -116,7 +116,9 @@ TwinQueue::TwinQueue(const std::filesystem::path& path) : path_(path) {
   }
 }
 
-TwinQueue::~TwinQueue() { sqlite3_close(db_); }
+TwinQueue::~TwinQueue() {
+  sqlite3_close(db_);
+}
 
 bool TwinQueue::enqueue(std::uint32_t dds_pass_id, std::uint32_t experiment_id) {
   Statement st(db_,
@@ -130,8 +132,7 @@ bool TwinQueue::enqueue(std::uint32_t dds_pass_id, std::uint32_t experiment_id) 
 
 void TwinQueue::set_product(std::uint32_t dds_pass_id, const std::string& pass_name,
                             const std::string& product_path) {
-  Statement st(db_,
-               "UPDATE twin_jobs SET pass_name = ?2, product_path = ?3 WHERE dds_pass_id = ?1",
+  Statement st(db_, "UPDATE twin_jobs SET pass_name = ?2, product_path = ?3 WHERE dds_pass_id = ?1",
                path_);
   st.integer(1, dds_pass_id).text(2, pass_name).text(3, product_path);
   st.step();
@@ -140,10 +141,11 @@ void TwinQueue::set_product(std::uint32_t dds_pass_id, const std::string& pass_n
 std::optional<TwinJob> TwinQueue::claim() {
   // One statement: the choice and the mark are atomic for SQLite's single writer.
   const std::string sql =
-      std::string("UPDATE twin_jobs SET state = 'running', attempts = attempts + 1 WHERE id = ("
-                  "SELECT id FROM twin_jobs q WHERE q.state = 'queued' AND q.product_path != '' "
-                  "AND NOT EXISTS (SELECT 1 FROM twin_jobs r WHERE r.state = 'running' AND "
-                  "r.product_path = q.product_path) ORDER BY q.id LIMIT 1) RETURNING ") +
+      std::string(
+          "UPDATE twin_jobs SET state = 'running', attempts = attempts + 1 WHERE id = ("
+          "SELECT id FROM twin_jobs q WHERE q.state = 'queued' AND q.product_path != '' "
+          "AND NOT EXISTS (SELECT 1 FROM twin_jobs r WHERE r.state = 'running' AND "
+          "r.product_path = q.product_path) ORDER BY q.id LIMIT 1) RETURNING ") +
       kColumns;
   Statement st(db_, sql.c_str(), path_);
   if (st.step() == SQLITE_ROW) {
@@ -156,8 +158,7 @@ std::optional<TwinJob> TwinQueue::claim() {
 }
 
 void TwinQueue::finish(std::int64_t id, bool ok, const std::string& result) {
-  Statement st(db_,
-               "UPDATE twin_jobs SET state = ?2, result = ?3, finished_utc = ?4 WHERE id = ?1",
+  Statement st(db_, "UPDATE twin_jobs SET state = ?2, result = ?3, finished_utc = ?4 WHERE id = ?1",
                path_);
   st.integer(1, id).text(2, ok ? "done" : "failed").text(3, result).text(4, utc_now());
   st.step();

@@ -53,9 +53,8 @@ bool AnomalyStore::poll(const std::string& pass_name) {
     if (a.provisional) return;  // live early warnings: the final check raises them again
     m.final[a.pass_name][a.id] = dds::from_dds(a);
   });
-  m.runs.take_each([&](const aosat_topics_AnomalyRun& r, const dds_sample_info_t&) {
-    m.run[r.pass_name] = r;
-  });
+  m.runs.take_each(
+      [&](const aosat_topics_AnomalyRun& r, const dds_sample_info_t&) { m.run[r.pass_name] = r; });
   const auto r = m.run.find(pass_name);
   if (r == m.run.end()) return false;
   const auto f = m.final.find(pass_name);

@@ -259,7 +259,8 @@ int run(const Config& cfg, const std::atomic<bool>& stop) {
   if (cfg.anomalies_wait.count() > 0) {
     const auto until = std::chrono::steady_clock::now() + cfg.anomalies_wait;
     bool have = false;
-    while (!(have = anomaly_store.poll(cfg.pass_name)) && std::chrono::steady_clock::now() < until) {
+    while (!(have = anomaly_store.poll(cfg.pass_name)) &&
+           std::chrono::steady_clock::now() < until) {
       std::this_thread::sleep_for(std::chrono::milliseconds(100));
       health.tick();
     }
@@ -271,8 +272,9 @@ int run(const Config& cfg, const std::atomic<bool>& stop) {
                    (catalogue ? " and " + cfg.catalogue : ""));
     } else {
       health.set_state(aosat_topics_DEGRADED);
-      health.event("no final anomalies from aosat-checkd within anomalies_wait_s: /anomalies "
-                   "not written");
+      health.event(
+          "no final anomalies from aosat-checkd within anomalies_wait_s: /anomalies "
+          "not written");
     }
   }
   health.event("product " + cfg.product + " finished: " + std::to_string(archived) + " samples, " +

@@ -164,11 +164,11 @@ int run(const Config& cfg, const std::atomic<bool>& stop) {
             if (j >= s.observed.size() || j >= s.twin.size()) continue;
             aosat_topics_TwinObservable ob{};
             const std::string name =
-                s.channels > 1 ? s.name + "[" +
-                                     (ch < s.channel_names.size() ? s.channel_names[ch]
-                                                                  : std::to_string(ch)) +
-                                     "]"
-                               : s.name;
+                s.channels > 1
+                    ? s.name + "[" +
+                          (ch < s.channel_names.size() ? s.channel_names[ch] : std::to_string(ch)) +
+                          "]"
+                    : s.name;
             dds::copy_bounded(ob.name, name);
             ob.pass_id = job.dds_pass_id;
             ob.t_tai_ns = s.t_tai_ns[i];

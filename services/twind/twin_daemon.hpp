@@ -30,7 +30,7 @@ struct Config {
   std::string bed_library;  // "" = $AOSAT_BED_LIBRARY, else ~/.cache/aosat/beds
   std::string run_name = "default";
   int workers = 1;
-  int threads = 0;  // OpenMP threads of each replay (0: the runtime's default)
+  int threads = 0;                   // OpenMP threads of each replay (0: the runtime's default)
   int ensemble = 0;                  // 0: the preset's
   double region_half_width_m = 0.0;  // > 0: overrides the preset's region around the plate
   std::chrono::milliseconds reconstruct_wait{600000};

@@ -14,7 +14,9 @@ using namespace aosat;
 namespace {
 
 constexpr std::int64_t kT0 = 850435200'000'000'000;
-std::int64_t t_of(double s) { return kT0 + static_cast<std::int64_t>(s * 1e9); }
+std::int64_t t_of(double s) {
+  return kT0 + static_cast<std::int64_t>(s * 1e9);
+}
 
 checks::FieldRule battery_rule() {
   checks::FieldRule r;
@@ -69,7 +71,8 @@ TEST_CASE("FieldMonitor reports a limit excursion when it ends, before the pass 
   for (const auto& a : m.take()) CHECK(a.kind != "limit");
   m.add(t_of(3), &v[3]);
   auto out = m.take();
-  const auto limit = std::find_if(out.begin(), out.end(), [](auto& a) { return a.kind == "limit"; });
+  const auto limit =
+      std::find_if(out.begin(), out.end(), [](auto& a) { return a.kind == "limit"; });
   REQUIRE(limit != out.end());
   CHECK(limit->severity == "critical");
   CHECK(limit->start_tai_ns == t_of(1));
@@ -84,8 +87,8 @@ TEST_CASE("FieldMonitor reports a limit excursion when it ends, before the pass 
 TEST_CASE("FieldMonitor refuses an element beyond the field's width", "[checks][field_monitor]") {
   auto r = battery_rule();
   r.elements = {3};
-  CHECK_THROWS_WITH(checks::FieldMonitor(r, 3, "V"), Catch::Contains("test:1") &&
-                                                         Catch::Contains("element 3"));
+  CHECK_THROWS_WITH(checks::FieldMonitor(r, 3, "V"),
+                    Catch::Contains("test:1") && Catch::Contains("element 3"));
 }
 
 TEST_CASE("LiveFieldChecks on decoded samples raises what run_checks raises on the product",

@@ -57,9 +57,8 @@ inline Pass check_pass(const TempDir& dir, const std::string& name,
   std::ofstream(cfg) << kBase << "\n[anomalies]\n" << anomalies_toml;
   Pass p{d, d / "pass.h5", {}, {}};
   const std::string cadu = (d / "pass.cadu").string(), truth = (d / "truth.json").string();
-  auto r = run({exe, "emulate", "--out", cadu, "--config", cfg.string(), "--truth", truth,
-                "--quiet"},
-               d);
+  auto r = run(
+      {exe, "emulate", "--out", cadu, "--config", cfg.string(), "--truth", truth, "--quiet"}, d);
   INFO(r.err);
   REQUIRE(r.exit_code == 0);
   r = run({exe, "ingest", cadu, "--out", p.h5.string(), "--quiet"}, d);
@@ -86,7 +85,11 @@ inline std::map<std::string, int> rule_counts(const json& check) {
   return n;
 }
 
-inline std::int64_t start_of(const json& a) { return a.at("start_tai_ns").get<std::int64_t>(); }
-inline std::int64_t stop_of(const json& a) { return a.at("stop_tai_ns").get<std::int64_t>(); }
+inline std::int64_t start_of(const json& a) {
+  return a.at("start_tai_ns").get<std::int64_t>();
+}
+inline std::int64_t stop_of(const json& a) {
+  return a.at("stop_tai_ns").get<std::int64_t>();
+}
 
 }  // namespace aosat::testing::injected

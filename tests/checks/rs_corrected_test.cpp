@@ -7,8 +7,8 @@ using namespace aosat::testing::injected;
 
 TEST_CASE("RS symbol errors over 10 s of a 60 s pass raise rs_corrected once", "[checks][rs]") {
   aosat::testing::TempDir dir("checks-rs");
-  const auto p = check_pass(dir, "rs",
-                            "rs_errors_from_s = 20.0\nrs_errors_s = 10.0\nrs_symbol_errors = 4\n");
+  const auto p =
+      check_pass(dir, "rs", "rs_errors_from_s = 20.0\nrs_errors_s = 10.0\nrs_symbol_errors = 4\n");
   INFO(p.check.dump(1));
   // Every damaged codeword is corrected (4 of 16 correctable symbols): nothing else is lost.
   CHECK(rule_counts(p.check) == std::map<std::string, int>{{"rs_corrected", 1}});
@@ -28,8 +28,8 @@ TEST_CASE("RS symbol errors over 10 s of a 60 s pass raise rs_corrected once", "
 
 TEST_CASE("RS symbol errors over 1 s stay under the warning", "[checks][rs]") {
   aosat::testing::TempDir dir("checks-rs-low");
-  const auto p = check_pass(dir, "rs",
-                            "rs_errors_from_s = 20.0\nrs_errors_s = 1.0\nrs_symbol_errors = 16\n");
+  const auto p =
+      check_pass(dir, "rs", "rs_errors_from_s = 20.0\nrs_errors_s = 1.0\nrs_symbol_errors = 16\n");
   INFO(p.check.dump(1));
   CHECK(p.truth.at("rs_damaged_cadus").get<int>() >= 97);
   CHECK(p.check.at("anomalies").empty());  // 98 of ~5900 codeblocks: 1.7 % < 5 %

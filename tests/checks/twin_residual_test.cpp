@@ -65,7 +65,9 @@ TEST_CASE("twin residuals beyond 5 sigma: one anomaly per excursion, dips under 
   std::map<std::string, std::vector<json>> by_run;
   for (const auto& a : by_rule(check, "twin_residual")) by_run[a.at("stream")].push_back(a);
   CHECK(rule_counts(check) == std::map<std::string, int>{{"twin_residual", 4}});
-  const auto near = [](std::int64_t t, double s) { return std::llabs(t - tai(s)) <= kSamplePeriod; };
+  const auto near = [](std::int64_t t, double s) {
+    return std::llabs(t - tai(s)) <= kSamplePeriod;
+  };
   for (const char* run : {"twin/5/whole", "twin/5/dip3s"}) {
     INFO(run);
     REQUIRE(by_run[run].size() == 1);

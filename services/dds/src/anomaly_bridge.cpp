@@ -11,7 +11,7 @@ void to_dds(const products::Anomaly& a, std::uint32_t pass_id, const std::string
   out.pass_id = pass_id;
   out.t_tai_ns = a.start_tai_ns;
   out.stop_tai_ns = a.stop_tai_ns;
-  out.severity = a.severity == "critical" ? aosat_topics_ALARM
+  out.severity = a.severity == "critical"  ? aosat_topics_ALARM
                  : a.severity == "warning" ? aosat_topics_WARNING
                                            : aosat_topics_INFO;
   copy_bounded(out.source, source);

@@ -209,10 +209,10 @@ TEST_CASE("checkd on loopback raises what aosat check raises on the archived pro
     CHECK(l.id.rfind("CHK-PASS-live-", 0) == 0);
     bool found = false;
     for (const auto& f : expected)
-      found = found || (f.rule == l.rule && f.kind == l.kind && f.field == l.field &&
-                        f.samples == l.samples &&
-                        std::llabs(f.start_tai_ns - l.start_tai_ns) <= 1'000'000 &&
-                        std::llabs(f.stop_tai_ns - l.stop_tai_ns) <= 1'000'000);
+      found = found ||
+              (f.rule == l.rule && f.kind == l.kind && f.field == l.field &&
+               f.samples == l.samples && std::llabs(f.start_tai_ns - l.start_tai_ns) <= 1'000'000 &&
+               std::llabs(f.stop_tai_ns - l.stop_tai_ns) <= 1'000'000);
     CHECK(found);
   }
   CHECK(checkd.err().find("2 of 2 live anomalies confirmed") != std::string::npos);

@@ -1,8 +1,9 @@
 // aosat-twind's queue across a crash: a 60 s pass (emulated, ingested, reconstructed with the
 // built `aosat`) is announced finished on ProductStatus as the archiver would; twind queues its
-// penetrometer experiment and starts the replay; SIGKILL mid-replay; restarted, it finds the job
-// in its SQLite queue, replays it once more to the end, publishes the matched series as
-// TwinObservable and one TwinRunStatus (attempts 2), and the product holds one twin run.
+// penetrometer experiment and starts the replay; SIGKILL 0.5 s into it (settling the bed);
+// restarted, it finds the job in its SQLite queue, replays it once more to the end, publishes the
+// matched series as TwinObservable and one TwinRunStatus (attempts 2), and the product holds one
+// twin run.
 #include <catch2/catch.hpp>
 
 #include <cstdlib>
@@ -56,8 +57,7 @@ TEST_CASE("twind: SIGKILL mid-replay, restart: the queued experiment is replayed
   REQUIRE(run_cli({kAosat, "emulate", "--out", (dir / "pass.cadu").string(), "--duration", "60",
                    "--seed", "5", "--quiet"},
                   dir, "emulate") == 0);
-  REQUIRE(run_cli({kAosat, "ingest", (dir / "pass.cadu").string(), "--out", h5.string(),
-                   "--quiet"},
+  REQUIRE(run_cli({kAosat, "ingest", (dir / "pass.cadu").string(), "--out", h5.string(), "--quiet"},
                   dir, "ingest") == 0);
   REQUIRE(run_cli({kAosat, "reconstruct", h5.string()}, dir, "reconstruct") == 0);
   const auto experiments = products::read_summary(h5).experiments;
@@ -67,13 +67,12 @@ TEST_CASE("twind: SIGKILL mid-replay, restart: the queued experiment is replayed
 
   const std::uint32_t domain = private_domain_id();
   // A 20 mm region and one thread, as tests/services/aosat_twin_replay_test.cpp: seconds.
-  std::ofstream(dir / "twind.toml") << "[twind]\nqueue = \"" << queue.string()
-                                    << "\"\nbed_library = \"" << (dir / "beds").string()
-                                    << "\"\nregion_half_width_m = 0.02\nthreads = 1\n"
-                                    << "exit_when_idle = true\nreconstruct_wait_s = 30\n"
-                                    << "[health]\nperiod_ms = 200\n[dds]\ndomain_id = " << domain
-                                    << "\ncyclone_config = \"" << AOSAT_SOURCE_DIR
-                                    << "/deploy/cyclonedds-loopback.xml\"\n";
+  std::ofstream(dir / "twind.toml")
+      << "[twind]\nqueue = \"" << queue.string() << "\"\nbed_library = \""
+      << (dir / "beds").string() << "\"\nregion_half_width_m = 0.02\nthreads = 1\n"
+      << "exit_when_idle = true\nreconstruct_wait_s = 30\n"
+      << "[health]\nperiod_ms = 200\n[dds]\ndomain_id = " << domain << "\ncyclone_config = \""
+      << AOSAT_SOURCE_DIR << "/deploy/cyclonedds-loopback.xml\"\n";
   dds::Node node(loopback_config(domain));
   auto ptopic = node.topic<aosat_topics_ProductStatus>(dds::topic::kProductStatus);
   auto pwriter = node.writer(ptopic);
@@ -92,7 +91,7 @@ TEST_CASE("twind: SIGKILL mid-replay, restart: the queued experiment is replayed
   st.complete = true;
   st.t_utc_ns = 1;
   pwriter.write(st);
-  // Running: kill it two seconds into the replay.
+  // Running: kill it mid-replay.
   std::optional<products::TwinJob> job;
   for (auto end = Clock::now() + 60s; Clock::now() < end;) {
     job = only_job(queue);
@@ -106,8 +105,8 @@ TEST_CASE("twind: SIGKILL mid-replay, restart: the queued experiment is replayed
   CHECK(job->dds_pass_id == 11);
   CHECK(job->pass_name == "TWIN-PASS");
   CHECK(job->attempts == 1);
-  std::this_thread::sleep_for(2s);
-  REQUIRE(first.running());
+  // Half a second in: the first replay of an empty bed library is still settling its bed.
+  std::this_thread::sleep_for(500ms);
   first.signal(SIGKILL);
   CHECK(first.wait(10s) == 128 + SIGKILL);
   CHECK_FALSE(products::has_group(h5, "/twin"));  // killed before it wrote anything
@@ -124,8 +123,9 @@ TEST_CASE("twind: SIGKILL mid-replay, restart: the queued experiment is replayed
       ++observables;
       CHECK(o.pass_id == 11);
     });
-    sreader.take_each(
-        [&](const aosat_topics_TwinRunStatus& s, const dds_sample_info_t&) { statuses.push_back(s); });
+    sreader.take_each([&](const aosat_topics_TwinRunStatus& s, const dds_sample_info_t&) {
+      statuses.push_back(s);
+    });
   };
   std::optional<int> rc;
   for (auto end = Clock::now() + 400s; Clock::now() < end && !rc;) {

@@ -56,7 +56,7 @@ class LiveFieldChecks {
   std::vector<products::Anomaly> take();
   std::uint64_t samples_checked() const;
   std::uint64_t samples_out_of_order() const;  // older than their stream's last: not evaluated
-  std::uint64_t samples_untimed() const;  // t_tai_ns 0 (before any TIMECORR): not evaluated
+  std::uint64_t samples_untimed() const;       // t_tai_ns 0 (before any TIMECORR): not evaluated
 
  private:
   struct Impl;

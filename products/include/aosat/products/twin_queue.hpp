@@ -1,6 +1,6 @@
 // The twin daemon's work queue (aosat-twind): experiments waiting for a replay, in SQLite so the
-// queue survives a restart or a crash of the daemon (docs/catalogue.md "Twin queue"). A job is
-// one (DDS pass id, experiment id): queued once however often it is announced (an experiment's
+// queue survives a restart or a crash of the daemon (docs/twin_replay.md "The twin daemon"). A job
+// is one (DDS pass id, experiment id): queued once however often it is announced (an experiment's
 // EXPERIMENT stop seen live, then the finished product listing it). A job a dead daemon
 // left running is queued again when the queue is next opened (its attempts say how often it
 // started). products/ alone knows the layout.
@@ -19,7 +19,7 @@ namespace aosat::products {
 struct TwinJob {
   std::int64_t id = 0;
   std::uint32_t dds_pass_id = 0;
-  std::string pass_name;     // the product's pass id, "" until the product is announced
+  std::string pass_name;  // the product's pass id, "" until the product is announced
   std::uint32_t experiment_id = 0;
   std::string product_path;  // "" until the archiver announced the finished product
   std::string state;         // "queued", "running", "done", "failed"
