@@ -11,6 +11,7 @@
 #include "aosat/dds/health.hpp"
 #include "aosat/dds/topics.hpp"
 #include "aosat/products/pass_product.hpp"
+#include "aosat/products/pass_tables.hpp"
 #include "aosat/products/twin_queue.hpp"
 #include "aosat/replay/replay.hpp"
 
@@ -145,7 +146,8 @@ int run(const Config& cfg, const std::atomic<bool>& stop) {
       o.experiment_id = job.experiment_id;
       o.preset = cfg.preset;
       o.materials_file = cfg.materials;
-      o.bed_library = cfg.bed_library.empty() ? default_bed_library() : cfg.bed_library;
+      o.bed_library =
+          cfg.bed_library.empty() ? default_bed_library() : std::filesystem::path(cfg.bed_library);
       o.run_name = cfg.run_name;
       o.threads = cfg.threads;
       o.ensemble = cfg.ensemble;

@@ -13,6 +13,7 @@
 #include "aosat/dds/health.hpp"
 #include "aosat/dds/topics.hpp"
 #include "aosat/products/pass_product.hpp"
+#include "aosat/products/pass_tables.hpp"
 #include "aosat/products/twin_match.hpp"
 #include "aosat/products/twin_queue.hpp"
 #include "dds_test_util.hpp"
