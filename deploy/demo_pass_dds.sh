@@ -2,8 +2,10 @@
 # The main job through the daemons (docs/dds.md): an emulated pass served by the station front
 # end at 10x the link rate -> aosat-ingestd (raw archive, DDS) -> aosat-archiverd (HDF5 product,
 # SQLite catalogue) + aosat-reconstructd (live spin state and bed profiles, the pass's
-# reconstruction at its end, which the archiver writes as /reconstruct), everything on loopback
-# without multicast (deploy/cyclonedds-loopback.xml).
+# reconstruction at its end, which the archiver writes as /reconstruct) + aosat-checkd (anomaly
+# checks: live per-field, final on the archived product, stored by the archiver), then
+# aosat-twind (the penetrometer experiment replayed in the twin), everything on loopback without
+# multicast (deploy/cyclonedds-loopback.xml).
 # The station front end is `aosat emulate --tcp` (services/aosat).
 # Usage: bash deploy/demo_pass_dds.sh BUILD_DIR [OUT_DIR]    (default out/; env AOSAT_DEMO_PASS_S)
 set -euo pipefail
@@ -11,9 +13,13 @@ cd "$(dirname "$0")/.."
 build="${1:?usage: demo_pass_dds.sh BUILD_DIR [OUT_DIR]}"
 out="$(realpath -m "${2:-out}")/dds"
 mkdir -p "$out"
-rm -f "$out/pass.cadu" "$out/pass.cadu.json" "$out/pass.cadu.restarts" "$out/pass.h5"*
+rm -f "$out/pass.cadu" "$out/pass.cadu.json" "$out/pass.cadu.restarts" "$out/pass.h5"* \
+  "$out/twin_queue.sqlite" "$out/twind.done"
 aosat="$build/services/aosat/aosat"
-for b in "$aosat" "$build/services/ingestd/aosat-ingestd" "$build/services/archiverd/aosat-archiverd"; do
+checkd_bin="$build/services/checkd/aosat-checkd"
+twind_bin="$build/services/twind/aosat-twind"
+for b in "$aosat" "$build/services/ingestd/aosat-ingestd" "$build/services/archiverd/aosat-archiverd" \
+  "$checkd_bin" "$twind_bin"; do
   [ -x "$b" ] || { echo "demo_pass_dds.sh: $b not built" >&2; exit 1; }
 done
 pids=()
@@ -44,6 +50,7 @@ product = "pass.h5"
 catalogue = "catalogue.sqlite"
 pass_name = "AOSAT-DEMO"
 reconstruct_wait_s = 300
+anomalies_wait_s = 120
 [dds]
 domain_id = $domain
 cyclone_config = "$loopback"
@@ -62,6 +69,22 @@ TOML
 recpid=$!
 pids+=($recpid)
 # -- end reconstructd --
+
+# --- aosat-checkd (docs/checks.md "The check daemon"): per-field rules live as samples arrive,
+# every rule on the archived product at the pass end; archiverd stores its final anomalies.
+cat > "$out/checkd.toml" <<TOML
+[checkd]
+pass_name = "AOSAT-DEMO"
+product_wait_s = 120
+[dds]
+domain_id = $domain
+cyclone_config = "$loopback"
+TOML
+"$checkd_bin" "$out/checkd.toml" 2> "$out/checkd.log" &
+chk=$!
+pids+=($chk)
+# --- end of aosat-checkd
+
 "$build/services/archiverd/aosat-archiverd" "$out/archiverd.toml" 2> "$out/archiverd.log" &
 arch=$!
 pids+=($arch)
@@ -73,6 +96,39 @@ wait "$recpid" || echo "demo_pass_dds.sh: reconstructd failed (see $out/reconstr
 kill -TERM "$ing"
 wait "$ing" || true
 cat "$out/ingestd.log" "$out/archiverd.log" "$out/reconstructd.log"
+wait "$chk" || echo "demo_pass_dds: aosat-checkd exited with $?"
+cat "$out/checkd.log"
 echo "demo_pass_dds: product $out/pass.h5, catalogue $out/catalogue.sqlite, raw archive $out/pass.cadu"
 echo "demo_pass_dds: missing report $out/pass.h5.missing.json:"
 cat "$out/pass.h5.missing.json" | head -20
+echo "demo_pass_dds: anomalies raised by aosat-checkd, stored by aosat-archiverd:"
+"$aosat" anomalies "$out/pass.h5" || true
+
+# --- aosat-twind (docs/twin_replay.md "The twin daemon"): the archived pass's penetrometer
+# experiment replayed in the DEM twin (preset preview) from the archived product, whose
+# /reconstruct aosat-reconstructd made. twind starts once the archiver has closed the product (one
+# HDF5 writer at a time) and takes it with --enqueue (its SQLite queue, then the worker pool); it
+# publishes TwinObservable and TwinRunStatus and writes /twin. deploy/replay_pass.sh then skips
+# the steps done here.
+if ! h5ls "$out/pass.h5" 2> /dev/null | grep -q "^reconstruct "; then
+  echo "demo_pass_dds: the product has no /reconstruct from aosat-reconstructd; reconstructing it here"
+  "$aosat" reconstruct "$out/pass.h5"
+fi
+cat > "$out/twind.toml" <<TOML
+[twind]
+queue = "twin_queue.sqlite"
+bed_library = "${AOSAT_BED_LIBRARY:-$out/beds}"
+exit_when_idle = true
+[dds]
+domain_id = $domain
+cyclone_config = "$loopback"
+TOML
+if "$twind_bin" "$out/twind.toml" --enqueue "$out/pass.h5" 2> "$out/twind.log"; then
+  touch "$out/twind.done"
+else
+  echo "demo_pass_dds: aosat-twind failed (its log below); deploy/replay_pass.sh replays instead"
+fi
+cat "$out/twind.log"
+echo "demo_pass_dds: twin residual summary from aosat-twind:"
+grep -E "replayed experiment|FAILED experiment" "$out/twind.log" || echo "  (no replay)"
+# --- end of aosat-twind

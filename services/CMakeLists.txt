@@ -1,4 +1,4 @@
-foreach(part idl dds playback replay reconstruction aosat ingestd archiverd reconstructd)
+foreach(part idl dds playback replay reconstruction aosat ingestd archiverd reconstructd checkd twind)
   if(EXISTS "${CMAKE_CURRENT_SOURCE_DIR}/${part}/CMakeLists.txt")
     add_subdirectory(${part})
   endif()

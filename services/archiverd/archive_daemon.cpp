@@ -1,5 +1,9 @@
 #include "archive_daemon.hpp"
 
+#include <thread>
+
+#include "anomaly_store.hpp"
+
 #include <optional>
 #include <set>
 
@@ -27,7 +31,7 @@ Config Config::load(const std::filesystem::path& file) {
   const config::Table a = t.sub("archiverd");
   a.allow_only({"product", "catalogue", "missing_report", "pass_name", "station", "dictionary",
                 "flush_interval_s", "finish_idle_s", "exit_after_pass", "pass_id", "replay",
-                "reconstruct_wait_s"});
+                "reconstruct_wait_s", "anomalies_wait_s"});
   c.product = resolve(a.string("product"));
   c.catalogue = resolve(a.string_or("catalogue", ""));
   c.missing_report = resolve(a.string_or("missing_report", ""));
@@ -48,6 +52,8 @@ Config Config::load(const std::filesystem::path& file) {
   c.replay = a.boolean_or("replay", false);
   c.reconstruct_wait = std::chrono::milliseconds(
       static_cast<long>(a.number_in_or("reconstruct_wait_s", 0.0, 36000.0, 0.0) * 1000.0));
+  c.anomalies_wait = std::chrono::milliseconds(
+      static_cast<long>(a.number_in_or("anomalies_wait_s", 0.0, 86400.0, 0.0) * 1000.0));
   if (auto h = t.sub_if("health")) {
     h->allow_only({"period_ms"});
     c.health_period = std::chrono::milliseconds(
@@ -65,6 +71,7 @@ int run(const Config& cfg, const std::atomic<bool>& stop) {
   dds::Node node(cfg.dds);
   dds::HealthPublisher health(node, kName, cfg.health_period);
   dds::TelemetrySubscriber sub(node, dictionary);
+  AnomalyStore anomaly_store(node);
   products::ArchiveTarget target;
   target.product = cfg.product;
   target.catalogue = cfg.catalogue;
@@ -87,9 +94,11 @@ int run(const Config& cfg, const std::atomic<bool>& stop) {
 
   dds::TelemetrySubscriber::Handlers h;
   std::uint64_t foreign = 0;  // data of another pass, or live/replayed when the other is wanted
+  std::optional<std::uint32_t> dds_pass_id = cfg.pass_id;
   h.accept = [&](std::uint32_t pass_id, bool replay) {
     const bool ours = replay == cfg.replay && (!cfg.pass_id || pass_id == *cfg.pass_id);
     if (!ours) ++foreign;
+    if (ours && !dds_pass_id) dds_pass_id = pass_id;
     return ours;
   };
   h.sample = [&](const ingest::StreamDef& def, const ingest::Sample& s, std::uint32_t) {
@@ -159,6 +168,35 @@ int run(const Config& cfg, const std::atomic<bool>& stop) {
       health.event(std::string("cannot write /reconstruct: ") + e.what());
       health.tick(true);
       return 1;
+    }
+    health.tick(true);
+  }
+  // The later stages work from the finished (and, when configured, reconstructed) product:
+  // announce it, then store the final anomalies of aosat-checkd when configured to wait for them
+  // (anomaly_store.hpp). /reconstruct is written first so that aosat-twind, which replays from
+  // the announced product, finds the spin state it needs.
+  anomaly_store.announce(dds_pass_id.value_or(0), cfg.pass_name, cfg.product, cfg.catalogue,
+                         result.complete());
+  if (cfg.anomalies_wait.count() > 0) {
+    const auto until = std::chrono::steady_clock::now() + cfg.anomalies_wait;
+    bool have = false;
+    while (!(have = anomaly_store.poll(cfg.pass_name)) &&
+           std::chrono::steady_clock::now() < until) {
+      std::this_thread::sleep_for(std::chrono::milliseconds(100));
+      health.tick();
+    }
+    if (have) {
+      std::optional<products::Catalogue> catalogue;
+      if (!cfg.catalogue.empty()) catalogue.emplace(cfg.catalogue);
+      const std::size_t n = anomaly_store.store(cfg.pass_name, cfg.product,
+                                                catalogue ? &*catalogue : nullptr, tai_minus_utc_s);
+      health.set_counter("anomalies_stored", n);
+      health.event("stored " + std::to_string(n) + " anomalies of aosat-checkd in " + cfg.product +
+                   (catalogue ? " and " + cfg.catalogue : ""));
+    } else {
+      health.set_state(aosat_topics_DEGRADED);
+      health.event(
+          "no final anomalies from aosat-checkd within anomalies_wait_s: /anomalies not written");
     }
     health.tick(true);
   }

@@ -38,6 +38,9 @@ struct Config {
   // After finishing the product, wait this long for aosat-reconstructd's reconstruction of the
   // pass and write it as /reconstruct (reconstruct_results.hpp); 0: do not wait.
   std::chrono::milliseconds reconstruct_wait{0};
+  // After finishing the product: wait this long for aosat-checkd's final anomalies and store
+  // them (/anomalies, the catalogue; anomaly_store.hpp). 0: do not wait (no /anomalies).
+  std::chrono::milliseconds anomalies_wait{0};
   std::chrono::milliseconds health_period{1000};
   dds::NodeConfig dds;
   static Config load(const std::filesystem::path& file);
