@@ -1,4 +1,4 @@
-foreach(part idl dds playback replay aosat ingestd archiverd)
+foreach(part idl dds playback replay aosat ingestd archiverd consoled)
   if(EXISTS "${CMAKE_CURRENT_SOURCE_DIR}/${part}/CMakeLists.txt")
     add_subdirectory(${part})
   endif()

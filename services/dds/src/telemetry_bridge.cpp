@@ -495,6 +495,7 @@ struct TelemetrySubscriber::Impl {
   std::vector<std::function<std::size_t(const Handlers&)>> pollers;
   std::vector<std::function<std::uint64_t()>> lost;
   std::vector<std::shared_ptr<void>> keep;
+  std::int64_t source_utc_ns = 0;  // of the sample being handled (source_timestamp())
 
   template <class T>
   Reader<T>& reader(const std::string& topic_name) {
@@ -520,9 +521,10 @@ struct TelemetrySubscriber::Impl {
     }
     if (std::all_of(bindings.begin(), bindings.end(), [](const auto& b) { return !b; })) return;
     Reader<T>& r = reader<T>(topic_name);
-    pollers.push_back([&r, bindings](const Handlers& h) {
+    pollers.push_back([this, &r, bindings](const Handlers& h) {
       return r.take_each(
-          [&](const T& in, const dds_sample_info_t&) {
+          [&](const T& in, const dds_sample_info_t& info) {
+            source_utc_ns = info.source_timestamp;
             std::size_t which = 0;
             if constexpr (std::is_same_v<T, aosat_topics_ImuSample>) which = in.imu_id;
             if (which >= bindings.size() || !bindings[which] || !h.sample) return;
@@ -559,9 +561,10 @@ TelemetrySubscriber::TelemetrySubscriber(const Node& node,
   m.add<aosat_topics_TimeCorrPoint>(dictionary, {"TIMECORR"}, topic::kTimeCorrPoint);
 
   auto& images = m.reader<aosat_topics_Image>(topic::kImage);
-  m.pollers.push_back([&images](const Handlers& h) {
+  m.pollers.push_back([&m, &images](const Handlers& h) {
     return images.take_each(
-        [&](const aosat_topics_Image& in, const dds_sample_info_t&) {
+        [&](const aosat_topics_Image& in, const dds_sample_info_t& info) {
+          m.source_utc_ns = info.source_timestamp;
           if (!h.image) return;
           if (h.accept && !h.accept(in.meta.pass_id, in.meta.replay)) return;
           ingest::DecodedImage img;
@@ -622,6 +625,10 @@ std::size_t TelemetrySubscriber::poll(const Handlers& handlers, std::chrono::mil
   std::size_t n = 0;
   for (auto& p : impl_->pollers) n += p(handlers);
   return n;
+}
+
+std::int64_t TelemetrySubscriber::source_timestamp_ns() const {
+  return impl_->source_utc_ns;
 }
 
 std::uint64_t TelemetrySubscriber::samples_lost() const {

@@ -88,6 +88,10 @@ class TelemetrySubscriber {
   // handlers. Returns the number of samples handled.
   std::size_t poll(const Handlers& handlers, std::chrono::milliseconds timeout);
 
+  // Inside a sample or image handler: when the writer published it (DDS source timestamp, UTC
+  // ns since 1970), so a display can measure publication-to-screen latency.
+  std::int64_t source_timestamp_ns() const;
+
   // Samples lost by the readers (as Cyclone counts them), summed over topics.
   std::uint64_t samples_lost() const;
 

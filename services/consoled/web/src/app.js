@@ -1,0 +1,372 @@
+// AOSAT+ console front end (services/consoled, docs/console.md). Times on every view are Unix
+// seconds (UTC) as the daemon sends them; one shared x range (zoom) and two shared cursors:
+// the hover cursor (uPlot sync) and the playback cursor (ReplayStatus), drawn on every plot and
+// on the timeline. Live data arrive by server-sent events (/api/live); everything else is JSON.
+'use strict';
+
+const MAX_POINTS = 20000;             // per plotted stream, client side
+const metrics = { latency_ms: [], image_latency_ms: [], frame_ms: [], updates: 0,
+                  rows: 0, cursor: null, state: null, last_update_ms: 0 };
+window.aosatMetrics = metrics;         // read by the browser tests
+const pushBounded = (a, x, n = 5000) => { a.push(x); if (a.length > n) a.splice(0, a.length - n); };
+
+const $ = (id) => document.getElementById(id);
+const fmtUtc = (t) => (t == null ? '-' : new Date(t * 1000).toISOString().replace('T', ' ').replace('Z', ''));
+let streams = [];                      // /api/streams
+const buffers = {};                    // stream -> {t: [], cols: {name: []}}
+const plots = [];                      // {stream, fields, u, el}
+let zoom = null;                       // [min, max] shared by all plots, null = follow data
+let replay = null;                     // status of the playback shown
+let timeline = { coverage: [], events: [], experiments: [], losses: [], anomalies: [] };
+let source = null;
+let drawPending = false;
+const newRows = [];                    // published_ms of rows not drawn yet
+
+async function api(path, opts) {
+  const r = await fetch(path, opts);
+  const body = await r.json().catch(() => ({ error: r.statusText }));
+  if (!r.ok) throw new Error(body.error || r.statusText);
+  return body;
+}
+function post(path, obj) {
+  return api(path, { method: 'POST', headers: { 'Content-Type': 'application/json' },
+                     body: JSON.stringify(obj) });
+}
+
+// ---- telemetry plots ------------------------------------------------------------------------
+function columnsOf(name) {
+  const s = streams.find((x) => x.name === name);
+  return s ? s.columns : [];
+}
+function cursorPlugin() {
+  return { hooks: { draw: [(u) => {
+    if (!replay) return;
+    const x = u.valToPos(replay.cursor, 'x', true);
+    if (x < u.bbox.left || x > u.bbox.left + u.bbox.width) return;
+    const c = u.ctx; c.save(); c.strokeStyle = '#d22'; c.lineWidth = 2;
+    c.beginPath(); c.moveTo(x, u.bbox.top); c.lineTo(x, u.bbox.top + u.bbox.height); c.stroke();
+    c.restore();
+  }] } };
+}
+function plotData(p) {
+  const b = buffers[p.stream];
+  if (!b) return [[]].concat(p.fields.map(() => []));
+  return [b.t].concat(p.fields.map((f) => b.cols[f] || []));
+}
+function addPlot(stream, fields) {
+  if (!window.uPlot) return;
+  const cols = columnsOf(stream);
+  const units = fields.map((f) => (cols.find((c) => c.name === f) || {}).unit || '1');
+  const el = document.createElement('div'); el.className = 'plot';
+  el.dataset.stream = stream;
+  const title = document.createElement('div'); title.className = 'title';
+  title.textContent = stream + ': ' + fields.map((f, i) => f + ' [' + units[i] + ']').join(', ');
+  const close = document.createElement('span'); close.className = 'close'; close.textContent = 'x';
+  title.appendChild(close); el.appendChild(title);
+  $('plots').appendChild(el);
+  const colors = ['#1f77b4', '#d62728', '#2ca02c', '#9467bd', '#ff7f0e', '#8c564b'];
+  const p = { stream, fields, el };
+  const opts = {
+    width: Math.max(300, $('plots').clientWidth - 20), height: 190,
+    tzDate: (ts) => uPlot.tzDate(new Date(ts * 1e3), 'Etc/UTC'),
+    cursor: { sync: { key: 'aosat', setSeries: false }, drag: { x: true, y: false } },
+    scales: { x: { time: true } },
+    axes: [{}, { label: [...new Set(units)].join(', '), size: 60 }],
+    series: [{ label: 'UTC' }].concat(fields.map((f, i) => ({
+      label: f + ' [' + units[i] + ']', stroke: colors[i % colors.length], width: 1,
+      points: { show: false } }))),
+    plugins: [cursorPlugin()],
+    hooks: { setSelect: [(u) => {
+      if (u.select.width < 3) return;
+      const min = u.posToVal(u.select.left, 'x'), max = u.posToVal(u.select.left + u.select.width, 'x');
+      u.setSelect({ width: 0, height: 0 }, false);
+      setZoom([min, max]);
+    }] },
+  };
+  p.u = new uPlot(opts, plotData(p), el);
+  el.addEventListener('dblclick', () => setZoom(null));
+  close.onclick = () => { p.u.destroy(); el.remove(); plots.splice(plots.indexOf(p), 1); reconnect(); };
+  plots.push(p);
+  ensureBuffer(stream);
+  reconnect();
+}
+function ensureBuffer(stream) {
+  if (buffers[stream]) return;
+  buffers[stream] = { t: [], cols: {} };
+  // The history the console holds, then live updates extend it.
+  api('/api/streams/' + encodeURIComponent(stream) + '?max_points=' + MAX_POINTS).then((r) => {
+    const b = buffers[stream];
+    if (b.t.length) return;  // live data arrived first: keep them
+    b.t = r.t; for (const c of r.columns) b.cols[c.name] = c.values;
+    scheduleDraw();
+  }).catch((e) => notice(e.message));
+}
+function setZoom(z) {
+  zoom = z;
+  for (const p of plots) {
+    if (z) p.u.setScale('x', { min: z[0], max: z[1] });
+    else p.u.setData(plotData(p), true);
+  }
+  drawTimeline();
+}
+// New rows of one stream, in arrival order; merged so t stays ascending (uPlot needs it).
+function appendRows(name, u) {
+  const b = buffers[name];
+  if (!b) return;
+  const n = u.t.length;
+  for (let i = 0; i < n; i++) {
+    const t = u.t[i];
+    let at = b.t.length;
+    while (at > 0 && b.t[at - 1] > t) at--;
+    b.t.splice(at, 0, t);
+    for (const c in u.columns) {
+      if (!b.cols[c]) b.cols[c] = new Array(b.t.length - 1).fill(null);
+      b.cols[c].splice(at, 0, u.columns[c][i]);
+    }
+    newRows.push(u.published_ms[i]);
+  }
+  if (b.t.length > MAX_POINTS) {
+    const drop = b.t.length - MAX_POINTS;
+    b.t.splice(0, drop);
+    for (const c in b.cols) b.cols[c].splice(0, drop);
+  }
+  metrics.rows += n;
+}
+function scheduleDraw() {
+  if (drawPending) return;
+  drawPending = true;
+  requestAnimationFrame(() => {
+    drawPending = false;
+    for (const p of plots) {
+      p.u.setData(plotData(p), !zoom);
+      if (zoom) p.u.setScale('x', { min: zoom[0], max: zoom[1] });
+    }
+    drawTimeline();
+    // Publication (DDS source timestamp) to on screen, for every row drawn in this frame.
+    const now = Date.now();
+    for (const pub of newRows) pushBounded(metrics.latency_ms, now - pub);
+    if (newRows.length) $('latency').textContent = 'latency ' + (now - newRows[newRows.length - 1]).toFixed(0) + ' ms';
+    newRows.length = 0;
+  });
+}
+
+// ---- timeline -------------------------------------------------------------------------------
+function timeRange() {
+  if (zoom) return zoom;
+  if (replay && replay.to > replay.from) return [replay.from, replay.to];
+  let lo = Infinity, hi = -Infinity;
+  for (const [t] of timeline.coverage) { lo = Math.min(lo, t); hi = Math.max(hi, t + 1); }
+  return lo < hi ? [lo, hi] : null;
+}
+function drawTimeline() {
+  const cv = $('timeline');
+  const w = cv.clientWidth; if (cv.width !== w) cv.width = w;
+  const c = cv.getContext('2d'); c.clearRect(0, 0, cv.width, cv.height);
+  const r = timeRange(); if (!r) return;
+  const x = (t) => ((t - r[0]) / (r[1] - r[0])) * (cv.width - 80) + 75;
+  const rows = ['coverage', 'losses', 'experiments', 'events', 'anomalies'];
+  c.font = '11px sans-serif'; c.fillStyle = '#445';
+  rows.forEach((n, i) => c.fillText(n, 2, 20 + i * 24));
+  const maxCov = Math.max(1, ...timeline.coverage.map((b) => b[1]));
+  c.fillStyle = '#4a7';
+  for (const [t, n] of timeline.coverage) c.fillRect(x(t), 26 - 14 * n / maxCov, Math.max(1, x(t + 1) - x(t)), 14 * n / maxCov);
+  c.fillStyle = '#c33';
+  for (const l of timeline.losses) if (l.t != null) c.fillRect(x(l.t) - 1, 32, 3, 16);
+  for (const e of timeline.experiments) {
+    const a = x(e.start), b = x(e.stop != null ? e.stop : r[1]);
+    c.fillStyle = '#88c'; c.fillRect(a, 56, Math.max(2, b - a), 16);
+    c.fillStyle = '#fff'; c.fillText(e.id + ' ' + e.kind_name, a + 2, 68);
+  }
+  c.fillStyle = '#333';
+  for (const e of timeline.events) c.fillRect(x(e.t), 80, 1, 16);
+  for (const a of timeline.anomalies) {
+    c.fillStyle = a.acknowledged ? '#bbb' : a.severity === 'critical' ? '#d22' : '#e90';
+    const s = x(a.start), e = x(a.stop); c.fillRect(s, 104, Math.max(3, e - s), 16);
+  }
+  if (replay) {
+    const cx = x(replay.cursor); c.strokeStyle = '#d22'; c.lineWidth = 2;
+    c.beginPath(); c.moveTo(cx, 0); c.lineTo(cx, cv.height); c.stroke();
+  }
+}
+function refreshTimeline() {
+  return api('/api/timeline').then((t) => {
+    timeline = t;
+    const tot = Object.entries(t.loss_totals || {}).filter(([, v]) => v > 0);
+    $('loss-totals').textContent = tot.length ? 'losses: ' + tot.map(([k, v]) => k + ' ' + v).join(', ')
+                                              : 'losses: none';
+    drawTimeline();
+  }).catch((e) => notice(e.message));
+}
+
+// ---- frames and tracks ----------------------------------------------------------------------
+const frames = {};
+function frameTile(cam) {
+  if (frames[cam]) return frames[cam];
+  const el = document.createElement('div'); el.className = 'frame'; el.dataset.camera = cam;
+  const img = document.createElement('img'); img.alt = 'camera ' + cam;
+  const cv = document.createElement('canvas');
+  const label = document.createElement('div'); label.className = 'label';
+  el.append(img, cv, label); $('frames').appendChild(el);
+  frames[cam] = { el, img, cv, label, published: 0 };
+  img.onload = () => {
+    const f = frames[cam];
+    pushBounded(metrics.image_latency_ms, Date.now() - f.published);
+    cv.width = img.naturalWidth; cv.height = img.naturalHeight;
+    drawTracks(cam);
+  };
+  return frames[cam];
+}
+function showImage(im) {
+  const f = frameTile(im.camera);
+  f.published = im.published_ms;
+  f.img.src = im.url;
+  f.label.textContent = 'cam ' + im.camera + ' #' + im.image_no + ' ' + fmtUtc(im.t);
+  f.el.dataset.imageNo = im.image_no;
+}
+function drawTracks(cam) {
+  api('/api/tracks?camera=' + cam).then((tracks) => {
+    const f = frames[cam]; const c = f.cv.getContext('2d');
+    c.clearRect(0, 0, f.cv.width, f.cv.height); c.strokeStyle = '#0f0'; c.lineWidth = 1;
+    for (const tr of tracks) {
+      c.beginPath();
+      tr.u_px.forEach((u, i) => (i ? c.lineTo(u, tr.v_px[i]) : c.moveTo(u, tr.v_px[i])));
+      c.stroke();
+    }
+  }).catch(() => {});
+}
+
+// ---- anomalies ------------------------------------------------------------------------------
+function refreshAnomalies() {
+  return api('/api/anomalies').then((r) => {
+    const body = $('anomalies').querySelector('tbody'); body.innerHTML = '';
+    if (r.catalogue_error) notice(r.catalogue_error);
+    for (const a of r.anomalies) {
+      const tr = document.createElement('tr');
+      tr.className = a.severity + (a.acknowledged ? ' acked' : ''); tr.dataset.id = a.id;
+      const where = a.stream ? a.stream + (a.field ? '.' + a.field : '') : '';
+      for (const v of [a.id, a.severity, a.rule, where, fmtUtc(a.start), a.message]) {
+        const td = document.createElement('td'); td.textContent = v; tr.appendChild(td);
+      }
+      const td = document.createElement('td');
+      if (a.acknowledged) td.textContent = 'by ' + a.acknowledged_by;
+      else {
+        const b = document.createElement('button'); b.textContent = 'Acknowledge'; b.className = 'ack';
+        b.onclick = () => acknowledge(a.id); td.appendChild(b);
+      }
+      tr.appendChild(td); body.appendChild(tr);
+    }
+  }).then(refreshTimeline).catch((e) => notice(e.message));
+}
+function acknowledge(id) {
+  const by = $('operator').value.trim();
+  if (!by) { $('anomaly-msg').textContent = 'enter your name first'; return; }
+  post('/api/anomalies/ack', { id, by }).then((r) => {
+    $('anomaly-msg').textContent = id + ': ' + r.message;
+    refreshAnomalies();
+  }).catch((e) => { $('anomaly-msg').textContent = id + ': ' + e.message; });
+}
+
+// ---- replay controls ------------------------------------------------------------------------
+function command(cmd, extra = {}) {
+  const body = Object.assign({ command: cmd }, extra);
+  if (replay) body.pass_id = replay.pass_id;
+  return post('/api/replay', body).then((r) => { $('replay-msg').textContent = cmd + ': ' + r.message; })
+    .catch((e) => { $('replay-msg').textContent = cmd + ': ' + e.message; });
+}
+function showReplay() {
+  if (!replay) return;
+  $('state').textContent = 'replay ' + replay.source_pass + ' ' + replay.state + ' ' +
+                           (replay.speed ? replay.speed + 'x' : 'max');
+  $('state').dataset.state = replay.state;
+  $('cursor-time').textContent = fmtUtc(replay.cursor);
+  $('cursor-time').dataset.cursor = replay.cursor;
+  $('range').textContent = fmtUtc(replay.from) + ' .. ' + fmtUtc(replay.to) + '  ' +
+                           replay.delivered + '/' + replay.total;
+  if (document.activeElement !== $('seek') && replay.to > replay.from)
+    $('seek').value = Math.round(1000 * (replay.cursor - replay.from) / (replay.to - replay.from));
+  metrics.cursor = replay.cursor; metrics.state = replay.state;
+}
+
+// ---- live updates ---------------------------------------------------------------------------
+function notice(text) { const n = $('notice'); n.hidden = !text; n.textContent = text || ''; }
+function reconnect() {
+  if (source) source.close();
+  const names = [...new Set(plots.map((p) => p.stream))];
+  source = new EventSource('/api/live?streams=' + names.map(encodeURIComponent).join(','));
+  source.addEventListener('update', (ev) => {
+    const u = JSON.parse(ev.data);
+    metrics.updates++; metrics.last_update_ms = Date.now();
+    $('link').textContent = 'live';
+    $('pass').textContent = 'pass ' + (u.pass_id == null ? '-' : u.pass_id);
+    for (const name in u.streams) appendRows(name, u.streams[name]);
+    const shown = u.replays.find((r) => r.pass_id === u.pass_id) || u.replays[u.replays.length - 1];
+    if (shown) { replay = shown; showReplay(); }
+    for (const im of u.images) showImage(im);
+    for (const e of u.events) {
+      const li = document.createElement('li'); li.textContent = fmtUtc(e.t) + ' ' + e.stream + ' ' + e.text;
+      $('events').prepend(li);
+      while ($('events').children.length > 200) $('events').lastChild.remove();
+    }
+    if (u.anomalies_changed) refreshAnomalies();
+    if (u.events.length) refreshTimeline();
+    scheduleDraw();
+  });
+  source.onerror = () => { $('link').textContent = 'reconnecting'; };
+}
+
+// ---- set-up ---------------------------------------------------------------------------------
+function frameLoop(last) {
+  requestAnimationFrame((now) => {
+    if (last) pushBounded(metrics.frame_ms, now - last, 2000);
+    frameLoop(now);
+  });
+}
+async function init() {
+  if (!window.uPlot) notice('uPlot is missing: the front end was built without npm ci (docs/console.md)');
+  streams = await api('/api/streams');
+  const sel = $('stream-select');
+  for (const s of streams) { const o = document.createElement('option'); o.value = o.textContent = s.name; sel.appendChild(o); }
+  const fillFields = () => {
+    const f = $('field-select'); f.innerHTML = '';
+    for (const c of columnsOf(sel.value)) {
+      const o = document.createElement('option'); o.value = c.name; o.textContent = c.name + ' [' + c.unit + ']';
+      f.appendChild(o);
+    }
+    if (f.options.length) f.options[0].selected = true;
+  };
+  sel.onchange = fillFields;
+  sel.value = 'PEN'; fillFields();
+  $('btn-add-plot').onclick = () => {
+    const fields = [...$('field-select').selectedOptions].map((o) => o.value);
+    if (fields.length) addPlot(sel.value, fields);
+  };
+  $('btn-reset-zoom').onclick = () => setZoom(null);
+  $('btn-pause').onclick = () => command('pause');
+  $('btn-resume').onclick = () => command('resume');
+  $('btn-step').onclick = () => command('step');
+  $('btn-stop').onclick = () => command('stop');
+  $('speed').onchange = () => command('speed', { speed: Number($('speed').value) });
+  $('seek').onchange = () => {
+    if (!replay) return;
+    command('seek', { t: replay.from + (replay.to - replay.from) * $('seek').value / 1000 });
+  };
+  $('btn-zoom-seek').onclick = () => { if (zoom) command('seek', { t: zoom[0] }); };
+  $('timeline').onclick = (ev) => {
+    const r = timeRange(); if (!r || !replay) return;
+    const cv = $('timeline'); const px = ev.offsetX * cv.width / cv.clientWidth;
+    command('seek', { t: r[0] + (px - 75) / (cv.width - 80) * (r[1] - r[0]) });
+  };
+  const params = new URLSearchParams(location.search);
+  const initial = (params.get('plots') || 'PEN:force_n,position_mm;IMU_A:gyro[2];HK:temp_c[4]').split(';');
+  for (const spec of initial) {
+    const [stream, fields] = spec.split(':');
+    if (streams.find((s) => s.name === stream) && fields) addPlot(stream, fields.split(','));
+  }
+  if (!plots.length) reconnect();
+  api('/api/images').then((list) => { for (const im of list) showImage(im); }).catch(() => {});
+  refreshAnomalies();
+  setInterval(refreshTimeline, 2000);
+  window.addEventListener('resize', () => { for (const p of plots) p.u.setSize({ width: Math.max(300, $('plots').clientWidth - 20), height: 190 }); drawTimeline(); });
+  frameLoop(0);
+}
+init().catch((e) => notice('console: ' + e.message));
