@@ -10,7 +10,7 @@
 #                                       the domain range, everything else denied
 # The .p7s files are S/MIME signed by the CA, as the Permissions plugin requires (9.4.1.3).
 # Usage: make_test_pki.sh OUT_DIR [DOMAIN_MIN DOMAIN_MAX] [NAME...]
-#   default domains 0..230 (Cyclone's largest domain id is 230), default names: ingestd archiverd checker
+#   default domains 0..230 (Cyclone's largest domain id is 230), default names: ingestd archiverd checker consoled
 # Test material only: keys are unencrypted and the CA lives next to them.
 set -euo pipefail
 out="${1:?usage: make_test_pki.sh OUT_DIR [DOMAIN_MIN DOMAIN_MAX] [NAME...]}"
@@ -23,7 +23,7 @@ if [ $# -ge 2 ] && [[ "$1" =~ ^[0-9]+$ ]] && [[ "$2" =~ ^[0-9]+$ ]]; then
   shift 2
 fi
 names=("$@")
-if [ "${#names[@]}" -eq 0 ]; then names=(ingestd archiverd checker); fi
+if [ "${#names[@]}" -eq 0 ]; then names=(ingestd archiverd checker consoled); fi
 command -v openssl > /dev/null || { echo "make_test_pki.sh: openssl not found (deploy/install_deps.sh)" >&2; exit 1; }
 mkdir -p "$out"
 cd "$out"

@@ -3,7 +3,7 @@
 # wires it to DDS and to the catalogue. The front end (web/) is built by web/build.sh from the
 # files `npm ci` put in web/node_modules (deploy/install_deps.sh): nothing is fetched here.
 find_package(PkgConfig REQUIRED)
-pkg_check_modules(CPPHTTPLIB REQUIRED IMPORTED_TARGET cpp-httplib)
+pkg_check_modules(CPPHTTPLIB REQUIRED IMPORTED_TARGET GLOBAL cpp-httplib)
 find_package(OpenCV REQUIRED COMPONENTS core imgcodecs)
 
 add_library(aosat_console src/model.cpp src/server.cpp src/settings.cpp)

@@ -1,0 +1,205 @@
+// Browser test of the web console (docs/console.md): a small emulated pass (aosat emulate,
+// ingest, check: one injected temperature anomaly in the catalogue) replayed on loopback DDS by
+// `aosat replay --loop` into aosat-consoled, the page driven in Debian's chromium (headless) by
+// puppeteer-core. Checks: the page loads with its plots; samples are on screen within 1 s of
+// their publication (DDS source timestamp to the frame that drew them); pause, seek, resume and
+// speed move the playback cursor as asked; an anomaly acknowledged on the page reaches the
+// catalogue (SQLite, read back with `aosat anomalies --json`); frame times in the browser and the
+// daemon's RSS at 10x with images. Screenshots and a metrics JSON go to the artefact folder.
+// Skips (exit 77) only when chromium or puppeteer-core is missing and CI is not "true".
+// Usage: node console_browser_test.mjs BUILD_DIR SOURCE_DIR ARTEFACT_DIR
+import { spawn, spawnSync } from 'node:child_process';
+import fs from 'node:fs';
+import os from 'node:os';
+import path from 'node:path';
+import { createRequire } from 'node:module';
+
+const [buildDir, sourceDir, artefacts] = process.argv.slice(2);
+const CHROMIUM = process.env.AOSAT_CHROMIUM || '/usr/bin/chromium';
+const underCi = process.env.CI === 'true';
+const webModules = path.join(sourceDir, 'services/consoled/web/node_modules');
+function skipOrFail(why) {
+  if (underCi) { console.error('FAIL (CI=true, browser tests must run): ' + why); process.exit(1); }
+  console.log('SKIP: ' + why + ' (install: deploy/install_deps.sh)'); process.exit(77);
+}
+if (!fs.existsSync(CHROMIUM)) skipOrFail('no chromium at ' + CHROMIUM);
+let puppeteer;
+try {
+  puppeteer = createRequire(path.join(webModules, 'x.js'))('puppeteer-core');
+} catch (e) { skipOrFail('puppeteer-core not installed in ' + webModules); }
+
+const aosat = path.join(buildDir, 'services/aosat/aosat');
+const consoled = path.join(buildDir, 'services/consoled/aosat-consoled');
+const webRoot = path.join(buildDir, 'services/consoled/web');
+const tmp = fs.mkdtempSync(path.join(os.tmpdir(), 'aosat-console-browser-'));
+fs.mkdirSync(artefacts, { recursive: true });
+const children = [];
+const results = { checks: [] };
+let failed = false;
+function check(ok, what, detail = '') {
+  results.checks.push({ ok: !!ok, what, detail });
+  console.log((ok ? 'ok   ' : 'FAIL ') + what + (detail ? ': ' + detail : ''));
+  if (!ok) failed = true;
+  return ok;
+}
+function run(args, what) {
+  const r = spawnSync(args[0], args.slice(1), { cwd: tmp, encoding: 'utf8', timeout: 60000 });
+  if (r.status !== 0) throw new Error(what + ' failed (' + r.status + '): ' + r.stderr);
+  return r.stdout;
+}
+const sleep = (ms) => new Promise((r) => setTimeout(r, ms));
+const t0 = Date.now();
+const elapsed = () => ((Date.now() - t0) / 1000).toFixed(1) + ' s';
+function rssKb(pid) {
+  const m = /VmRSS:\s+(\d+)/.exec(fs.readFileSync('/proc/' + pid + '/status', 'utf8'));
+  return m ? Number(m[1]) : NaN;
+}
+function pct(a, p) { const s = [...a].sort((x, y) => x - y); return s.length ? s[Math.min(s.length - 1, Math.floor(p * s.length))] : NaN; }
+
+async function main() {
+  // ---- a 20 s pass with images at 1 Hz and one anomaly (HK avionics +40 degC, 5 .. 12 s) ----
+  fs.writeFileSync(path.join(tmp, 'emulator.toml'), [
+    '[pass]', 'seed = 3', 'duration_s = 20.0', 'recorded_s = 20.0', 'playback_age_s = 30.0',
+    'spin_cmd_at_s = -25.0', 'spin_cmd_rpm = 0.3', 'image_rate_hz = 1.0',
+    '[anomalies]', 'hk_temp_channel = 4', 'hk_temp_offset_c = 40.0', 'hk_temp_from_s = 5.0',
+    'hk_temp_to_s = 12.0', ''].join('\n'));
+  run([aosat, 'emulate', '--out', 'pass.cadu', '--config', 'emulator.toml', '--quiet'], 'aosat emulate');
+  run([aosat, 'ingest', 'pass.cadu', '--out', 'pass.h5', '--catalogue', 'cat.sqlite', '--quiet'], 'aosat ingest');
+  const checked = JSON.parse(run([aosat, 'check', 'pass.h5', '--catalogue', 'cat.sqlite', '--json'], 'aosat check'));
+  check(checked.anomalies.length >= 1, 'the emulated pass has an anomaly to acknowledge', checked.anomalies.length + ' anomalies');
+  console.log('pass made in ' + elapsed());
+
+  // ---- consoled and replay on a private loopback domain ----
+  const domain = 1 + (process.pid % 200);
+  const ddsTable = '[dds]\ndomain_id = ' + domain + '\ncyclone_config = "' +
+                   path.join(sourceDir, 'deploy/cyclonedds-loopback.xml') + '"\n';
+  fs.writeFileSync(path.join(tmp, 'consoled.toml'),
+    '[console]\nport = 0\nweb_root = "' + webRoot + '"\ncatalogue = "cat.sqlite"\n' +
+    'catalogue_poll_s = 0.5\npush_period_ms = 100\n[health]\nperiod_ms = 500\n' + ddsTable);
+  fs.writeFileSync(path.join(tmp, 'playback.toml'), '[playback]\nack_timeout_s = 5\nstatus_period_ms = 100\n' + ddsTable);
+  const daemon = spawn(consoled, [path.join(tmp, 'consoled.toml')], { cwd: tmp, stdio: ['ignore', 'pipe', 'pipe'] });
+  children.push(daemon);
+  let daemonErr = '';
+  daemon.stderr.on('data', (d) => { daemonErr += d; });
+  const url = await new Promise((resolve, reject) => {
+    let out = '';
+    daemon.stdout.on('data', (d) => {
+      out += d; const m = /listening on (http:\/\/\S+)/.exec(out); if (m) resolve(m[1]);
+    });
+    daemon.on('exit', (c) => reject(new Error('aosat-consoled exited ' + c + ': ' + daemonErr)));
+    setTimeout(() => reject(new Error('aosat-consoled did not start: ' + daemonErr)), 10000);
+  });
+  check(/^http:\/\/127\.0\.0\.1:\d+\/$/.test(url), 'consoled binds to loopback', url);
+
+  const browser = await puppeteer.launch({
+    executablePath: CHROMIUM, headless: true,
+    args: ['--no-sandbox', '--disable-gpu', '--disable-dev-shm-usage', '--no-first-run'] });
+  children.push({ kill: () => browser.close().catch(() => {}) });
+  const page = await browser.newPage();
+  const pageErrors = [];
+  page.on('pageerror', (e) => pageErrors.push(String(e)));
+  page.on('console', (m) => { if (m.type() === 'error') pageErrors.push(m.text()); });
+  await page.setViewport({ width: 1400, height: 1100 });
+  await page.goto(url, { waitUntil: 'load' });
+  await page.waitForFunction(() => document.querySelectorAll('#plots .uplot').length >= 3, { timeout: 10000 });
+  check(true, 'the page loads with its plots (PEN, IMU_A, HK)');
+  await page.screenshot({ path: path.join(artefacts, 'console_01_loaded.png') });
+
+  // ---- replay at 1x: samples on screen within 1 s of publication ----
+  const replay = spawn(aosat, ['replay', 'pass.h5', '--order', 'arrival', '--loop', '--speed', '1',
+                               '--config', 'playback.toml'], { cwd: tmp, stdio: ['ignore', 'pipe', 'pipe'] });
+  children.push(replay);
+  let replayErr = ''; replay.stderr.on('data', (d) => { replayErr += d; });
+  await page.waitForFunction(() => window.aosatMetrics.latency_ms.length > 50 && window.aosatMetrics.cursor != null,
+                             { timeout: 15000 });
+  await page.evaluate(() => { window.aosatMetrics.latency_ms.length = 0; });
+  await sleep(3000);
+  const lat = await page.evaluate(() => window.aosatMetrics.latency_ms.slice());
+  results.latency_ms = { n: lat.length, p50: pct(lat, 0.5), p95: pct(lat, 0.95), max: Math.max(...lat) };
+  check(lat.length > 100 && Math.max(...lat) < 1000, 'samples appear within 1 s of publication (1x)',
+        JSON.stringify(results.latency_ms));
+  await page.screenshot({ path: path.join(artefacts, 'console_02_live_1x.png') });
+
+  // ---- pause holds the cursor; seek moves it; resume moves on ----
+  const cursor = () => page.evaluate(() => Number(document.getElementById('cursor-time').dataset.cursor));
+  await page.click('#btn-pause');
+  await page.waitForFunction(() => document.getElementById('state').dataset.state === 'paused', { timeout: 3000 });
+  const c1 = await cursor(); await sleep(600); const c2 = await cursor();
+  check(c1 === c2, 'pause holds the time cursor', c1 + ' then ' + c2);
+  const range = await page.evaluate(() => { const r = window.aosatMetrics; return null; });
+  const status = await page.evaluate(() => fetch('/api/replay').then((r) => r.json()));
+  const target = status[0].from + 0.25 * (status[0].to - status[0].from);
+  await page.evaluate((t) => fetch('/api/replay', { method: 'POST', headers: { 'Content-Type': 'application/json' },
+                                                  body: JSON.stringify({ command: 'seek', t }) }), target);
+  await page.waitForFunction((t) => Math.abs(Number(document.getElementById('cursor-time').dataset.cursor) - t) < 0.05,
+                             { timeout: 3000 }, target).catch(() => {});
+  const c3 = await cursor();
+  check(Math.abs(c3 - target) < 0.05, 'seek moves the time cursor to the target', 'target ' + target.toFixed(3) + ', cursor ' + c3.toFixed(3));
+  await page.click('#btn-resume');
+  await sleep(1000);
+  const c4 = await cursor();
+  check(c4 - c3 > 0.5 && c4 - c3 < 1.5, 'resume: the cursor advances at 1x', (c4 - c3).toFixed(3) + ' s in 1 s');
+
+  // ---- 10x with images: frame time in the page, daemon RSS ----
+  await page.select('#speed', '10');
+  await page.waitForFunction(() => document.getElementById('state').textContent.includes('10x'), { timeout: 3000 });
+  const c5 = await cursor(); const w5 = Date.now();
+  await page.evaluate(() => { window.aosatMetrics.frame_ms.length = 0; window.aosatMetrics.latency_ms.length = 0;
+                              window.aosatMetrics.image_latency_ms.length = 0; });
+  const rss = [];
+  for (let i = 0; i < 8; i++) { await sleep(500); rss.push(rssKb(daemon.pid)); }
+  const c6 = await cursor(); const w6 = Date.now();
+  const m10 = await page.evaluate(() => ({ frames: window.aosatMetrics.frame_ms.slice(),
+                                            lat: window.aosatMetrics.latency_ms.slice(),
+                                            img: window.aosatMetrics.image_latency_ms.slice() }));
+  const rate = (c6 - c5) / ((w6 - w5) / 1000);
+  // A loop wraps every 2 s at 10x: the cursor rate counts only when it did not wrap.
+  check(c6 < c5 || (rate > 8 && rate < 12), 'speed 10x: the cursor advances about 10 s a second', rate.toFixed(2) + ' x');
+  results.frame_ms = { n: m10.frames.length, p50: pct(m10.frames, 0.5), p95: pct(m10.frames, 0.95), max: Math.max(...m10.frames) };
+  results.latency_10x_ms = { n: m10.lat.length, p50: pct(m10.lat, 0.5), p95: pct(m10.lat, 0.95), max: Math.max(...m10.lat) };
+  results.image_latency_ms = { n: m10.img.length, p50: pct(m10.img, 0.5), max: Math.max(...m10.img) };
+  results.rss_kb = rss;
+  check(m10.frames.length > 50 && results.frame_ms.p95 < 100, 'the page stays responsive at 10x (frame time p95 < 100 ms)',
+        JSON.stringify(results.frame_ms));
+  check(m10.lat.length > 0 && results.latency_10x_ms.max < 1000, 'samples within 1 s of publication at 10x', JSON.stringify(results.latency_10x_ms));
+  check(m10.img.length > 0, 'camera frames arrive on the page', JSON.stringify(results.image_latency_ms));
+  check(rss[rss.length - 1] - rss[1] < 16 * 1024, 'daemon memory flat at 10x with images (RSS kB)', rss.join(' '));
+  await page.screenshot({ path: path.join(artefacts, 'console_03_10x.png') });
+
+  // ---- acknowledge an anomaly on the page: it reaches the catalogue ----
+  await page.waitForSelector('#anomalies button.ack', { timeout: 5000 });
+  const id = await page.$eval('#anomalies tbody tr', (tr) => tr.dataset.id);
+  await page.type('#operator', 'browser-test');
+  await page.click('#anomalies button.ack');
+  await page.waitForFunction((id) => { const tr = document.querySelector('#anomalies tr[data-id="' + id + '"]');
+                                       return tr && tr.textContent.includes('by browser-test'); }, { timeout: 5000 }, id);
+  const listed = JSON.parse(run([aosat, 'anomalies', 'cat.sqlite', '--json'], 'aosat anomalies'));
+  const row = listed.anomalies.find((a) => a.id === id);
+  check(row && row.acknowledged && row.acknowledged_by === 'browser-test',
+        'the acknowledgement reaches the SQLite catalogue', id + ' ' + JSON.stringify(row && { a: row.acknowledged, by: row.acknowledged_by }));
+  await page.screenshot({ path: path.join(artefacts, 'console_04_acknowledged.png'), fullPage: true });
+
+  // ---- stop the playback from the page; SIGTERM the daemon ----
+  await page.click('#btn-stop');
+  const replayRc = await new Promise((r) => { replay.on('exit', (c) => r(c)); setTimeout(() => r('timeout'), 8000); });
+  check(replayRc === 0, 'the Stop button ends aosat replay (exit 0)', String(replayRc) + ' ' + replayErr.slice(-300));
+  check(pageErrors.length === 0, 'no errors in the page', pageErrors.join(' | '));
+  await browser.close();
+  daemon.kill('SIGTERM');
+  const daemonRc = await new Promise((r) => { daemon.on('exit', (c) => r(c)); setTimeout(() => r('timeout'), 8000); });
+  check(daemonRc === 0, 'aosat-consoled stops on SIGTERM (exit 0)', String(daemonRc));
+}
+
+main().catch((e) => { check(false, 'browser test ran to the end', String(e && e.stack || e)); })
+  .finally(() => {
+    for (const c of children) { try { c.kill('SIGKILL'); } catch (e) { /* gone */ } }
+    results.elapsed_s = (Date.now() - t0) / 1000;
+    fs.writeFileSync(path.join(artefacts, 'console_browser_metrics.json'), JSON.stringify(results, null, 2));
+    console.log('metrics: ' + JSON.stringify({ latency_ms: results.latency_ms, latency_10x_ms: results.latency_10x_ms,
+                                              frame_ms: results.frame_ms, image_latency_ms: results.image_latency_ms,
+                                              rss_kb: results.rss_kb, elapsed_s: results.elapsed_s }));
+    console.log('artefacts: ' + artefacts);
+    if (!process.env.AOSAT_KEEP_TEST_FILES) fs.rmSync(tmp, { recursive: true, force: true });
+    else console.log('kept test files: ' + tmp);
+    process.exit(failed ? 1 : 0);
+  });
