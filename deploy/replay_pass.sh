@@ -31,12 +31,37 @@ check_pass() {
     "$aosat" check "$pass" || echo "replay_pass: aosat check failed (above)"
   fi
 }
+# Where to look at the pass in the web console (docs/console.md): a console config for this pass
+# (its catalogue, the built front end), and the two commands to run by hand. Nothing is started
+# here, so the job leaves no server behind.
+console_hint() {
+  local src consoled cfg
+  src="$(cd "$(dirname "$0")/.." && pwd)"
+  consoled="$(realpath -m "$build/services/consoled/aosat-consoled")"
+  cfg="$dir/consoled.toml"
+  {
+    echo "# Written by deploy/replay_pass.sh for $pass (docs/console.md)."
+    echo "[console]"
+    echo "port = 8642"
+    echo "web_root = \"$(realpath -m "$build/services/consoled/web")\""
+    echo "catalogue = \"$dir/catalogue.sqlite\""
+    echo "[dds]"
+    echo "domain_id = 0"
+    echo "cyclone_config = \"$src/deploy/cyclonedds-loopback.xml\""
+  } > "$cfg"
+  echo
+  echo "replay_pass: to look at this pass in the web console, run (two shells):"
+  echo "  $consoled $cfg"
+  echo "  $(realpath -m "$aosat") replay $pass --loop --config $src/configs/playback.toml"
+  echo "replay_pass: then open http://127.0.0.1:8642/ (timeline, telemetry, frames, anomalies with acknowledgement, replay controls)"
+}
 # The static report of the pass (docs/report.md): the job's last step, whichever way it ends.
 report_pass() {
   echo
   echo "== aosat report $pass --out $dir/report"
   "$aosat" report "$pass" --out "$dir/report"
   echo "replay_pass: report $dir/report/index.html (open it in a browser: summary, timeline, losses, telemetry, spin, frames with tracks, bed profiles, twin against telemetry)"
+  console_hint
 }
 id=$("$aosat" experiments "$pass" --json |
      /usr/bin/python3 -c 'import json,sys; e=[x for p in json.load(sys.stdin)["passes"] for x in p["experiments"] if x["kind"]==2]; print(e[0]["experiment_id"] if e else "")')

@@ -13,11 +13,11 @@ bash deploy/install_deps.sh
 cmake -S . -B build -DCMAKE_BUILD_TYPE=RelWithDebInfo > build.cmake.log
 out="${1:-out}"
 if [ "${AOSAT_MAIN_JOB:-dds}" = "direct" ]; then
-  cmake --build build -j"${AOSAT_JOBS:-2}" --target aosat
+  cmake --build build -j"${AOSAT_JOBS:-2}" --target aosat aosat-consoled
   bash deploy/demo_pass.sh build/services/aosat/aosat "$out"
   exec bash deploy/replay_pass.sh build "$(realpath -m "$out")/pass.h5"
 fi
-cmake --build build -j"${AOSAT_JOBS:-2}" --target aosat aosat-ingestd aosat-archiverd
+cmake --build build -j"${AOSAT_JOBS:-2}" --target aosat aosat-ingestd aosat-archiverd aosat-consoled
 bash deploy/demo_pass_dds.sh build "$out"
 echo
 echo "== summary of the archived product"
