@@ -240,7 +240,8 @@ void ConsoleModel::add_sample(const ingest::StreamDef& def, const ingest::Sample
       for (std::uint32_t i = 0; i < f.count && c < s.values.size(); ++i, ++c) {
         char b[64];
         std::snprintf(b, sizeof b, "%g", to_physical(s.values[c], f.scale));
-        text += (text.empty() ? "" : " ") + f.name + "=" + b + (f.unit.empty() ? "" : " " + f.unit);
+        text += (text.empty() ? "" : " ") + f.name + "=" + b +
+                (f.unit.empty() || f.unit == "1" ? "" : " " + f.unit);
       }
     }
     push_bounded(m.events, EventRow{seq, s.t_tai_ns, def.name, text}, m.cap.events);

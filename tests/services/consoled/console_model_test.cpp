@@ -62,6 +62,7 @@ TEST_CASE("the model's memory is bounded by its capacities, not by the pass leng
   console::Capacities cap;
   cap.values_per_stream = 4000;
   cap.images_per_camera = 3;
+  cap.coverage_bins = 16;  // 1 s bins: the pass below spans 266 s
   console::ConsoleModel m(dict().streams(), cap);
   const auto& pen = stream("PEN");
   const std::size_t cols = pen.value_count();
@@ -79,7 +80,7 @@ TEST_CASE("the model's memory is bounded by its capacities, not by the pass leng
     img.image_no = static_cast<std::uint32_t>(round);
     img.camera = static_cast<std::uint8_t>(round % 2);
     m.add_image(img, 7, 0);
-    if (round == 1) bytes_after_fill = m.bytes_held();
+    if (round == 5) bytes_after_fill = m.bytes_held();  // every ring full by now
   }
   const json streams = m.streams();
   const auto it = std::find_if(streams.begin(), streams.end(),
@@ -88,7 +89,7 @@ TEST_CASE("the model's memory is bounded by its capacities, not by the pass leng
   CHECK((*it)["held"] == held_max);
   CHECK((*it)["received"] == 10 * held_max);
   CHECK(m.images().size() == 6);  // 3 per camera, 2 cameras
-  // Eight more ring-fulls of samples and images: not one byte more held.
+  // Four more ring-fulls of samples and images: not one byte more held.
   CHECK(m.bytes_held() == bytes_after_fill);
   // The oldest rows went: the view starts at the last round's first sample.
   const json v = m.samples("PEN", {"force_n"}, std::nullopt, std::nullopt, 0);

@@ -4,17 +4,18 @@
 // from outside the allowed peers or with a foreign Host header 403, and a non-loopback bind is
 // refused by the config; good requests reach Actions, and live updates arrive as server-sent
 // events.
-#include <arpa/inet.h>
-#include <httplib.h>
-#include <sys/socket.h>
-#include <unistd.h>
-
 #include <catch2/catch.hpp>
 #include <thread>
 
 #include "aosat/console/server.hpp"
 #include "aosat/console/settings.hpp"
 #include "aosat/ingest/telemetry_decoder.hpp"
+
+// After Eigen (via settings.hpp): httplib.h brings in resolv.h, whose _res macro breaks Eigen.
+#include <arpa/inet.h>
+#include <httplib.h>
+#include <sys/socket.h>
+#include <unistd.h>
 
 using namespace aosat;
 using nlohmann::json;

@@ -90,16 +90,13 @@ function addPlot(stream, fields) {
   ensureBuffer(stream);
   reconnect();
 }
+// A stream's rows on the page: filled by the live stream, which starts every connection with the
+// history the console holds (so a reconnect starts the buffers afresh, never twice).
 function ensureBuffer(stream) {
-  if (buffers[stream]) return;
-  buffers[stream] = { t: [], cols: {} };
-  // The history the console holds, then live updates extend it.
-  api('/api/streams/' + encodeURIComponent(stream) + '?max_points=' + MAX_POINTS).then((r) => {
-    const b = buffers[stream];
-    if (b.t.length) return;  // live data arrived first: keep them
-    b.t = r.t; for (const c of r.columns) b.cols[c.name] = c.values;
-    scheduleDraw();
-  }).catch((e) => notice(e.message));
+  if (!buffers[stream]) buffers[stream] = { t: [], cols: {} };
+}
+function clearBuffers() {
+  for (const name in buffers) buffers[name] = { t: [], cols: {} };
 }
 function setZoom(z) {
   zoom = z;
@@ -291,6 +288,7 @@ function showReplay() {
 function notice(text) { const n = $('notice'); n.hidden = !text; n.textContent = text || ''; }
 function reconnect() {
   if (source) source.close();
+  clearBuffers();
   const names = [...new Set(plots.map((p) => p.stream))];
   source = new EventSource('/api/live?streams=' + names.map(encodeURIComponent).join(','));
   source.addEventListener('update', (ev) => {
@@ -298,9 +296,11 @@ function reconnect() {
     metrics.updates++; metrics.last_update_ms = Date.now();
     $('link').textContent = 'live';
     $('pass').textContent = 'pass ' + (u.pass_id == null ? '-' : u.pass_id);
-    for (const name in u.streams) appendRows(name, u.streams[name]);
     const shown = u.replays.find((r) => r.pass_id === u.pass_id) || u.replays[u.replays.length - 1];
+    // The console clears its rings when the cursor goes back (seek, loop); so does the page.
+    if (shown && replay && shown.pass_id === replay.pass_id && shown.cursor < replay.cursor - 0.5) clearBuffers();
     if (shown) { replay = shown; showReplay(); }
+    for (const name in u.streams) appendRows(name, u.streams[name]);
     for (const im of u.images) showImage(im);
     for (const e of u.events) {
       const li = document.createElement('li'); li.textContent = fmtUtc(e.t) + ' ' + e.stream + ' ' + e.text;
