@@ -273,7 +273,8 @@ function command(cmd, extra = {}) {
 function showReplay() {
   if (!replay) return;
   $('state').textContent = 'replay ' + replay.source_pass + ' ' + replay.state + ' ' +
-                           (replay.speed ? replay.speed + 'x' : 'max');
+                           (replay.speed ? replay.speed + 'x' : 'max') +
+                           (replay.arrival_order ? ' (arrival order: cursor on ERT)' : '');
   $('state').dataset.state = replay.state;
   $('cursor-time').textContent = fmtUtc(replay.cursor);
   $('cursor-time').dataset.cursor = replay.cursor;
