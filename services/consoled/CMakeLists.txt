@@ -6,7 +6,7 @@ find_package(PkgConfig REQUIRED)
 pkg_check_modules(CPPHTTPLIB REQUIRED IMPORTED_TARGET GLOBAL cpp-httplib)
 find_package(OpenCV REQUIRED COMPONENTS core imgcodecs)
 
-add_library(aosat_console src/model.cpp src/server.cpp src/settings.cpp)
+add_library(aosat_console src/model.cpp src/server.cpp src/settings.cpp src/catalogue_link.cpp)
 target_include_directories(aosat_console PUBLIC include)
 target_link_libraries(aosat_console PUBLIC aosat_ingest aosat_products aosat_common
                       nlohmann_json::nlohmann_json

@@ -5,10 +5,10 @@
 #include <cstdio>
 #include <mutex>
 
+#include "aosat/console/catalogue_link.hpp"
 #include "aosat/console/server.hpp"
 #include "aosat/dds/health.hpp"
 #include "aosat/dds/telemetry_bridge.hpp"
-#include "aosat/products/catalogue.hpp"
 #include "aosat/products/time_format.hpp"
 
 namespace aosat::consoled {
@@ -24,10 +24,14 @@ std::string utc_now_iso() {
 
 const char* state_name(aosat_topics_PlaybackState s) {
   switch (s) {
-    case aosat_topics_PLAYBACK_PLAYING: return "playing";
-    case aosat_topics_PLAYBACK_PAUSED: return "paused";
-    case aosat_topics_PLAYBACK_FINISHED: return "finished";
-    case aosat_topics_PLAYBACK_STOPPED: return "stopped";
+    case aosat_topics_PLAYBACK_PLAYING:
+      return "playing";
+    case aosat_topics_PLAYBACK_PAUSED:
+      return "paused";
+    case aosat_topics_PLAYBACK_FINISHED:
+      return "finished";
+    case aosat_topics_PLAYBACK_STOPPED:
+      return "stopped";
   }
   return "unknown";
 }
@@ -36,25 +40,18 @@ const char* state_name(aosat_topics_PlaybackState s) {
 // playback commands on DDS.
 class DaemonActions final : public console::Actions {
  public:
-  DaemonActions(const console::Settings& settings, dds::Writer<aosat_topics_ReplayControl>& w,
+  DaemonActions(const console::CatalogueLink& catalogue, dds::Writer<aosat_topics_ReplayControl>& w,
                 dds::HealthPublisher& health)
-      : settings_(settings), writer_(w), health_(health) {}
+      : catalogue_(catalogue), writer_(w), health_(health) {}
 
   console::ActionResult acknowledge(const std::string& id, const std::string& by) override {
     std::lock_guard lock(mutex_);
-    const std::string& path = settings_.catalogue;
-    if (path.empty()) return {409, "no catalogue configured ([console] catalogue)"};
-    if (!std::filesystem::exists(path)) return {503, "catalogue " + path + " does not exist"};
-    try {
-      products::Catalogue cat(path);
-      if (!cat.acknowledge_anomaly(id, by, utc_now_iso()))
-        return {404, path + ": no anomaly '" + id + "'"};
-    } catch (const std::exception& e) {
-      return {503, std::string("catalogue: ") + e.what()};
+    const console::ActionResult r = catalogue_.acknowledge(id, by, utc_now_iso());
+    if (r.status == 200) {
+      acknowledged_ = true;
+      log("anomaly " + id + " acknowledged by " + by);
     }
-    acknowledged_ = true;
-    log("anomaly " + id + " acknowledged by " + by);
-    return {200, "acknowledged in " + path};
+    return r;
   }
 
   console::ActionResult replay(const console::ReplayRequest& r, std::uint64_t& id) override {
@@ -65,15 +62,21 @@ class DaemonActions final : public console::Actions {
     c.command_id = id;
     c.t_ns = r.t_ns;
     c.speed = r.speed;
-    if (r.command == "pause") c.command = aosat_topics_PLAYBACK_PAUSE;
-    else if (r.command == "resume") c.command = aosat_topics_PLAYBACK_RESUME;
-    else if (r.command == "step") c.command = aosat_topics_PLAYBACK_STEP;
-    else if (r.command == "stop") c.command = aosat_topics_PLAYBACK_STOP;
-    else if (r.command == "seek") c.command = aosat_topics_PLAYBACK_SEEK;
-    else c.command = aosat_topics_PLAYBACK_SPEED;
+    if (r.command == "pause")
+      c.command = aosat_topics_PLAYBACK_PAUSE;
+    else if (r.command == "resume")
+      c.command = aosat_topics_PLAYBACK_RESUME;
+    else if (r.command == "step")
+      c.command = aosat_topics_PLAYBACK_STEP;
+    else if (r.command == "stop")
+      c.command = aosat_topics_PLAYBACK_STOP;
+    else if (r.command == "seek")
+      c.command = aosat_topics_PLAYBACK_SEEK;
+    else
+      c.command = aosat_topics_PLAYBACK_SPEED;
     if (writer_.matched_readers() == 0)
-      return {409, "no playback is listening for commands (pass id " + std::to_string(r.pass_id) +
-                       ")"};
+      return {409,
+              "no playback is listening for commands (pass id " + std::to_string(r.pass_id) + ")"};
     if (writer_.write(c) != dds::WriteResult::kOk)
       return {503, "the playback did not take the command in time"};
     log("playback " + std::to_string(r.pass_id) + ": " + r.command);
@@ -93,7 +96,7 @@ class DaemonActions final : public console::Actions {
  private:
   // Health is published from the main loop only (HealthPublisher is not thread-safe).
   void log(const std::string& s) { pending_log_.push_back(s); }
-  const console::Settings& settings_;
+  const console::CatalogueLink& catalogue_;
   dds::Writer<aosat_topics_ReplayControl>& writer_;
   dds::HealthPublisher& health_;
   std::mutex mutex_;
@@ -101,25 +104,6 @@ class DaemonActions final : public console::Actions {
   bool acknowledged_ = false;
   std::vector<std::string> pending_log_;
 };
-
-// The catalogue's anomalies of the pass shown, read-only (never created, never upgraded).
-void load_catalogue(const console::Settings& s, console::ConsoleModel& model,
-                    const std::string& pass) {
-  if (s.catalogue.empty()) return;
-  std::vector<console::AnomalyView> rows;
-  if (!std::filesystem::exists(s.catalogue)) {
-    model.set_catalogue_anomalies({}, "catalogue " + s.catalogue + " does not exist (yet)");
-    return;
-  }
-  try {
-    products::Catalogue cat(s.catalogue, products::CatalogueAccess::kReadOnly);
-    for (auto& r : cat.anomalies(pass))
-      rows.push_back({r.anomaly, r.acknowledged, r.acknowledged_by, "catalogue"});
-    model.set_catalogue_anomalies(rows, "");
-  } catch (const std::exception& e) {
-    model.set_catalogue_anomalies({}, "catalogue " + s.catalogue + ": " + e.what());
-  }
-}
 
 }  // namespace
 
@@ -154,17 +138,18 @@ int run(const Config& cfg, const std::atomic<bool>& stop) {
   auto control_topic = node.topic<aosat_topics_ReplayControl>(dds::topic::kReplayControl);
   auto control_writer = node.writer(control_topic);
   auto track_topic = node.topic<aosat_topics_GrainTrack>(dds::topic::kGrainTrack);
-  auto track_reader = s.qos_class.empty() ? node.reader(track_topic)
-                                          : node.reader(track_topic, s.qos_class);
+  auto track_reader =
+      s.qos_class.empty() ? node.reader(track_topic) : node.reader(track_topic, s.qos_class);
   auto anomaly_topic = node.topic<aosat_topics_Anomaly>(dds::topic::kAnomaly);
   auto anomaly_reader = node.reader(anomaly_topic);
 
-  DaemonActions actions(s, control_writer, health);
+  const console::CatalogueLink catalogue(s.catalogue);
+  DaemonActions actions(catalogue, control_writer, health);
   console::ConsoleServer server(s.server, model, actions, tai_minus_utc_ns);
   server.start();
   const std::string url =
-      "http://" + (s.server.bind.find(':') != std::string::npos ? "[" + s.server.bind + "]"
-                                                                  : s.server.bind) +
+      "http://" +
+      (s.server.bind.find(':') != std::string::npos ? "[" + s.server.bind + "]" : s.server.bind) +
       ":" + std::to_string(server.port()) + "/";
   std::printf("aosat-consoled: listening on %s\n", url.c_str());
   std::fflush(stdout);
@@ -233,11 +218,12 @@ int run(const Config& cfg, const std::atomic<bool>& stop) {
     });
     const auto now = std::chrono::steady_clock::now();
     const auto replay = model.replay(std::nullopt);
-    const std::string source =
-        !s.catalogue_pass.empty() ? s.catalogue_pass : replay ? replay->source_pass : "";
+    const std::string source = !s.catalogue_pass.empty() ? s.catalogue_pass
+                               : replay                  ? replay->source_pass
+                                                         : "";
     if (actions.take_acknowledged() || source != shown_source ||
         now - last_catalogue >= s.catalogue_poll) {
-      load_catalogue(s, model, source);
+      catalogue.load(model, source);
       shown_source = source;
       last_catalogue = now;
     }

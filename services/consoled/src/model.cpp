@@ -95,19 +95,27 @@ struct StatsPoint {
 template <class T>
 void push_bounded(std::vector<T>& v, T x, std::size_t capacity) {
   if (capacity == 0) return;
-  if (v.size() >= capacity) v.erase(v.begin(), v.begin() + static_cast<long>(v.size() - capacity + 1));
+  if (v.size() >= capacity)
+    v.erase(v.begin(), v.begin() + static_cast<long>(v.size() - capacity + 1));
   v.push_back(std::move(x));
 }
 
 const char* kind_name(int kind) {
   switch (kind) {
-    case 1: return "settle";
-    case 2: return "penetrometer";
-    case 3: return "vibration";
-    case 4: return "gas jet";
-    case 5: return "bead impact";
-    case 6: return "coupon";
-    default: return "unknown";
+    case 1:
+      return "settle";
+    case 2:
+      return "penetrometer";
+    case 3:
+      return "vibration";
+    case 4:
+      return "gas jet";
+    case 5:
+      return "bead impact";
+    case 6:
+      return "coupon";
+    default:
+      return "unknown";
   }
 }
 
@@ -116,15 +124,24 @@ json anomaly_json(const AnomalyView& a, std::int64_t tai_minus_utc_ns) {
     return kJ2000UnixS + static_cast<double>(t - tai_minus_utc_ns) * 1e-9;
   };
   const auto& x = a.anomaly;
-  return {{"id", x.id},           {"rule", x.rule},
-          {"kind", x.kind},       {"severity", x.severity},
-          {"stream", x.stream},   {"field", x.field},
-          {"start", unix_s(x.start_tai_ns)}, {"stop", unix_s(x.stop_tai_ns)},
-          {"start_tai_ns", x.start_tai_ns},  {"stop_tai_ns", x.stop_tai_ns},
-          {"samples", x.samples}, {"value", x.value},
-          {"limit", x.limit},     {"unit", x.unit},
-          {"message", x.message}, {"acknowledged", a.acknowledged},
-          {"acknowledged_by", a.acknowledged_by}, {"origin", a.origin}};
+  return {{"id", x.id},
+          {"rule", x.rule},
+          {"kind", x.kind},
+          {"severity", x.severity},
+          {"stream", x.stream},
+          {"field", x.field},
+          {"start", unix_s(x.start_tai_ns)},
+          {"stop", unix_s(x.stop_tai_ns)},
+          {"start_tai_ns", x.start_tai_ns},
+          {"stop_tai_ns", x.stop_tai_ns},
+          {"samples", x.samples},
+          {"value", x.value},
+          {"limit", x.limit},
+          {"unit", x.unit},
+          {"message", x.message},
+          {"acknowledged", a.acknowledged},
+          {"acknowledged_by", a.acknowledged_by},
+          {"origin", a.origin}};
 }
 
 }  // namespace
@@ -282,8 +299,7 @@ void ConsoleModel::set_stats(const ingest::DecodeStats& stats, std::uint32_t pas
   m.pass_complete = pass_complete;
 }
 
-void ConsoleModel::set_time_correlation(const ingest::TimeCorrelation& fit,
-                                        std::uint32_t pass_id) {
+void ConsoleModel::set_time_correlation(const ingest::TimeCorrelation& fit, std::uint32_t pass_id) {
   std::lock_guard lock(mutex_);
   impl_->enter_pass(pass_id);
   impl_->fit = fit;
@@ -340,9 +356,8 @@ void ConsoleModel::set_catalogue_anomalies(const std::vector<AnomalyView>& rows,
                                            const std::string& error) {
   std::lock_guard lock(mutex_);
   Impl& m = *impl_;
-  std::vector<AnomalyView> kept(rows.begin(),
-                                rows.begin() + static_cast<long>(std::min(rows.size(),
-                                                                          m.cap.anomalies)));
+  std::vector<AnomalyView> kept(
+      rows.begin(), rows.begin() + static_cast<long>(std::min(rows.size(), m.cap.anomalies)));
   const auto same = [](const std::vector<AnomalyView>& a, const std::vector<AnomalyView>& b) {
     if (a.size() != b.size()) return false;
     for (std::size_t i = 0; i < a.size(); ++i)
@@ -435,7 +450,8 @@ json ConsoleModel::samples(const std::string& stream, const std::vector<std::str
   }
   std::stable_sort(rows.begin(), rows.end(),
                    [&](std::size_t a, std::size_t b) { return r.t_tai_ns[a] < r.t_tai_ns[b]; });
-  const std::size_t stride = max_points == 0 ? 1 : std::max<std::size_t>(1, (rows.size() + max_points - 1) / max_points);
+  const std::size_t stride =
+      max_points == 0 ? 1 : std::max<std::size_t>(1, (rows.size() + max_points - 1) / max_points);
   json t = json::array();
   std::vector<json> vals(cols.size(), json::array());
   for (std::size_t i = 0; i < rows.size(); i += stride) {
@@ -443,7 +459,10 @@ json ConsoleModel::samples(const std::string& stream, const std::vector<std::str
     for (std::size_t c = 0; c < cols.size(); ++c)
       vals[c].push_back(r.values[rows[i] * r.ncols() + cols[c]]);
   }
-  json out = {{"stream", stream}, {"t", t}, {"rows_in_range", rows.size()}, {"stride", stride},
+  json out = {{"stream", stream},
+              {"t", t},
+              {"rows_in_range", rows.size()},
+              {"stride", stride},
               {"columns", json::array()}};
   for (std::size_t c = 0; c < cols.size(); ++c)
     out["columns"].push_back(
@@ -455,8 +474,7 @@ json ConsoleModel::timeline() const {
   std::lock_guard lock(mutex_);
   const Impl& m = *impl_;
   json cov = json::array();
-  for (const auto& [bin, n] : m.coverage)
-    cov.push_back({m.unix_s(bin * 1'000'000'000LL), n});
+  for (const auto& [bin, n] : m.coverage) cov.push_back({m.unix_s(bin * 1'000'000'000LL), n});
   json events = json::array();
   for (const auto& e : m.events)
     events.push_back({{"t", m.unix_s(e.t_tai_ns)}, {"stream", e.stream}, {"text", e.text}});
@@ -481,9 +499,8 @@ json ConsoleModel::timeline() const {
         by_cause[std::string(ingest::reject_cause_name(static_cast<ingest::RejectCause>(c)))] = d;
     }
     const std::uint64_t gap_before = prev ? prev->stats.frames_lost_in_gaps : 0;
-    const std::uint64_t gaps = p.stats.frames_lost_in_gaps >= gap_before
-                                   ? p.stats.frames_lost_in_gaps - gap_before
-                                   : 0;
+    const std::uint64_t gaps =
+        p.stats.frames_lost_in_gaps >= gap_before ? p.stats.frames_lost_in_gaps - gap_before : 0;
     if (!by_cause.empty() || gaps)
       losses.push_back({{"t", p.data_tai_ns ? json(m.unix_s(p.data_tai_ns)) : json(nullptr)},
                         {"frames_lost_in_gaps", gaps},
@@ -534,8 +551,12 @@ json ConsoleModel::tracks(std::optional<int> camera) const {
     for (const auto& t : list) {
       json ts = json::array();
       for (auto x : t.t_tai_ns) ts.push_back(m.unix_s(x));
-      out.push_back({{"camera", cam}, {"track_id", t.track_id}, {"diameter_m", t.diameter_m},
-                     {"t", ts}, {"u_px", t.u_px}, {"v_px", t.v_px}});
+      out.push_back({{"camera", cam},
+                     {"track_id", t.track_id},
+                     {"diameter_m", t.diameter_m},
+                     {"t", ts},
+                     {"u_px", t.u_px},
+                     {"v_px", t.v_px}});
     }
   }
   return out;
@@ -593,7 +614,8 @@ std::vector<std::uint8_t> ConsoleModel::image_png(int camera, std::int64_t image
           found = &im;
     }
     if (!found)
-      throw ViewError{404, "no image " + (image_no < 0 ? std::string("yet") : std::to_string(image_no)) +
+      throw ViewError{404, "no image " +
+                               (image_no < 0 ? std::string("yet") : std::to_string(image_no)) +
                                (camera >= 0 ? " of camera " + std::to_string(camera) : "") +
                                " held (the console keeps the newest " +
                                std::to_string(m.cap.images_per_camera) + " per camera)"};
@@ -638,10 +660,14 @@ json ConsoleModel::summary() const {
             {"newest", m.newest_tai_ns ? json(m.unix_s(m.newest_tai_ns)) : json(nullptr)}};
   if (!m.stats.empty()) {
     const auto& st = m.stats.back().stats;
-    s["decode"] = {{"bytes_in", st.bytes_in},           {"cadus_synced", st.cadus_synced},
-                   {"frames_ok", st.frames_ok},         {"frames_lost_in_gaps", st.frames_lost_in_gaps},
-                   {"packets_ok", st.packets_ok},       {"samples_out", st.samples_out},
-                   {"images_out", st.images_out},       {"codeblocks_corrected", st.codeblocks_corrected},
+    s["decode"] = {{"bytes_in", st.bytes_in},
+                   {"cadus_synced", st.cadus_synced},
+                   {"frames_ok", st.frames_ok},
+                   {"frames_lost_in_gaps", st.frames_lost_in_gaps},
+                   {"packets_ok", st.packets_ok},
+                   {"samples_out", st.samples_out},
+                   {"images_out", st.images_out},
+                   {"codeblocks_corrected", st.codeblocks_corrected},
                    {"rs_symbols_corrected", st.rs_symbols_corrected}};
   }
   if (m.fit) {
@@ -654,12 +680,17 @@ json ConsoleModel::summary() const {
   }
   json reps = json::array();
   for (const auto& [id, r] : m.replays)
-    reps.push_back({{"pass_id", id},           {"source_pass", r.source_pass},
-                    {"state", r.state},        {"speed", r.speed},
+    reps.push_back({{"pass_id", id},
+                    {"source_pass", r.source_pass},
+                    {"state", r.state},
+                    {"speed", r.speed},
                     {"arrival_order", r.arrival_order},
-                    {"from", m.unix_s(r.from_ns)}, {"to", m.unix_s(r.to_ns)},
-                    {"cursor", m.unix_s(r.cursor_ns)}, {"delivered", r.delivered},
-                    {"total", r.total},        {"rounds", r.rounds},
+                    {"from", m.unix_s(r.from_ns)},
+                    {"to", m.unix_s(r.to_ns)},
+                    {"cursor", m.unix_s(r.cursor_ns)},
+                    {"delivered", r.delivered},
+                    {"total", r.total},
+                    {"rounds", r.rounds},
                     {"last_command_id", r.last_command_id}});
   s["replays"] = reps;
   return s;
@@ -726,11 +757,16 @@ json ConsoleModel::live_update(const std::vector<std::string>& subscribed, Curso
   cursor.anomalies_version = m.anomalies_version;
   json reps = json::array();
   for (const auto& [id, r] : m.replays)
-    reps.push_back({{"pass_id", id},           {"source_pass", r.source_pass},
-                    {"state", r.state},        {"speed", r.speed},
-                    {"from", m.unix_s(r.from_ns)}, {"to", m.unix_s(r.to_ns)},
-                    {"cursor", m.unix_s(r.cursor_ns)}, {"delivered", r.delivered},
-                    {"total", r.total},        {"last_command_id", r.last_command_id},
+    reps.push_back({{"pass_id", id},
+                    {"source_pass", r.source_pass},
+                    {"state", r.state},
+                    {"speed", r.speed},
+                    {"from", m.unix_s(r.from_ns)},
+                    {"to", m.unix_s(r.to_ns)},
+                    {"cursor", m.unix_s(r.cursor_ns)},
+                    {"delivered", r.delivered},
+                    {"total", r.total},
+                    {"last_command_id", r.last_command_id},
                     {"arrival_order", r.arrival_order}});
   out["replays"] = reps;
   out["pass_id"] = m.pass_id ? json(*m.pass_id) : json(nullptr);

@@ -91,8 +91,8 @@ bool address_allowed(const std::string& addr_in, const std::vector<Network>& all
   in_addr a{};
   const bool v4 = inet_pton(AF_INET, addr.c_str(), &a) == 1;
   in6_addr a6{};
-  const bool v6_lo = !v4 && inet_pton(AF_INET6, addr.c_str(), &a6) == 1 &&
-                     IN6_IS_ADDR_LOOPBACK(&a6);
+  const bool v6_lo =
+      !v4 && inet_pton(AF_INET6, addr.c_str(), &a6) == 1 && IN6_IS_ADDR_LOOPBACK(&a6);
   for (const auto& n : allowed) {
     if (n.v6_loopback && v6_lo) return true;
     if (!n.v6_loopback && v4 && (ntohl(a.s_addr) & n.mask) == n.address) return true;
@@ -122,8 +122,7 @@ struct ConsoleServer::Impl {
   bool loopback_bind = true;
 
   std::int64_t to_clock_ns(double unix_s) const {
-    return static_cast<std::int64_t>(std::llround((unix_s - kJ2000UnixS) * 1e9)) +
-           tai_minus_utc_ns;
+    return static_cast<std::int64_t>(std::llround((unix_s - kJ2000UnixS) * 1e9)) + tai_minus_utc_ns;
   }
 
   // Host header of a loopback-bound console: only loopback names (a page from elsewhere that
@@ -175,23 +174,23 @@ struct ConsoleServer::Impl {
 
 void ConsoleServer::Impl::routes() {
   svr.set_payload_max_length(cfg.max_body_bytes);
-  svr.new_task_queue = [n = cfg.max_live_clients + 8] {
-    return new httplib::ThreadPool(n);
-  };
+  svr.new_task_queue = [n = cfg.max_live_clients + 8] { return new httplib::ThreadPool(n); };
   svr.set_pre_routing_handler([this](const httplib::Request& req, httplib::Response& res) {
     ++requests;
     if (!address_allowed(req.remote_addr, cfg.allowed_peers)) {
       ++refused;
-      send_error(res, 403, "requests from " + req.remote_addr +
-                               " are refused: this console accepts only its allowed peers "
-                               "(config [console] allowed_peers)");
+      send_error(res, 403,
+                 "requests from " + req.remote_addr +
+                     " are refused: this console accepts only its allowed peers "
+                     "(config [console] allowed_peers)");
       return httplib::Server::HandlerResponse::Handled;
     }
     if (!host_ok(req)) {
       ++refused;
-      send_error(res, 403, "Host '" + req.get_header_value("Host") +
-                               "' refused: a console bound to loopback answers only to a "
-                               "loopback name");
+      send_error(res, 403,
+                 "Host '" + req.get_header_value("Host") +
+                     "' refused: a console bound to loopback answers only to a "
+                     "loopback name");
       return httplib::Server::HandlerResponse::Handled;
     }
     return httplib::Server::HandlerResponse::Unhandled;
@@ -205,23 +204,21 @@ void ConsoleServer::Impl::routes() {
     else
       send_error(res, res.status, "HTTP error " + std::to_string(res.status));
   });
-  svr.set_exception_handler([](const httplib::Request&, httplib::Response& res,
-                               std::exception_ptr ep) {
-    try {
-      std::rethrow_exception(ep);
-    } catch (const std::exception& e) {
-      send_error(res, 500, std::string("internal error: ") + e.what());
-    } catch (...) {
-      send_error(res, 500, "internal error");
-    }
-  });
+  svr.set_exception_handler(
+      [](const httplib::Request&, httplib::Response& res, std::exception_ptr ep) {
+        try {
+          std::rethrow_exception(ep);
+        } catch (const std::exception& e) {
+          send_error(res, 500, std::string("internal error: ") + e.what());
+        } catch (...) {
+          send_error(res, 500, "internal error");
+        }
+      });
 
-  svr.Get("/api/summary", guarded([this](const auto&, auto& res) {
-            send_json(res, model.summary());
-          }));
-  svr.Get("/api/streams", guarded([this](const auto&, auto& res) {
-            send_json(res, model.streams());
-          }));
+  svr.Get("/api/summary",
+          guarded([this](const auto&, auto& res) { send_json(res, model.summary()); }));
+  svr.Get("/api/streams",
+          guarded([this](const auto&, auto& res) { send_json(res, model.streams()); }));
   svr.Get(R"(/api/streams/([^/]+))", guarded([this](const httplib::Request& req, auto& res) {
             const std::string stream = req.matches[1];
             std::optional<std::int64_t> from, to;
@@ -230,19 +227,16 @@ void ConsoleServer::Impl::routes() {
             std::size_t max_points = 5000;
             if (req.has_param("max_points")) {
               const double m = query_number(req, "max_points");
-              if (m < 1 || m > 100000)
-                throw ViewError{400, "max_points must be 1..100000"};
+              if (m < 1 || m > 100000) throw ViewError{400, "max_points must be 1..100000"};
               max_points = static_cast<std::size_t>(m);
             }
             send_json(res, model.samples(stream, split_list(req.get_param_value("fields")), from,
                                          to, max_points));
           }));
-  svr.Get("/api/timeline", guarded([this](const auto&, auto& res) {
-            send_json(res, model.timeline());
-          }));
-  svr.Get("/api/images", guarded([this](const auto&, auto& res) {
-            send_json(res, model.images());
-          }));
+  svr.Get("/api/timeline",
+          guarded([this](const auto&, auto& res) { send_json(res, model.timeline()); }));
+  svr.Get("/api/images",
+          guarded([this](const auto&, auto& res) { send_json(res, model.images()); }));
   svr.Get(R"(/api/images/(\d{1,3})/(latest|\d{1,10})\.png)",
           guarded([this](const httplib::Request& req, auto& res) {
             const int camera = std::stoi(req.matches[1]);
@@ -256,30 +250,29 @@ void ConsoleServer::Impl::routes() {
             if (req.has_param("camera")) cam = static_cast<int>(query_number(req, "camera"));
             send_json(res, model.tracks(cam));
           }));
-  svr.Get("/api/anomalies", guarded([this](const auto&, auto& res) {
-            send_json(res, model.anomalies());
-          }));
-  svr.Post("/api/anomalies/ack", guarded([this](const httplib::Request& req, auto& res) {
-             const json j = body_json(req);
-             if (!j.contains("id") || !j["id"].is_string() || !j.contains("by") ||
-                 !j["by"].is_string())
-               throw ViewError{400, "an acknowledgement needs {\"id\": string, \"by\": string}"};
-             const std::string id = j["id"], by = j["by"];
-             if (by.empty() || by.size() > 64 || !printable(by))
-               throw ViewError{400, "'by' must be 1..64 printable characters"};
-             if (id.empty() || id.size() > 128 || !printable(id))
-               throw ViewError{400, "'id' must be 1..128 printable characters"};
-             if (!model.has_anomaly(id))
-               throw ViewError{404, "no anomaly '" + id + "' in the console's list"};
-             const ActionResult r = actions.acknowledge(id, by);
-             if (r.status == 200) model.mark_acknowledged(id, by);
-             send_json(res, {{"id", id}, {"by", by}, {"message", r.message},
-                             {"acknowledged", r.status == 200}},
-                       r.status);
-           }));
-  svr.Get("/api/replay", guarded([this](const auto&, auto& res) {
-            send_json(res, model.summary()["replays"]);
-          }));
+  svr.Get("/api/anomalies",
+          guarded([this](const auto&, auto& res) { send_json(res, model.anomalies()); }));
+  svr.Post(
+      "/api/anomalies/ack", guarded([this](const httplib::Request& req, auto& res) {
+        const json j = body_json(req);
+        if (!j.contains("id") || !j["id"].is_string() || !j.contains("by") || !j["by"].is_string())
+          throw ViewError{400, "an acknowledgement needs {\"id\": string, \"by\": string}"};
+        const std::string id = j["id"], by = j["by"];
+        if (by.empty() || by.size() > 64 || !printable(by))
+          throw ViewError{400, "'by' must be 1..64 printable characters"};
+        if (id.empty() || id.size() > 128 || !printable(id))
+          throw ViewError{400, "'id' must be 1..128 printable characters"};
+        if (!model.has_anomaly(id))
+          throw ViewError{404, "no anomaly '" + id + "' in the console's list"};
+        const ActionResult r = actions.acknowledge(id, by);
+        if (r.status == 200) model.mark_acknowledged(id, by);
+        send_json(
+            res,
+            {{"id", id}, {"by", by}, {"message", r.message}, {"acknowledged", r.status == 200}},
+            r.status);
+      }));
+  svr.Get("/api/replay",
+          guarded([this](const auto&, auto& res) { send_json(res, model.summary()["replays"]); }));
   svr.Post("/api/replay", guarded([this](const httplib::Request& req, auto& res) {
              const json j = body_json(req);
              if (!j.contains("command") || !j["command"].is_string())
@@ -318,8 +311,11 @@ void ConsoleServer::Impl::routes() {
              }
              std::uint64_t id = 0;
              const ActionResult a = actions.replay(r, id);
-             send_json(res, {{"pass_id", r.pass_id}, {"command", r.command},
-                             {"command_id", id}, {"message", a.message}},
+             send_json(res,
+                       {{"pass_id", r.pass_id},
+                        {"command", r.command},
+                        {"command_id", id},
+                        {"message", a.message}},
                        a.status);
            }));
   svr.Get("/api/live", [this](const httplib::Request& req, httplib::Response& res) {
@@ -338,12 +334,10 @@ void ConsoleServer::Impl::routes() {
     svr.set_mount_point("/", cfg.web_root);
   } else {
     const std::string why =
-        cfg.web_root.empty() ? "no web_root configured"
-                             : "no index.html in " + cfg.web_root;
+        cfg.web_root.empty() ? "no web_root configured" : "no index.html in " + cfg.web_root;
     svr.Get("/", [why](const httplib::Request&, httplib::Response& res) {
       res.status = 503;
-      res.set_content("<!doctype html><title>AOSAT+ console</title><p>Front end not built (" +
-                          why +
+      res.set_content("<!doctype html><title>AOSAT+ console</title><p>Front end not built (" + why +
                           "): run <code>npm ci</code> in services/consoled/web, then build the "
                           "aosat_console_web target (docs/console.md).",
                       "text/html");
@@ -402,13 +396,17 @@ ConsoleServer::ConsoleServer(const ServerConfig& config, ConsoleModel& model, Ac
     m.port = m.svr.bind_to_port(config.bind, config.port) ? config.port : 0;
   }
   if (m.port <= 0)
-    throw std::runtime_error("cannot listen on " + config.bind + ":" +
-                             std::to_string(config.port) + " (address in use or not local)");
+    throw std::runtime_error("cannot listen on " + config.bind + ":" + std::to_string(config.port) +
+                             " (address in use or not local)");
 }
 
-ConsoleServer::~ConsoleServer() { stop(); }
+ConsoleServer::~ConsoleServer() {
+  stop();
+}
 
-int ConsoleServer::port() const { return impl_->port; }
+int ConsoleServer::port() const {
+  return impl_->port;
+}
 
 void ConsoleServer::start() {
   impl_->thread = std::thread([this] { impl_->svr.listen_after_bind(); });
@@ -422,7 +420,11 @@ void ConsoleServer::stop() {
   if (impl_->thread.joinable()) impl_->thread.join();
 }
 
-std::uint64_t ConsoleServer::requests() const { return impl_->requests.load(); }
-std::uint64_t ConsoleServer::refused() const { return impl_->refused.load(); }
+std::uint64_t ConsoleServer::requests() const {
+  return impl_->requests.load();
+}
+std::uint64_t ConsoleServer::refused() const {
+  return impl_->refused.load();
+}
 
 }  // namespace aosat::console

@@ -3,6 +3,8 @@
 # `aosat replay` (console_browser_test.mjs).
 aosat_add_test(console_model_tests SOURCES console_model_test.cpp
                LIBS aosat_console opencv_core opencv_imgcodecs)
+aosat_add_test(console_catalogue_link_tests SOURCES console_catalogue_link_test.cpp
+               LIBS aosat_console aosat_products)
 aosat_add_test(console_server_tests SOURCES console_server_test.cpp
                LIBS aosat_console PkgConfig::CPPHTTPLIB)
 # The browser test: node + puppeteer-core (services/consoled/web/node_modules, npm ci) driving

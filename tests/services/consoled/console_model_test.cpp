@@ -53,7 +53,9 @@ std::optional<console::ViewError> view_error(F f) {
   return std::nullopt;
 }
 
-double unix_s(std::int64_t t_tai) { return kJ2000UnixS + static_cast<double>(t_tai - 37'000'000'000LL) * 1e-9; }
+double unix_s(std::int64_t t_tai) {
+  return kJ2000UnixS + static_cast<double>(t_tai - 37'000'000'000LL) * 1e-9;
+}
 
 }  // namespace
 
@@ -94,7 +96,8 @@ TEST_CASE("the model's memory is bounded by its capacities, not by the pass leng
   // The oldest rows went: the view starts at the last round's first sample.
   const json v = m.samples("PEN", {"force_n"}, std::nullopt, std::nullopt, 0);
   CHECK(v["t"].size() == held_max);
-  CHECK(v["t"][0].get<double>() == Approx(unix_s(kT0 + static_cast<std::int64_t>(9 * held_max * 20'000'000))).epsilon(1e-12));
+  CHECK(v["t"][0].get<double>() ==
+        Approx(unix_s(kT0 + static_cast<std::int64_t>(9 * held_max * 20'000'000))).epsilon(1e-12));
 }
 
 TEST_CASE("samples come back in physical units, sorted by time, with their units",

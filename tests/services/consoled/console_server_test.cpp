@@ -92,8 +92,8 @@ TEST_CASE("bad requests get a clear JSON error and change nothing", "[console][s
   }
   SECTION("an oversized request body: 413") {
     const std::string big(4096, 'x');
-    auto r = c.Post("/api/anomalies/ack", "{\"id\":\"" + big + "\",\"by\":\"me\"}",
-                    "application/json");
+    auto r =
+        c.Post("/api/anomalies/ack", "{\"id\":\"" + big + "\",\"by\":\"me\"}", "application/json");
     REQUIRE(r);
     CHECK(r->status == 413);
     CHECK(f.actions.acks.empty());
@@ -115,7 +115,8 @@ TEST_CASE("bad requests get a clear JSON error and change nothing", "[console][s
     CHECK(f.actions.acks.empty());
   }
   SECTION("an unknown anomaly: 404, nothing acknowledged") {
-    auto r = c.Post("/api/anomalies/ack", R"({"id": "AOSAT-T-9", "by": "ops"})", "application/json");
+    auto r =
+        c.Post("/api/anomalies/ack", R"({"id": "AOSAT-T-9", "by": "ops"})", "application/json");
     REQUIRE(r);
     CHECK(r->status == 404);
     CHECK(body(r)["error"] == "no anomaly 'AOSAT-T-9' in the console's list");
@@ -193,11 +194,13 @@ TEST_CASE("only allowed peers and loopback Host names are answered", "[console][
     to.sin_port = htons(static_cast<std::uint16_t>(f.server->port()));
     inet_pton(AF_INET, "127.0.0.1", &to.sin_addr);
     REQUIRE(::connect(fd, reinterpret_cast<sockaddr*>(&to), sizeof to) == 0);
-    const std::string req = "GET /api/summary HTTP/1.1\r\nHost: 127.0.0.1\r\nConnection: close\r\n\r\n";
+    const std::string req =
+        "GET /api/summary HTTP/1.1\r\nHost: 127.0.0.1\r\nConnection: close\r\n\r\n";
     REQUIRE(::write(fd, req.data(), req.size()) == static_cast<ssize_t>(req.size()));
     std::string reply;
     char buf[4096];
-    for (ssize_t n; (n = ::read(fd, buf, sizeof buf)) > 0;) reply.append(buf, static_cast<std::size_t>(n));
+    for (ssize_t n; (n = ::read(fd, buf, sizeof buf)) > 0;)
+      reply.append(buf, static_cast<std::size_t>(n));
     ::close(fd);
     CHECK(reply.rfind("HTTP/1.1 403", 0) == 0);
     CHECK(reply.find("requests from 127.0.0.5 are refused") != std::string::npos);
@@ -249,8 +252,9 @@ TEST_CASE("live updates arrive as server-sent events with the new samples", "[co
   s.t_tai_ns = kT0;
   for (const auto& fd : pen->fields)
     for (std::uint32_t i = 0; i < fd.count; ++i)
-      s.values.emplace_back(fd.type == ingest::ScalarType::kF32 ? ingest::FieldValue{2.5}
-                                                               : ingest::FieldValue{std::uint64_t{1}});
+      s.values.emplace_back(fd.type == ingest::ScalarType::kF32
+                                ? ingest::FieldValue{2.5}
+                                : ingest::FieldValue{std::uint64_t{1}});
   f.model.add_sample(*pen, s, 3, 1'700'000'000'000'000'000LL, 0);
   auto c = f.client();
   std::string got;
@@ -270,7 +274,7 @@ TEST_CASE("live updates arrive as server-sent events with the new samples", "[co
         f.model.add_sample(*pen, s, 3, 0, 0);
       } else if (u["streams"].contains("PEN")) {
         CHECK(u["streams"]["PEN"]["t"].size() == 1);  // only the new one
-        return false;  // done: close the stream
+        return false;                                 // done: close the stream
       }
       if (events > 50) return false;
     }

@@ -78,9 +78,8 @@ class ConsoleModel {
 
   // ---- from the daemon (DDS side) ----
   // A new pass id clears everything pass-specific (telemetry, images, events, statistics).
-  void add_sample(const ingest::StreamDef& def, const ingest::Sample& sample,
-                  std::uint32_t pass_id, std::int64_t published_utc_ns,
-                  std::int64_t received_utc_ns);
+  void add_sample(const ingest::StreamDef& def, const ingest::Sample& sample, std::uint32_t pass_id,
+                  std::int64_t published_utc_ns, std::int64_t received_utc_ns);
   void add_image(const ingest::DecodedImage& image, std::uint32_t pass_id,
                  std::int64_t published_utc_ns);
   void set_stats(const ingest::DecodeStats& stats, std::uint32_t pass_id, bool pass_complete,

@@ -29,7 +29,7 @@ bool is_loopback_host(const std::string& bind);  // 127.0.0.0/8, ::1, localhost
 
 struct ServerConfig {
   std::string bind = "127.0.0.1";
-  int port = 8642;  // 0 = any free port (tests)
+  int port = 8642;       // 0 = any free port (tests)
   std::string web_root;  // folder of the built front end ("" = none: a page says how to build)
   std::size_t max_body_bytes = 16 * 1024;  // larger request bodies: 413
   std::vector<Network> allowed_peers = {Network::parse("127.0.0.0/8"), Network::parse("::1")};
@@ -48,7 +48,7 @@ struct ActionResult {
 // A playback command as the page sends it (times on the Unix UTC scale of every view).
 struct ReplayRequest {
   std::uint32_t pass_id = 0;
-  std::string command;  // pause, resume, step, stop, seek, speed
+  std::string command;    // pause, resume, step, stop, seek, speed
   std::int64_t t_ns = 0;  // seek target on the playback's clock (TAI or ERT ns since J2000)
   double speed = 1.0;
 };

@@ -19,7 +19,7 @@ struct Settings {
   std::string catalogue;       // SQLite catalogue (anomalies, acknowledgements); "" = none
   std::string catalogue_pass;  // pass whose anomalies are listed; "" = the playback's source
   std::chrono::milliseconds catalogue_poll{2000};
-  std::string dictionary;  // "" = embedded
+  std::string dictionary;          // "" = embedded
   std::string qos_class = "live";  // reader QoS for telemetry ("" = each topic's own class)
   // Reads [console] (and [console.capacity]); relative paths against base_dir. Throws
   // config::ConfigError naming file, table and key.
