@@ -8,6 +8,7 @@
 // daemon's RSS at 10x with images. Screenshots and a metrics JSON go to the artefact folder.
 // Skips (exit 77) only when chromium or puppeteer-core is missing and CI is not "true".
 // Usage: node console_browser_test.mjs BUILD_DIR SOURCE_DIR ARTEFACT_DIR
+//   (env: AOSAT_EXE another build's aosat, AOSAT_CHROMIUM, AOSAT_KEEP_TEST_FILES=1 keeps the pass)
 import { spawn, spawnSync } from 'node:child_process';
 import fs from 'node:fs';
 import os from 'node:os';

@@ -238,6 +238,15 @@ TEST_CASE("a non-loopback bind is refused by the config unless allow_remote", "[
   CHECK_THROWS_WITH(parse("[console]\nallowed_peers = \"10.0.0.0/40\"\n"),
                     Catch::Contains("allowed_peers"));
   CHECK_THROWS_WITH(parse("[console]\nportt = 1\n"), Catch::Contains("portt"));
+  // The shipped config reads, with its loopback defaults.
+  const std::string shipped = std::string(AOSAT_CONFIG_DIR) + "/consoled.toml";
+  const toml::table root = config::parse_file(shipped);
+  const auto d = console::Settings::from_table(config::Table(root, shipped).sub("console"),
+                                               AOSAT_CONFIG_DIR);
+  CHECK(d.server.bind == "127.0.0.1");
+  CHECK(d.server.port == 8642);
+  CHECK(d.capacity.values_per_stream == 250000);
+  CHECK(d.qos_class == "live");
   const auto s = parse("[console]\ncatalogue = \"cat.sqlite\"\nport = 9000\n");
   CHECK(s.catalogue == "/etc/aosat/cat.sqlite");
   CHECK(s.server.port == 9000);
