@@ -14,7 +14,8 @@ set(AOSAT_TWIN_CORE_SOURCES
   ${CMAKE_CURRENT_LIST_DIR}/src/serialize.cpp
   ${CMAKE_CURRENT_LIST_DIR}/src/contacts.cpp
   ${CMAKE_CURRENT_LIST_DIR}/src/sleep.cpp
-  ${CMAKE_CURRENT_LIST_DIR}/src/time_step_check.cpp)
+  ${CMAKE_CURRENT_LIST_DIR}/src/time_step_check.cpp
+  ${CMAKE_CURRENT_LIST_DIR}/src/stability_limits.cpp)
 # The force loops are the hot path: -O3 and no errno from sqrt (lets the compiler inline and
 # vectorise it); portable x86-64 code, no -march, since results must match across machines.
 # Optimised builds only (Debug and the sanitizer build stay as configured). Measured:

@@ -20,6 +20,7 @@
 #include "aosat/twin/engine.hpp"
 #include "aosat/twin/h5md_writer.hpp"
 #include "aosat/twin/scene_config.hpp"
+#include "aosat/twin/stability_limits.hpp"
 #include "aosat/twin/time_step_check.hpp"
 #include "commands.hpp"
 
@@ -177,6 +178,11 @@ int cmd_twin(int argc, char** argv) {
         if (!o.quiet || line.rfind("warning", 0) == 0) std::cerr << "aosat twin: " << line << "\n";
       }
     }
+
+    // How deep the scene's loads press its (possibly softened) contacts (stability_limits.hpp):
+    // past kOverlapFractionMax of a radius the soft-sphere model no longer holds.
+    const OverlapEstimate overlap = estimate_largest_overlap(engine, scene_contact_loads(engine));
+    if (overlap.exceeded()) std::cerr << "aosat twin: warning: " << overlap.message() << "\n";
 
     std::int64_t steps = 0;
     if (o.steps) {

@@ -13,6 +13,8 @@ set(_twin_core_tests
   rolling_resistance
   sleeping_grains
   golden_state
+  extreme_collisions
+  stability_limits
 )
 foreach(t ${_twin_core_tests})
   aosat_add_test(twin_${t}_test SOURCES ${CMAKE_CURRENT_LIST_DIR}/${t}_test.cpp LIBS aosat_twin)
@@ -39,3 +41,9 @@ catch_discover_tests(twin_stability_test TEST_PREFIX "twin_stability_test:"
 aosat_add_test(twin_contacts_test SOURCES ${CMAKE_CURRENT_LIST_DIR}/contacts_test.cpp LIBS aosat_twin)
 aosat_add_test(twin_time_step_check_test SOURCES ${CMAKE_CURRENT_LIST_DIR}/time_step_check_test.cpp
                LIBS aosat_twin)
+# Whole scenes at the mission's extremes (a 1e7-step long run among them): tens of seconds,
+# minutes under ASan + UBSan (shortened there through AOSAT_UNDER_SANITIZER).
+add_executable(twin_extreme_scenes_test ${CMAKE_CURRENT_LIST_DIR}/extreme_scenes_test.cpp)
+target_link_libraries(twin_extreme_scenes_test PRIVATE Catch2::Catch2WithMain aosat_twin)
+catch_discover_tests(twin_extreme_scenes_test TEST_PREFIX "twin_extreme_scenes_test:"
+                     PROPERTIES TIMEOUT 600 LABELS no_sanitizer)
