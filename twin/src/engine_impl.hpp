@@ -10,6 +10,7 @@
 #include <chrono>
 #include <cstdint>
 #include <iterator>
+#include <limits>
 #include <vector>
 
 #include "aosat/twin/engine.hpp"
@@ -315,6 +316,23 @@ struct Engine::Impl {
   // Force and torques of pair k of the list evaluated at rest (zero relative velocity, the
   // pair's history left as it is); false if it does not overlap.
   bool resting_pair_force(std::size_t k, Vec3& f_i, Vec3& tau_i, Vec3& tau_j) const;
+  // A plane that never moves and never opens (no vibrator on it, open_at_s infinite): a grain at
+  // rest against it feels a constant force, so a sleeping grain's contact with it is dormant.
+  bool plane_static(std::int32_t wall) const {
+    return wall >= 0 && std::size_t(wall) < def.planes.size() &&
+           vibrators_of_plane[std::size_t(wall)].empty() &&
+           !(def.planes[std::size_t(wall)].open_at_s < std::numeric_limits<double>::infinity());
+  }
+  // A slot of sleeping grain g that wall_range holds rather than evaluates (plane_static, in
+  // contact).
+  bool wall_slot_dormant(const WallSlot& sl) const {
+    return plane_static(sl.wall) && sl.overlap_m > 0.0;
+  }
+  // Sets the force and torque of sleeping grain g's dormant wall slots to the law at rest (zero
+  // velocity, history copied, not changed): what wall_range then holds while g sleeps. Called
+  // when g falls asleep and after a restore (the torques are not saved): the same inputs give the
+  // same bits, so a restored run holds what the continuous one holds.
+  void rest_wall_slots(std::uint32_t g);
   void build_reverse_pairs();
   void count_active();
 

@@ -385,6 +385,10 @@ void Engine::deserialize(std::span<const std::uint8_t> bytes) {
   }
   d.rebuilds = s.rebuilds;
   d.update_vp_speed();
+  // The held wall forces of sleeping grains (their torques are not saved).
+  if (d.sleep_on())
+    for (std::size_t i = 0; i < n; ++i)
+      if (d.state[i] == GrainState::sleeping) d.rest_wall_slots(std::uint32_t(i));
   impl_ = std::move(fresh);
 }
 

@@ -131,6 +131,42 @@ bool Engine::Impl::resting_pair_force(std::size_t k, Vec3& f_i, Vec3& tau_i, Vec
   return true;
 }
 
+void Engine::Impl::rest_wall_slots(std::uint32_t g) {
+  WallSlot* slots = slots_of(g);
+  if (!slots || state[g] != GrainState::sleeping) return;
+  const auto& c = def.contact;
+  const detail::ContactFlags fl{
+      c.law == NormalLaw::hertz,
+      c.tangential,
+      c.rolling,
+      c.twisting,
+      c.cohesion,
+      c.law == NormalLaw::hertz && c.hertz_tangential == HertzTangential::mindlin};
+  for (int q = 0; q < kWallSlots; ++q) {
+    WallSlot& sl = slots[q];  // a slot holds a wall (wall >= 0) exactly when it is in use
+    if (!wall_slot_dormant(sl)) continue;
+    const PlaneWallDef& pw = def.planes[std::size_t(sl.wall)];
+    // The wall geometry of the batched law (pair_batch.cpp): the plane as an infinitely heavy
+    // body, the contact point on its surface.
+    detail::ContactInput in;
+    in.n = -pw.normal_B;
+    in.overlap = sl.overlap_m;
+    in.v_rel.setZero();
+    in.w_rel.setZero();
+    in.m_red = m[g];
+    in.r_star = r[g];
+    in.lever_i = r[g] - sl.overlap_m;
+    in.lever_j = 0.0;
+    Vec3 s = c.tangential ? sl.s : Vec3::Zero();
+    Vec3 th_r = (c.rolling || c.twisting) ? sl.theta_r : Vec3::Zero();
+    double th_t = (c.rolling || c.twisting) ? sl.theta_t : 0.0;
+    const detail::ContactOutput out =
+        detail::evaluate_contact(pair(mat[g], pw.material), fl, in, dt, s, th_r, th_t);
+    sl.force_B = out.force_i;
+    sl.torque_B = out.torque_i;
+  }
+}
+
 void Engine::Impl::build_reverse_pairs() {
   const std::size_t n = x.size();
   rev_start.assign(n + 1, 0);
@@ -178,6 +214,7 @@ void Engine::Impl::update_dormant(int threads_used) {
       } else {
         ++sleep_events;
         --active_count;
+        rest_wall_slots(g);
       }
       for (std::uint32_t k = list.start[g]; k < list.start[g + 1]; ++k) visit(k, list.j[k], g);
       for (std::uint32_t q = rev_start[g]; q < rev_start[g + 1]; ++q)

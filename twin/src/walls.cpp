@@ -196,6 +196,17 @@ std::size_t Engine::Impl::wall_range(const WallStep& ws, std::size_t kk0, std::s
       continue;
     }
     bool used[kWallSlots] = {false, false, false, false};
+    // A sleeping grain's contacts with static planes are dormant: it is at rest in B and the
+    // plane does not move, so the contact's force is the one set at rest when it fell asleep
+    // (rest_wall_slots) and no new contact with such a plane can begin. Those slots are held,
+    // not evaluated; the plate and moving or opening planes are tested as for any grain.
+    const bool asleep = state[i] == GrainState::sleeping;
+    if (asleep)
+      for (int q = 0; q < kWallSlots; ++q)
+        if ((held >> q & 1u) && wall_slot_dormant(slots[q])) {
+          used[q] = true;
+          ++contacts;
+        }
     const Vec3 xi = x[i];
     const double ri = r[i];
     // Contacts within half a step of their start or end still count (dashpot averaging).
@@ -271,6 +282,7 @@ std::size_t Engine::Impl::wall_range(const WallStep& ws, std::size_t kk0, std::s
         n_planes > kMaskedPlanes ? (1u << kMaskedPlanes) - 1 : wall_planes[kk];
     for (std::size_t p = 0; p < n_planes; ++p) {
       if (p < kMaskedPlanes && !(reach >> p & 1u)) continue;
+      if (asleep && plane_static(std::int32_t(p))) continue;  // dormant or out of reach
       const PlaneWallDef& pw = def.planes[p];
       // An open door touches nothing: its slots are freed below, ending their histories.
       if (t >= pw.open_at_s) continue;
