@@ -5,6 +5,11 @@ if(TARGET aosat_playback)
   add_subdirectory(playback)
 endif()
 
+# The replay's fidelity presets (a library unit test; no executable).
+if(TARGET aosat_replay)
+  aosat_add_test(replay_presets_tests SOURCES replay_presets_test.cpp LIBS aosat_replay)
+endif()
+
 # Tests of the `aosat` tool: they run the built executable (its path comes in as AOSAT_EXE).
 if(TARGET aosat)
   foreach(t aosat_cli_tests aosat_info_truth_tests aosat_experiments_tests ingest_sigkill_tests)

@@ -133,11 +133,10 @@ SceneRun run_penetrometer_scene(const SceneInputs& in, std::ostream& log) {
   const double g_floor = omega0 * omega0 * std::abs(floor_z);
   const double pressure_pa = lab.grain_density_kg_m3 * g_floor * (in.bed_top_z_m - floor_z);
   const double inertial_speed = std::sqrt(pressure_pa / lab.grain_density_kg_m3);
-  double time_scale = 1.0;
-  if (v_max > 0)
-    time_scale =
-        std::clamp(preset.inertial_number_max * inertial_speed / v_max, 1.0, preset.time_scale_max);
-  const double inertial_number = v_max > 0 ? v_max * time_scale / inertial_speed : 0.0;
+  const TimeScale chosen = choose_time_scale(preset, v_max, inertial_speed);
+  const double time_scale = chosen.scale;
+  const double inertial_number = chosen.inertial_number;
+  if (!chosen.warning.empty()) log << "  " << chosen.warning << "\n";
   const double twin_duration_s = (exp_s - t0_s) / time_scale;
 
   if (!in.quiet) {
@@ -235,7 +234,8 @@ SceneRun run_penetrometer_scene(const SceneInputs& in, std::ostream& log) {
           << "\"\nduration_s = " << num(std::max(twin_duration_s, 0.0)) << "\n";
     if (in.threads > 0) scene << "threads = " << in.threads << "\n";
     scene << "\n"
-          << common << "\n[penetrometer]\nt_s = " << array(pen_t_knots)
+          << common << preset_fidelity_keys(preset, g_floor)
+          << "\n[penetrometer]\nt_s = " << array(pen_t_knots)
           << "\nextension_m = " << array(pen_x_knots)
           << "\n\n[spin]\n[spin.series]\nt_s = " << array(spin_t_twin)
           << "\nomega_x_rad_s = " << array(spin_wx) << "\nomega_y_rad_s = " << array(spin_wy)

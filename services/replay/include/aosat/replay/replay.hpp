@@ -44,12 +44,41 @@ struct Preset {
   // The twin is stepped from when the plate comes within this distance of the bed top (before,
   // the plate touches nothing the twin models and its force is exactly 0).
   double idle_clearance_m = 0.01;
+  // Sleeping grains (twin EngineDef::sleep; docs/twin_physics.md "Sleeping grains"): resting
+  // grains stop being integrated until a contact begins or ends or the force on them passes
+  // wake_field_multiple times the floor's field (2 = "2 g-equivalent": a plate's load on a jammed
+  // bed is many grain weights, and waking on less would wake the whole bed; the displacement a
+  // sleeper forgoes is m a_wake / k_n). They fall asleep below sleep_field_fraction of that
+  // field; a spin change of that size wakes them too.
+  bool sleep = false;
+  double wake_field_multiple = 2.0;
+  double sleep_field_fraction = 0.02;
   int ensemble = 1;              // replays on different beds (bed-to-bed scatter)
   double settle_s = 400.0;       // longest bed settling (twin s) when the library makes one
   std::string describe() const;  // one line per choice, printed and stored with the run
 };
 // "preview", "standard" or "science"; throws ReplayError listing the names otherwise.
 Preset preset_named(const std::string& name);
+// The preset's recipe for one experiment kind (products::experiment_kind_name: "penetrometer",
+// "bead_impact", ...): what that scene needs. A bead impact is a fast, inertial event: no time
+// scaling, a region around the impact point. Throws ReplayError for a kind no recipe exists for.
+Preset preset_for(const std::string& name, const std::string& experiment_kind);
+// The [fidelity] keys the preset adds to a replay scene whose floor field is field_m_s2 (the
+// sleep switch and its thresholds), appended to the scene's [fidelity] table; empty when sleep is
+// off.
+std::string preset_fidelity_keys(const Preset& preset, double field_m_s2);
+
+// The time scale of a quasi-static push (docs/twin_physics.md "Stability limits"): the largest
+// factor <= preset.time_scale_max keeping the inertial number I = v / sqrt(P / rho) of the push
+// (shear rate v / d over a grain) at or below preset.inertial_number_max. A preset bound above
+// twin::kInertialNumberCollisional (0.1, collisional flow) is refused (ReplayError naming both);
+// a push that passes the bound at flight speed already runs at 1x with a warning.
+struct TimeScale {
+  double scale = 1.0;
+  double inertial_number = 0.0;  // of the push at that scale
+  std::string warning;           // empty, or what passes which bound
+};
+TimeScale choose_time_scale(const Preset& preset, double push_speed_m_s, double inertial_speed_m_s);
 
 struct ReplayOptions {
   std::filesystem::path pass_h5;
