@@ -233,6 +233,40 @@ TEST_CASE("a resting grain hit by a falling grain wakes and moves", "[twin][slee
   CHECK(highest <= energy_start * (1.0 + 1e-6));
 }
 
+TEST_CASE("a sleeper's floor contact is held at its force at rest: the floor still carries it",
+          "[twin][sleep]") {
+  // Two grains resting on the floor, one stacked on the other, asleep: their floor contact is
+  // dormant (not evaluated) but the floor force stays the stack's weight, to the imbalance a
+  // sleeper may hold (SleepDef::acceleration_m_s2 each), bit-identical from step to step, and a
+  // restart holds the same force.
+  EngineDef def;
+  def.materials[0].e_n = 0.3;
+  def.uniform_acceleration_B_m_s2 = Eigen::Vector3d(0, 0, -kG_m_s2);
+  def.planes.push_back(PlaneWallDef{});
+  def.sleep = bed_sleep();
+  Engine e(def);
+  const double r = 0.001;
+  e.add_grain({{0, 0, r}, {0, 0, 0}, {0, 0, 0}, r, 0});
+  e.add_grain({{0, 0, 3 * r}, {0, 0, 0}, {0, 0, 0}, r, 0});
+  e.step(std::uint64_t(std::ceil(0.1 / e.dt_s())));
+  REQUIRE(e.stats().sleeping_grains == 2u);
+  const double weight = (e.masses_kg()[0] + e.masses_kg()[1]) * kG_m_s2;
+  const Eigen::Vector3d held = e.plane_forces_B()[0];
+  INFO("floor force " << -held.z() << " N, weight " << weight << " N");
+  CHECK(std::abs(-held.z() - weight) <=
+        (e.masses_kg()[0] + e.masses_kg()[1]) * def.sleep.acceleration_m_s2);
+  CHECK(e.stats().wall_contacts == 1u);
+  const std::vector<std::uint8_t> saved = e.serialize();
+  e.step(1000);
+  CHECK(e.plane_forces_B()[0] == held);
+  CHECK(e.stats().sleeping_grains == 2u);
+  Engine back(def);
+  back.deserialize(saved);
+  back.step(1000);
+  CHECK(back.plane_forces_B()[0] == held);
+  CHECK(back.state_hash() == e.state_hash());
+}
+
 TEST_CASE(
     "in the spinning chamber a resting grain sleeps through a constant spin and wakes on a "
     "spin change",
