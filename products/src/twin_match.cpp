@@ -90,6 +90,8 @@ void check_run(const TwinRun& run) {
   }
   for (const auto& [key, value] : run.material_parameters)
     if (key.empty()) throw ProductError("a material parameter has an empty name");
+  if (run.imu_gaps_tai_ns.size() % 2 != 0)
+    throw ProductError("imu_gaps_tai_ns holds an odd count (start, stop pairs)");
 }
 
 // ---- Residuals ----------------------------------------------------------------------------------
@@ -382,6 +384,18 @@ void write_run(hid_t file, const std::filesystem::path& pass_h5, const TwinRun& 
   h5::write_attr_f64(g, "dt_s", run.dt_s);
   write_attr_number(g, "ensemble_size", H5T_NATIVE_INT, run.ensemble_size);
   h5::write_attr_string(g, "trajectory_file", run.trajectory_file);
+  write_attr_number(g, "start_lost", H5T_NATIVE_UINT8, std::uint8_t(run.start_lost ? 1 : 0));
+  write_attr_number(g, "stop_lost", H5T_NATIVE_UINT8, std::uint8_t(run.stop_lost ? 1 : 0));
+  h5::write_attr_u64(g, "imu_gap_spans", run.imu_gaps_tai_ns.size() / 2);
+  if (!run.imu_gaps_tai_ns.empty()) {
+    h5::write_fixed(g, "imu_gaps_tai_ns", H5T_NATIVE_INT64, run.imu_gaps_tai_ns.data(),
+                    run.imu_gaps_tai_ns.size() / 2, 2);
+    Handle gd = open_dataset(g, "imu_gaps_tai_ns");
+    describe(gd, "ns",
+             "spans (start, stop) inside the run with no sample of either IMU (lost packets): "
+             "the twin's spin there is the smoother's propagation; TAI nanoseconds since " +
+                 std::string(kTaiEpoch));
+  }
 
   Handle material =
       h5::group_handle(H5Gcreate2(g, kMaterialGroup, H5P_DEFAULT, H5P_DEFAULT, H5P_DEFAULT),
@@ -669,6 +683,14 @@ TwinRun read_twin_run(const std::filesystem::path& pass_h5, std::uint32_t experi
     run.dt_s = h5::read_attr_f64(g, "dt_s");
     run.ensemble_size = read_attr_number<int>(g, "ensemble_size", H5T_NATIVE_INT);
     run.trajectory_file = h5::read_attr_string(g, "trajectory_file");
+    if (h5::has_attr(g, "start_lost"))
+      run.start_lost = read_attr_number<std::uint8_t>(g, "start_lost", H5T_NATIVE_UINT8) != 0;
+    if (h5::has_attr(g, "stop_lost"))
+      run.stop_lost = read_attr_number<std::uint8_t>(g, "stop_lost", H5T_NATIVE_UINT8) != 0;
+    if (H5Lexists(g, "imu_gaps_tai_ns", H5P_DEFAULT) > 0) {
+      Handle gd = open_dataset(g, "imu_gaps_tai_ns");
+      run.imu_gaps_tai_ns = h5::read_column<std::int64_t>(gd, H5T_NATIVE_INT64);
+    }
     {
       Handle material = open_group(g, kMaterialGroup);
       std::vector<std::string> keys;

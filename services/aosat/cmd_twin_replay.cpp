@@ -34,6 +34,8 @@ options:
   --region-half-width M  the region around the plate axis, half its width in m (default: the
                       preset's; the plate, 10 mm in radius, must fit)
   --seed N            bed seed of the first replay (default 1)
+  --bed FILE          replay on this settled-bed checkpoint instead of a library bed (e.g. the
+                      one a rehearsal ran: truth.json twin.bed_checkpoint); with --ensemble 1
   --trajectory FILE   also write the first replay's H5MD trajectory to FILE (grain positions and
                       velocities, the plate's force and extension), linked from the run as
                       /twin/<ID>/<run>/trajectory; its /parameters twin_t0_tai_ns and time_scale
@@ -75,7 +77,7 @@ int cmd_twin_replay(int argc, char** argv, const char* version) {
     } else if (a == "--quiet") {
       o.quiet = true;
     } else if (a == "--pass" || a == "--materials" || a == "--bed-library" || a == "--run" ||
-               a == "--preset" || a == "--trajectory") {
+               a == "--preset" || a == "--trajectory" || a == "--bed") {
       const char* v = value();
       if (!v) return usage_error(a + " needs a value");
       if (a == "--pass") o.pass_h5 = v;
@@ -84,6 +86,7 @@ int cmd_twin_replay(int argc, char** argv, const char* version) {
       if (a == "--run") o.run_name = v;
       if (a == "--preset") o.preset = v;
       if (a == "--trajectory") o.trajectory_out = v;
+      if (a == "--bed") o.bed_checkpoint = v;
     } else if (a == "--region-half-width") {
       const char* v = value();
       char* end = nullptr;

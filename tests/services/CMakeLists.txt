@@ -38,6 +38,13 @@ if(TARGET aosat)
                    LIBS aosat_products nlohmann_json::nlohmann_json)
     target_compile_definitions(aosat_twin_closed_loop_tests PRIVATE AOSAT_EXE="$<TARGET_FILE:aosat>")
     add_dependencies(aosat_twin_closed_loop_tests aosat)
+    # The replay's clock and missing data: contact onset at the same TAI in telemetry, truth and
+    # a replay on the emulator's bed (clock jump, out-of-order playback); a lost stop event and
+    # lost IMU/PEN packets marked, not filled.
+    aosat_add_test(aosat_twin_sync_tests SOURCES aosat_twin_sync_test.cpp
+                   LIBS aosat_products nlohmann_json::nlohmann_json)
+    target_compile_definitions(aosat_twin_sync_tests PRIVATE AOSAT_EXE="$<TARGET_FILE:aosat>")
+    add_dependencies(aosat_twin_sync_tests aosat)
     # `aosat emulate --twin-materials`: refusals and the truth file of a twin-driven pass.
     aosat_add_test(aosat_emulate_twin_tests SOURCES aosat_emulate_twin_test.cpp
                    LIBS nlohmann_json::nlohmann_json)

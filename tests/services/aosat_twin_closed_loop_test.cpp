@@ -2,13 +2,11 @@
 // penetrometer experiment at 3 RPM emulated in twin-driven mode with material A, ingested,
 // reconstructed and replayed on beds other than the emulator's, with A and with B (mu_s +50 %).
 // The residuals of PEN force and bed height are normalised by the sensor noise combined with the
-// replay ensemble's bed-to-bed scatter. What the issue asks (chi2/dof in [0.5, 2] for A, >= 5x
-// that for B) is NOT met at the scene size the suite affords (docs/twin_replay.md gives the
-// measured table and why: ensemble size, contact-time scatter, a jammed 30 mm column); this test
-// prints those numbers and asserts what holds: the truth records A, the ground runs none of the
-// emulator's beds, and A's chi2/dof in contact lies within [0.5, 2] times the expectation of a
-// correct model for an ensemble of N beds, E = (1 + 1/N)(N - 1)/(N - 3) (the scatter is a sample
-// standard deviation with N - 1 degrees of freedom: Student's t), the sigmas untouched.
+// replay ensemble's bed-to-bed scatter: the members' variance pooled over +-1 s times (1 + 1/N)
+// (configs/replay.toml [ensemble]; a variance of one instant with N - 1 degrees of freedom would
+// make a correct model score (1 + 1/N)(N - 1)/(N - 3) = 3.75 at N = 4). A must score chi2/dof
+// within [0.5, 2] (the issue's bounds). B's ratio to A (the issue asks >= 5x) is printed: in the
+// 30 mm column the suite affords, the column jams and mu_s barely shows (docs/twin_replay.md).
 #include <catch2/catch.hpp>
 #include <cmath>
 #include <cstdlib>
@@ -28,8 +26,7 @@ using namespace aosat;
 namespace {
 
 const std::string kAosat = AOSAT_EXE;
-// Replays behind the scatter (bed seeds 1 .. kEnsemble; the emulator's bed has seed 1005): 4 is
-// the fewest for which the expectation of chi2 with a sample scatter is finite.
+// Replays behind the scatter (bed seeds 1 .. kEnsemble; the emulator's bed has seed 1005).
 constexpr int kEnsemble = 4;
 
 void write_materials(const std::filesystem::path& file, double mu_s) {
@@ -160,19 +157,16 @@ TEST_CASE("closed loop: twin-driven emulation replayed with its own material, an
       " (in contact " + std::to_string(fb_in.per_dof()) + "), bed_height " +
       std::to_string(bb.per_dof()) + ", both " + std::to_string(all_b.per_dof());
   WARN(table);
-  // A fits: its chi2 in contact, against the finite-ensemble expectation (see the top)
-  const double n = kEnsemble;
-  const double expected = (1.0 + 1.0 / n) * (n - 1.0) / (n - 3.0);
-  INFO(table << "; expectation for " << kEnsemble << " beds " << expected);
+  INFO(table);
+  // A fits (the issue's bounds), in contact and over every sample with both values
   REQUIRE(fa_in.dof > 100);
-  CHECK(fa_in.per_dof() >= 0.5 * expected);
-  CHECK(fa_in.per_dof() <= 2.0 * expected);
+  CHECK(fa_in.per_dof() >= 0.5);
+  CHECK(fa_in.per_dof() <= 2.0);
+  CHECK(fa.per_dof() >= 0.5);
+  CHECK(fa.per_dof() <= 2.0);
   CHECK(std::isfinite(ba.per_dof()));
   CHECK(ba.dof >= 5);
-  // The issue's bounds, not met at this size (docs/twin_replay.md "Closed loop"): reported.
-  if (!(all_a.per_dof() >= 0.5 && all_a.per_dof() <= 2.0))
-    WARN("issue 15 goal not met: chi2/dof of A over all samples " << all_a.per_dof()
-                                                                  << " outside [0.5, 2]");
+  // B against A: the issue's 5x, not reached in a 30 mm column (docs/twin_replay.md): reported.
   if (!(fb_in.per_dof() >= 5.0 * fa_in.per_dof()))
     WARN("issue 15 goal not met: mu_s +50 % gives chi2/dof in contact "
          << fb_in.per_dof() << ", not >= 5x A's " << fa_in.per_dof());

@@ -6,6 +6,7 @@
 #include <ctime>
 #include <functional>
 #include <iomanip>
+#include <optional>
 #include <ostream>
 #include <sstream>
 
@@ -62,13 +63,42 @@ constexpr double kPourMargin = 1.15;
 // gas region is this many times the bed's depth.
 constexpr double kGasDepthFactor = 2.6;
 constexpr double kRelaxS = 2.0;  // after trimming
+// A bed trimmed at a height and relaxed settles below it (the cut leaves the surface grains' tops
+// straddling it, and they sink into the gaps: ~0.5 mm at 3 RPM), so the cut is raised by the
+// deficit and the trim redone from the settled bed until the relaxed surface (bed_surface_z, what
+// the replay compares with the laser) is within kTrimTolerance of the measured height.
+constexpr double kTrimToleranceM = 1e-4;
+constexpr int kTrimRounds = 3;
+// Part of the key: beds made before the surface-matched trim are not reused.
+constexpr const char* kTrimRule = "trim: relaxed surface matched";
 
 }  // namespace
+
+double bed_surface_z(const twin::Engine& e, const Eigen::Vector3d& lo, const Eigen::Vector3d& hi,
+                     double cell_m) {
+  const int nx = std::max(1, int((hi.x() - lo.x()) / cell_m));
+  const int ny = std::max(1, int((hi.y() - lo.y()) / cell_m));
+  std::vector<double> top(std::size_t(nx * ny), -1e300);
+  const auto x = e.positions_B();
+  const auto r = e.radii_m();
+  for (std::size_t i = 0; i < x.size(); ++i) {
+    const int cx = std::clamp(int((x[i].x() - lo.x()) / cell_m), 0, nx - 1);
+    const int cy = std::clamp(int((x[i].y() - lo.y()) / cell_m), 0, ny - 1);
+    double& t = top[std::size_t(cy * nx + cx)];
+    t = std::max(t, x[i].z() + r[i]);
+  }
+  std::vector<double> filled;
+  for (double t : top)
+    if (t > -1e299) filled.push_back(t);
+  if (filled.empty()) return std::nan("");
+  std::nth_element(filled.begin(), filled.begin() + long(filled.size() / 2), filled.end());
+  return filled[filled.size() / 2];
+}
 
 std::string bed_library_key(const BedRequest& r) {
   return "rpm" + fixed(r.spin_rpm, 2) + "_top" + fixed(r.bed_top_z_m * 1e3, 0) + "mm_" +
          r.preset.name + "_seed" + std::to_string(r.seed) + "_" +
-         hex_hash(region_text(r) + r.common_scene);
+         hex_hash(region_text(r) + r.common_scene + kTrimRule);
 }
 
 BedResult bed_for(const BedRequest& r, std::ostream* log) {
@@ -137,25 +167,37 @@ BedResult bed_for(const BedRequest& r, std::ostream* log) {
          << settle.mean_speed_m_s << " m/s, packing " << settle.packing_fraction << "; "
          << std::chrono::duration<double>(std::chrono::steady_clock::now() - t0).count()
          << " s wall)\n";
-  // Trim to the measured height: grains whose centre lies above it leave (the tops of the grains
-  // left at the surface then straddle the height, as a laser sheet sees a surface); the rest
-  // relax.
+  // Trim to the measured height: grains whose centre lies above the cut leave (the tops of the
+  // grains left at the surface then straddle it, as a laser sheet sees a surface); the rest relax,
+  // and the cut moves by what the relaxed surface misses (kTrimToleranceM above).
   const twin::GrainSample settled = twin::grains_of(engine);
+  double cut = r.bed_top_z_m, surface = std::nan("");
   twin::GrainSample kept;
-  for (std::size_t i = 0; i < settled.size(); ++i) {
-    if (settled.position_B_m[i].z() > r.bed_top_z_m) continue;
-    kept.push(settled.id[i], settled.material[i], settled.radius_m[i], settled.density_kg_m3[i],
-              settled.position_B_m[i], Eigen::Vector3d::Zero(), Eigen::Vector3d::Zero());
+  std::optional<twin::Engine> relaxed;
+  for (int round = 0; round < kTrimRounds; ++round) {
+    kept = twin::GrainSample();
+    for (std::size_t i = 0; i < settled.size(); ++i) {
+      if (settled.position_B_m[i].z() > cut) continue;
+      kept.push(settled.id[i], settled.material[i], settled.radius_m[i], settled.density_kg_m3[i],
+                settled.position_B_m[i], Eigen::Vector3d::Zero(), Eigen::Vector3d::Zero());
+    }
+    if (kept.size() == 0) throw ReplayError("bed " + out.key + ": no grain below the bed height");
+    relaxed.emplace(twin::build_engine(sc, kept));
+    const auto relax0 = std::chrono::steady_clock::now();
+    relaxed->step(std::uint64_t(std::ceil(kRelaxS / relaxed->dt_s())));
+    out.engine_s +=
+        std::chrono::duration<double>(std::chrono::steady_clock::now() - relax0).count();
+    surface = bed_surface_z(*relaxed, r.box_lo, r.box_hi, r.surface_cell_m);
+    if (log)
+      *log << "  bed: cut at " << cut << " m, " << kept.size() << " grains: relaxed surface "
+           << surface << " m\n";
+    if (!std::isfinite(surface) || std::abs(surface - r.bed_top_z_m) <= kTrimToleranceM) break;
+    cut += r.bed_top_z_m - surface;
   }
-  if (kept.size() == 0) throw ReplayError("bed " + out.key + ": no grain below the bed height");
-  twin::Engine relaxed = twin::build_engine(sc, kept);
-  const auto relax0 = std::chrono::steady_clock::now();
-  relaxed.step(std::uint64_t(std::ceil(kRelaxS / relaxed.dt_s())));
-  out.engine_s += std::chrono::duration<double>(std::chrono::steady_clock::now() - relax0).count();
   const std::string file = out.key + ".ckpt";
   out.checkpoint = r.library / file;
   const std::string text = scene_text(physical);
-  twin::save_checkpoint(out.checkpoint, relaxed, text);
+  twin::save_checkpoint(out.checkpoint, *relaxed, text);
   products::BedEntry e;
   e.key = out.key;
   e.checkpoint_file = file;

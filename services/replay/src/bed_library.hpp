@@ -10,6 +10,7 @@
 #include <string>
 
 #include "aosat/replay/replay.hpp"
+#include "aosat/twin/engine.hpp"
 
 namespace aosat::replay {
 
@@ -22,6 +23,7 @@ struct BedRequest {
   double spin_rpm = 0.0;     // spin to settle at
   std::uint64_t seed = 1;
   int threads = 0;
+  double surface_cell_m = 0.005;  // cells of the surface estimate (bed_surface_z)
 };
 
 struct BedResult {
@@ -31,6 +33,12 @@ struct BedResult {
   std::uint64_t grains = 0;
   double engine_s = 0.0;  // wall time inside the engine's steps (settling, relaxing)
 };
+
+// The twin's bed surface: in cells of `cell_m` across the box, the top of the highest grain, the
+// median over the cells that hold grains (robust to a lone lofted grain). What a replay compares
+// with the laser bed height, and what a library bed is trimmed to match.
+double bed_surface_z(const twin::Engine& e, const Eigen::Vector3d& lo, const Eigen::Vector3d& hi,
+                     double cell_m);
 
 // The key of a request: spin rate to 0.01 rpm, bed height to 1 mm, region, preset, the scene's
 // materials and contact tables (hashed), seed.

@@ -130,6 +130,68 @@ std::pair<double, double> bed_height_near(const std::filesystem::path& pass, std
   return {best, best_dt};
 }
 
+// Spans (start, stop pairs) between ascending sample times further apart than 1.5 nominal
+// periods (the median spacing): lost packets, a stream gap.
+std::vector<std::int64_t> gap_spans(const std::vector<std::int64_t>& t) {
+  std::vector<std::int64_t> out;
+  if (t.size() < 3) return out;
+  std::vector<std::int64_t> dts;
+  for (std::size_t i = 1; i < t.size(); ++i) dts.push_back(t[i] - t[i - 1]);
+  std::vector<std::int64_t> sorted = dts;
+  std::nth_element(sorted.begin(), sorted.begin() + long(sorted.size() / 2), sorted.end());
+  const std::int64_t period = sorted[sorted.size() / 2];
+  for (std::size_t i = 0; i < dts.size(); ++i)
+    if (dts[i] > period + period / 2) {
+      out.push_back(t[i]);
+      out.push_back(t[i + 1]);
+    }
+  return out;
+}
+
+// The twin's scatter at each time from the ensemble members' deviations from their mean,
+// pooled over the samples within +-pool_s (a sample variance of N - 1 degrees of freedom at one
+// time makes E[1 / s^2] = (N - 1) / ((N - 3) sigma^2), so a correct model would score
+// E[chi2/dof] = (1 + 1/N)(N - 1)/(N - 3): 3.75 at N = 4. Pooling over a window of
+// nearly-independent rearrangements gives the variance estimate many more degrees of freedom),
+// times sqrt(1 + 1/N): the spread of one more bed (the flight's) about the mean of N
+// (the predictive variance of a normal sample, e.g. Gelman et al., Bayesian Data Analysis, 3rd ed.,
+// sec. 3.2). values[m][i]: member m at time i (NaN: not simulated); t_ns ascending.
+std::vector<double> pooled_scatter(const std::vector<std::vector<double>>& values,
+                                   const std::vector<double>& mean,
+                                   const std::vector<std::int64_t>& t_ns, double pool_s) {
+  const std::size_t n = mean.size();
+  std::vector<double> ss(n, 0.0), dof(n, 0.0), count(n, 0.0);
+  for (std::size_t i = 0; i < n; ++i) {
+    int k = 0;
+    for (const auto& v : values)
+      if (std::isfinite(v[i])) {
+        ss[i] += (v[i] - mean[i]) * (v[i] - mean[i]);
+        ++k;
+      }
+    dof[i] = k > 1 ? double(k - 1) : 0.0;
+    count[i] = double(k);
+  }
+  std::vector<double> out(n, std::nan(""));
+  const auto pool_ns = std::int64_t(std::llround(pool_s * 1e9));
+  std::size_t lo = 0, hi = 0;
+  double win_ss = 0, win_dof = 0;
+  for (std::size_t i = 0; i < n; ++i) {
+    while (hi < n && t_ns[hi] <= t_ns[i] + pool_ns) {
+      win_ss += ss[hi];
+      win_dof += dof[hi];
+      ++hi;
+    }
+    while (t_ns[lo] < t_ns[i] - pool_ns) {
+      win_ss -= ss[lo];
+      win_dof -= dof[lo];
+      ++lo;
+    }
+    if (count[i] < 2 || !(win_dof > 0)) continue;
+    out[i] = std::sqrt(std::max(0.0, win_ss / win_dof) * (1.0 + 1.0 / count[i]));
+  }
+  return out;
+}
+
 }  // namespace
 
 ReplayReport replay_experiment(const ReplayOptions& o, std::ostream& log) {
@@ -163,7 +225,18 @@ ReplayReport replay_experiment(const ReplayOptions& o, std::ostream& log) {
       products::read_table(o.pass_h5, "/telemetry/PEN", {"position_mm", "force_n"}, "time_tai_ns");
   const auto pen_cmd = products::read_table(o.pass_h5, "/events/EVENT_PEN_CMD",
                                             {"target_mm", "speed_mm_s"}, "time_tai_ns", true);
-  const std::int64_t start = ex.start_tai_ns, stop = ex.stop_tai_ns;
+  const std::int64_t start = ex.start_tai_ns;
+  std::int64_t stop = ex.stop_tai_ns;
+  if (ex.stop_lost) {
+    // The stop event was lost: the experiment's range reaches to what bounds it in the data
+    // (products/experiments.hpp), often the pass's end. The twin runs only as far as the plate's
+    // own record goes (the last PEN row after the start): beyond it nothing says where the plate
+    // was, and nothing is invented.
+    std::int64_t last_pen = start;
+    for (auto t : pen.t_tai_ns)
+      if (t >= start && t <= stop) last_pen = std::max(last_pen, t);
+    stop = last_pen;
+  }
   const Drive drive = plate_drive(pen, pen_cmd, start, stop, cfg.drive_step_s, cfg.drive_gap_s);
   if (drive.t_rel_s.size() < 2)
     throw ReplayError(pass_name + ": experiment " + std::to_string(ex.experiment_id) +
@@ -194,6 +267,21 @@ ReplayReport replay_experiment(const ReplayOptions& o, std::ostream& log) {
                         std::to_string(ex.experiment_id) + " (a gap in the IMU data?)");
   }
 
+  // Spans without a sample of either IMU (lost packets): the smoother propagates the spin state
+  // across them (/reconstruct/spin has a row every step); they are marked in the run.
+  std::vector<std::int64_t> imu_gaps;
+  {
+    std::vector<std::int64_t> t_imu;
+    for (const char* g : {"/telemetry/IMU_A", "/telemetry/IMU_B"}) {
+      const auto imu = products::read_table(o.pass_h5, g, {"temp_c"}, "time_tai_ns", true);
+      for (auto t : imu.t_tai_ns)
+        if (t >= start && t <= stop) t_imu.push_back(t);
+    }
+    std::sort(t_imu.begin(), t_imu.end());
+    t_imu.erase(std::unique(t_imu.begin(), t_imu.end()), t_imu.end());
+    imu_gaps = gap_spans(t_imu);
+  }
+
   SceneInputs in;
   in.source = pass_name;
   in.scene_name = "replay_" + std::to_string(ex.experiment_id) + "_" + preset.name;
@@ -212,6 +300,7 @@ ReplayReport replay_experiment(const ReplayOptions& o, std::ostream& log) {
   in.materials =
       o.materials_file.empty() ? cfg.default_materials : read_materials_file(o.materials_file);
   in.bed_library = o.bed_library;
+  in.bed_checkpoint = o.bed_checkpoint;
   in.seed = o.seed;
   in.ensemble = o.ensemble > 0 ? o.ensemble : preset.ensemble;
   in.threads = o.threads;
@@ -275,23 +364,29 @@ ReplayReport replay_experiment(const ReplayOptions& o, std::ostream& log) {
   run.steps = traces.front().steps;
   run.dt_s = traces.front().dt_s;
   run.material_parameters = sr.material_parameters;
+  run.start_lost = ex.start_lost;
+  run.stop_lost = ex.stop_lost;
+  run.imu_gaps_tai_ns = imu_gaps;
   auto twin_at = [&](const RunTrace& tr, const std::vector<double>& y, double t_rel,
                      double before) { return sr.at(tr, y, t_rel, before); };
-  auto ensemble_stats = [&](auto value_of, std::vector<double>& mean, std::vector<double>& sd) {
+  // Ensemble mean and scatter (pooled_scatter) of a quantity at the series' times.
+  auto ensemble_stats = [&](auto value_of, const std::vector<std::int64_t>& t_ns,
+                            std::vector<double>& mean, std::vector<double>& sd) {
     const std::size_t n = mean.size();
+    std::vector<std::vector<double>> values(traces.size(), std::vector<double>(n));
+    for (std::size_t m = 0; m < traces.size(); ++m)
+      for (std::size_t i = 0; i < n; ++i) values[m][i] = value_of(traces[m], i);
     for (std::size_t i = 0; i < n; ++i) {
-      double s = 0, s2 = 0;
+      double s = 0;
       int k = 0;
-      for (const auto& tr : traces) {
-        const double v = value_of(tr, i);
-        if (!std::isfinite(v)) continue;
-        s += v;
-        s2 += v * v;
-        ++k;
-      }
+      for (const auto& v : values)
+        if (std::isfinite(v[i])) {
+          s += v[i];
+          ++k;
+        }
       mean[i] = k ? s / k : std::nan("");
-      sd[i] = k > 1 ? std::sqrt(std::max(0.0, (s2 - s * s / k) / (k - 1))) : std::nan("");
     }
+    sd = pooled_scatter(values, mean, t_ns, cfg.scatter_pool_s);
   };
   products::MatchedSeries force, extension, bed;
   force.name = "pen_force";
@@ -318,22 +413,8 @@ ReplayReport replay_experiment(const ReplayOptions& o, std::ostream& log) {
   }
   // Spans without PEN rows (lost packets): more than 1.5 nominal periods (the median spacing)
   // between two rows. Marked, never filled.
-  {
-    std::vector<std::int64_t> dts;
-    for (std::size_t i = 1; i < force.t_tai_ns.size(); ++i)
-      dts.push_back(force.t_tai_ns[i] - force.t_tai_ns[i - 1]);
-    if (!dts.empty()) {
-      std::vector<std::int64_t> sorted = dts;
-      std::nth_element(sorted.begin(), sorted.begin() + long(sorted.size() / 2), sorted.end());
-      const std::int64_t period = sorted[sorted.size() / 2];
-      for (std::size_t i = 0; i < dts.size(); ++i)
-        if (dts[i] > period + period / 2) {
-          force.telemetry_gaps_tai_ns.push_back(force.t_tai_ns[i]);
-          force.telemetry_gaps_tai_ns.push_back(force.t_tai_ns[i + 1]);
-        }
-    }
-    extension.telemetry_gaps_tai_ns = force.telemetry_gaps_tai_ns;
-  }
+  force.telemetry_gaps_tai_ns = gap_spans(force.t_tai_ns);
+  extension.telemetry_gaps_tai_ns = force.telemetry_gaps_tai_ns;
   force.twin.resize(force.t_tai_ns.size());
   extension.twin.resize(force.t_tai_ns.size());
   std::vector<double> f_sd(force.twin.size()), x_sd(force.twin.size());
@@ -342,14 +423,14 @@ ReplayReport replay_experiment(const ReplayOptions& o, std::ostream& log) {
         const double t = double(force.t_tai_ns[i] - start) * kNsToS;
         return twin_at(tr, tr.plate_force_n, t, 0.0);
       },
-      force.twin, f_sd);
+      force.t_tai_ns, force.twin, f_sd);
   ensemble_stats(
       [&](const RunTrace& tr, std::size_t i) {
         const double t = double(force.t_tai_ns[i] - start) * kNsToS;
         return twin_at(tr, tr.plate_extension_m, t,
                        interpolate(drive.t_rel_s, drive.extension_m, t));
       },
-      extension.twin, x_sd);
+      extension.t_tai_ns, extension.twin, x_sd);
   if (ensemble > 1) {
     force.twin_scatter = f_sd;
     extension.twin_scatter = x_sd;
@@ -372,7 +453,7 @@ ReplayReport replay_experiment(const ReplayOptions& o, std::ostream& log) {
         // stepped span); times after the run's end were not reached
         return i < tr.bed_top_z_m.size() ? tr.bed_top_z_m[i] : std::nan("");
       },
-      bed.twin, b_sd);
+      bed.t_tai_ns, bed.twin, b_sd);
   if (ensemble > 1) bed.twin_scatter = b_sd;
   run.series = {force, extension};
   if (!bed.t_tai_ns.empty()) run.series.push_back(bed);

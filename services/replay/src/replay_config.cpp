@@ -48,6 +48,7 @@ ReplayConfig load_replay_config() {
   c.drive_gap_s = drive.number_in("gap_s", 1e-3, 100.0);
   c.spin_step_s = drive.number_in("spin_step_s", 1e-3, 100.0);
   c.surface_cell_m = root.sub("bed").number_in("surface_cell_m", 1e-4, 0.2);
+  c.scatter_pool_s = root.sub("ensemble").number_in("scatter_pool_s", 0.0, 1e3);
   c.default_materials = materials_text(root, source);
   return c;
 }

@@ -11,6 +11,7 @@ struct ReplayConfig {
   double pen_force_sigma_n = 0, pen_position_sigma_m = 0, bed_height_sigma_m = 0;
   double drive_step_s = 1.0, drive_gap_s = 0.5, spin_step_s = 1.0;
   double surface_cell_m = 0.005;
+  double scatter_pool_s = 1.0;    // the ensemble scatter is pooled over +- this (replay.cpp)
   std::string default_materials;  // the [[material]] tables, as TOML text
 };
 

@@ -41,29 +41,6 @@ using toml_text::array;
 using toml_text::num;
 using toml_text::vec3;
 
-// The twin's bed surface: in cells of `cell_m` across the box, the top of the highest grain, the
-// median over the cells that hold grains (robust to a lone lofted grain).
-double bed_surface_z(const twin::Engine& e, const Eigen::Vector3d& lo, const Eigen::Vector3d& hi,
-                     double cell_m) {
-  const int nx = std::max(1, int((hi.x() - lo.x()) / cell_m));
-  const int ny = std::max(1, int((hi.y() - lo.y()) / cell_m));
-  std::vector<double> top(std::size_t(nx * ny), -1e300);
-  const auto x = e.positions_B();
-  const auto r = e.radii_m();
-  for (std::size_t i = 0; i < x.size(); ++i) {
-    const int cx = std::clamp(int((x[i].x() - lo.x()) / cell_m), 0, nx - 1);
-    const int cy = std::clamp(int((x[i].y() - lo.y()) / cell_m), 0, ny - 1);
-    double& t = top[std::size_t(cy * nx + cx)];
-    t = std::max(t, x[i].z() + r[i]);
-  }
-  std::vector<double> filled;
-  for (double t : top)
-    if (t > -1e299) filled.push_back(t);
-  if (filled.empty()) return std::nan("");
-  std::nth_element(filled.begin(), filled.begin() + long(filled.size() / 2), filled.end());
-  return filled[filled.size() / 2];
-}
-
 }  // namespace
 
 double interpolate(const std::vector<double>& t, const std::vector<double>& y, double at) {
@@ -188,6 +165,7 @@ SceneRun run_penetrometer_scene(const SceneInputs& in, std::ostream& log) {
   bed_req.bed_top_z_m = in.bed_top_z_m;
   bed_req.spin_rpm = interpolate(spin_t, spin_rpm, t0_s);
   bed_req.threads = in.threads;
+  bed_req.surface_cell_m = cfg.surface_cell_m;
 
   std::vector<double> pen_t_knots, pen_x_knots, spin_t_twin, spin_wx, spin_wy, spin_wz;
   for (std::size_t k = 0; k < in.drive_t_s.size(); ++k) {
@@ -207,6 +185,9 @@ SceneRun run_penetrometer_scene(const SceneInputs& in, std::ostream& log) {
   }
 
   const int ensemble = std::max(1, in.ensemble);
+  if (!in.bed_checkpoint.empty() && ensemble != 1)
+    throw ReplayError(in.source + ": a given bed (" + in.bed_checkpoint.string() +
+                      ") is one bed: the ensemble must be 1, not " + std::to_string(ensemble));
   out.duration_s = exp_s;
   out.t0_s = t0_s;
   out.time_scale = time_scale;
@@ -223,7 +204,15 @@ SceneRun run_penetrometer_scene(const SceneInputs& in, std::ostream& log) {
   out.twin_t0_tai_ns = twin_t0_tai_ns;
   for (int member = 0; member < ensemble; ++member) {
     bed_req.seed = in.seed + std::uint64_t(member);
-    const BedResult bed = bed_for(bed_req, in.quiet ? nullptr : &log);
+    BedResult bed;
+    if (!in.bed_checkpoint.empty()) {
+      if (!std::filesystem::exists(in.bed_checkpoint))
+        throw ReplayError(in.bed_checkpoint.string() + ": no such bed checkpoint");
+      bed.checkpoint = in.bed_checkpoint;
+      if (!in.quiet) log << "  bed: " << bed.checkpoint.string() << " (given)\n";
+    } else {
+      bed = bed_for(bed_req, in.quiet ? nullptr : &log);
+    }
     bed_engine_s += bed.engine_s;
     if (member == 0) {
       out.bed_checkpoint = bed.checkpoint;

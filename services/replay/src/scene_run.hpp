@@ -34,7 +34,8 @@ struct SceneInputs {
   Preset preset;
   std::string materials;  // [[material]] tables (regolith, wall), TOML text
   std::filesystem::path bed_library;
-  std::uint64_t seed = 1;  // bed seed of member 0; member m uses seed + m
+  std::filesystem::path bed_checkpoint;  // given: member 0 starts from it, not a library bed
+  std::uint64_t seed = 1;                // bed seed of member 0; member m uses seed + m
   int ensemble = 1;
   int threads = 0;
   bool quiet = false;

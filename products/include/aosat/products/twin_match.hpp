@@ -39,10 +39,10 @@ struct MatchedSeries {
 // r = (observed - twin) / sqrt(observed_sigma^2 + twin_scatter^2).
 struct ResidualSummary {
   std::string name, unit;
-  std::uint64_t points = 0;      // entries with both values
-  std::uint64_t gaps = 0;        // entries without telemetry
-  double rms_residual = 0.0;     // of observed - twin, in unit
-  double chi2_per_dof = 0.0;     // mean r^2
+  std::uint64_t points = 0;   // entries with both values
+  std::uint64_t gaps = 0;     // entries without telemetry
+  double rms_residual = 0.0;  // of observed - twin, in unit
+  double chi2_per_dof = 0.0;  // mean r^2
   double max_abs_normalised = 0.0;
 };
 ResidualSummary summarise(const MatchedSeries& s);
@@ -54,17 +54,25 @@ struct TwinRun {
   std::int64_t start_tai_ns = 0;     // twin t = 0 is this TAI instant (the experiment start)
   std::int64_t stop_tai_ns = 0;
   std::map<std::string, double> material_parameters;  // e.g. e_n, e_t, mu_s, mu_r, mu_t, ...
-  std::string preset;                // fidelity preset name
-  std::string preset_description;    // what the preset chose (printed and stored)
-  std::string scene_toml;            // the scene text the twin ran
+  std::string preset;                                 // fidelity preset name
+  std::string preset_description;                     // what the preset chose (printed and stored)
+  std::string scene_toml;                             // the scene text the twin ran
   std::string software_version;
-  double wall_time_s = 0.0;          // whole replay
-  double engine_wall_time_s = 0.0;   // of which inside the engine's steps (bed settling included)
+  double wall_time_s = 0.0;         // whole replay
+  double engine_wall_time_s = 0.0;  // of which inside the engine's steps (bed settling included)
   std::uint64_t grains = 0, steps = 0;
   double dt_s = 0.0;
-  int ensemble_size = 1;             // replays on different beds behind twin / twin_scatter
-  std::string trajectory_file;       // H5MD trajectory of the run (external link), may be empty
+  int ensemble_size = 1;        // replays on different beds behind twin / twin_scatter
+  std::string trajectory_file;  // H5MD trajectory of the run (external link), may be empty
   std::vector<MatchedSeries> series;
+  // What the data lacked (attributes and a dataset of the run; absent in older products: false,
+  // empty). The experiment's EXPERIMENT start / stop event was lost: start_tai_ns / stop_tai_ns
+  // are then the range the data allow (products/experiments.hpp).
+  bool start_lost = false, stop_lost = false;
+  // Spans (start, stop TAI ns, pairs flattened) inside the run without an IMU sample of either
+  // IMU: the spin state there is the smoother's propagation (/reconstruct/spin), not a
+  // measurement.
+  std::vector<std::int64_t> imu_gaps_tai_ns;
 };
 
 // Writes run into /twin/<experiment_id>/<run_name> of the (finished) pass product at pass_h5,

@@ -57,6 +57,9 @@ struct ReplayOptions {
   std::string preset = "preview";
   std::filesystem::path materials_file;  // TOML with [[material]] "regolith" (and "wall")
   std::filesystem::path bed_library;     // folder of settled beds + beds.sqlite
+  // A settled-bed checkpoint to replay on instead of a library bed (one replay: ensemble 1);
+  // e.g. the bed a rehearsal ran, so that replay and rehearsal differ by their inputs alone.
+  std::filesystem::path bed_checkpoint;
   std::string run_name = "default";
   // optional H5MD trajectory of the first replay (ensemble member 0), linked from the run
   std::filesystem::path trajectory_out;
