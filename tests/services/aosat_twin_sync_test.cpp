@@ -66,11 +66,11 @@ TEST_CASE("twin sync: the plate touches the bed at the same TAI in telemetry, tr
   testing::TempDir d("twin-sync");
   const auto p = [&](const std::string& f) { return (d.path() / f).string(); };
   // A 30 s pass at 3 RPM recorded 120 s before the pass and played back in it; the SCLK jumps
-  // by 0.5 s at recording time -116 s: after the PEN_CMD (-117.6 s), before the plate reaches
-  // the bed.
+  // by 0.5 s at recording time -117.3 s (the experiment starts at -118.5 s): after the PEN_CMD
+  // (-117.6 s), before the plate reaches the bed.
   write_file(p("emulator.toml"),
              "[pass]\nspin_rpm = 3.0\nspin_cmd_rpm = 3.0\nimage_rate_hz = 2.0\n"
-             "clock_jump = true\nclock_jump_at_s = -116.0\n");
+             "clock_jump = true\nclock_jump_at_s = -117.3\n");
   // the default regolith (configs/replay.toml), named so both sides run it
   write_file(p("materials.toml"),
              "[[material]]\nname = \"regolith\"\ndensity_kg_m3 = 3000.0\ne_n = 0.5\ne_t = 0.8\n"
@@ -137,12 +137,26 @@ TEST_CASE("twin sync: the plate touches the bed at the same TAI in telemetry, tr
   REQUIRE(t_truth > 0);
   REQUIRE(t_tel > 0);
   REQUIRE(t_twin > 0);
-  CHECK(t_truth > ex[0].start_tai_ns + 2'000'000'000);  // after the jump at start + 2.5 s
+  CHECK(t_truth > ex[0].start_tai_ns + 1'300'000'000);  // after the jump (start + 1.2 s)
   WARN("contact onset: telemetry - truth " << double(t_tel - t_truth) * 1e-6
                                            << " ms, replay - telemetry "
                                            << double(t_twin - t_tel) * 1e-6 << " ms");
   CHECK(std::llabs(t_tel - t_truth) <= kPenPeriodNs);
   CHECK(std::llabs(t_twin - t_tel) <= kPenPeriodNs);
+
+  // A given bed that is not there, or given for an ensemble: refused, naming it; nothing written.
+  const auto runs_before = products::list_twin_runs(p("pass.h5")).size();
+  const auto missing = run({kAosat, "twin", "--pass", p("pass.h5"), "--experiment", id, "--bed",
+                            p("no_such.ckpt"), "--run", "bad", "--quiet"},
+                           d.path());
+  CHECK(missing.exit_code == 1);
+  CHECK(missing.err.find(p("no_such.ckpt") + ": no such bed checkpoint") != std::string::npos);
+  const auto two = run({kAosat, "twin", "--pass", p("pass.h5"), "--experiment", id, "--bed", bed,
+                        "--ensemble", "2", "--run", "bad", "--quiet"},
+                       d.path());
+  CHECK(two.exit_code == 1);
+  CHECK(two.err.find("the ensemble must be 1, not 2") != std::string::npos);
+  CHECK(products::list_twin_runs(p("pass.h5")).size() == runs_before);
 }
 
 TEST_CASE(
@@ -155,12 +169,13 @@ TEST_CASE(
   testing::TempDir d("twin-missing");
   const auto p = [&](const std::string& f) { return (d.path() / f).string(); };
   // Pass 2 re-dumps the first 30 % of pass 1's store queues (emulator redump_fraction): the
-  // EXPERIMENT start and the first commands, not the stop; one CADU in ten is lost on the link
-  // (seeded), taking IMU and PEN packets with it.
+  // EXPERIMENT start and the first commands, not the stop. A 0.3 s fade 0.6 s into the pass
+  // (emulator [anomalies] drop_burst) takes IMU_A, IMU_B and PEN packets of the re-dump.
   write_file(p("emulator.toml"),
-             "[pass]\nspin_rpm = 3.0\nspin_cmd_rpm = 3.0\nimage_rate_hz = 2.0\n");
+             "[pass]\nspin_rpm = 3.0\nspin_cmd_rpm = 3.0\nimage_rate_hz = 2.0\n"
+             "[anomalies]\ndrop_burst_from_s = 5400.6\ndrop_burst_s = 0.3\n");
   REQUIRE(run({kAosat, "emulate", "--out", p("pass.cadu"), "--duration", "30", "--seed", "5",
-               "--second-pass", "--config", p("emulator.toml"), "--drop", "0.1", "--quiet"},
+               "--second-pass", "--config", p("emulator.toml"), "--quiet"},
               d.path())
               .exit_code == 0);
   REQUIRE(run({kAosat, "ingest", p("pass.cadu"), "--out", p("pass.h5")}, d.path()).exit_code == 0);
