@@ -49,7 +49,7 @@ set(AOSAT_CONFIG_DIR "${CMAKE_CURRENT_SOURCE_DIR}/configs")
 
 # Libraries, in the order data flows: ingest -> reconstruct -> twin -> products.
 # Each folder is one library (or, for services/, the daemons and the `aosat` tool over them).
-foreach(module common geometry ingest emulator reconstruct twin products checks plots report services)
+foreach(module common geometry ingest emulator reconstruct twin products fit checks plots report services)
   if(EXISTS "${CMAKE_CURRENT_SOURCE_DIR}/${module}/CMakeLists.txt")
     add_subdirectory(${module})
   endif()

@@ -17,6 +17,7 @@ add_library(aosat_products
   src/anomalies.cpp
   src/pass_contents.cpp
   src/experiment_science.cpp
+  src/fit_record.cpp
 )
 target_include_directories(aosat_products PUBLIC include PRIVATE src)
 target_link_libraries(aosat_products

@@ -11,6 +11,8 @@ int cmd_experiments(int argc, char** argv);
 int cmd_plot(int argc, char** argv);
 // `aosat report` (cmd_report.cpp): the static HTML report of a pass product.
 int cmd_report(int argc, char** argv);
+// `aosat fit` (cmd_fit.cpp): material-parameter fit of the twin to passes (docs/fit.md).
+int cmd_fit(int argc, char** argv, const char* version);
 int cmd_twin(int argc, char** argv);
 // `aosat twin --pass ...` (cmd_twin_replay.cpp): the synchronised twin on a pass product.
 int cmd_twin_replay(int argc, char** argv, const char* version);

@@ -28,6 +28,10 @@ commands:
                      R"(  twin          run the DEM twin of the chamber on a scene
 )"
 #endif
+#ifdef AOSAT_HAVE_FIT
+                     R"(  fit           fit the twin's material parameters to passes (MPI: mpirun -n K)
+)"
+#endif
 #ifdef AOSAT_HAVE_PLAYBACK
                      R"(  replay        republish a stored pass on DDS (speed, range, pause, seek)
 )"
@@ -74,6 +78,9 @@ int main(int argc, char** argv) {
   if (command == "report") return cmd_report(sub_argc, sub_argv);
 #ifdef AOSAT_HAVE_TWIN
   if (command == "twin") return cmd_twin(sub_argc, sub_argv);
+#endif
+#ifdef AOSAT_HAVE_FIT
+  if (command == "fit") return cmd_fit(sub_argc, sub_argv, AOSAT_VERSION);
 #endif
 #ifdef AOSAT_HAVE_PLAYBACK
   if (command == "replay") return cmd_replay(sub_argc, sub_argv);

@@ -381,7 +381,7 @@ ReplayReport replay_experiment(const ReplayOptions& o, std::ostream& log) {
   run.engine_wall_time_s = engine_s;
   run.wall_time_s = seconds_since(wall0);
   try {
-    products::write_twin_run(o.pass_h5, run);
+    if (o.write_product) products::write_twin_run(o.pass_h5, run);
   } catch (const products::ProductError& e) {
     throw ReplayError(e.what());
   }

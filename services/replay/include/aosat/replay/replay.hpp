@@ -67,6 +67,9 @@ struct ReplayOptions {
   std::uint64_t seed = 1;
   bool quiet = false;
   std::string software_version;  // stored with the run
+  // false: the run is only returned, the product is not touched (a fit's evaluations: the
+  // fit writes its best run itself, and MPI ranks never write the same file)
+  bool write_product = true;
 };
 
 struct ReplayReport {
