@@ -10,6 +10,7 @@ packages=(
   libsqlite3-dev sqlite3 catch2 libfec-dev
   libclang-rt-14-dev python3-h5py python3-numpy python3-matplotlib
   libtomlplusplus-dev nlohmann-json3-dev
+  libnlopt-cxx-dev libnlopt-dev libopenmpi-dev openmpi-bin
   iproute2 openssl
 )
 

@@ -393,13 +393,14 @@ int cmd_fit(int argc, char** argv, const char* version) {
     const std::string base_materials = materials_with(o.materials.string(), {}, {});
     (void)replay::preset_named(o.preset);
 
-    // ---- passes: one spacecraft configuration (dictionary and streams)
+    // ---- passes: one spacecraft configuration
     std::string config0;
     for (const auto& pass : o.passes) {
       const products::ProductSummary s = products::read_summary(pass);
-      std::string cfg = "dictionary " + s.dictionary + ", streams";
-      for (const auto& st : s.streams)
-        if (st.name.rfind("EVENT", 0) != 0) cfg += " " + st.name;
+      // the spacecraft configuration a pass was decoded with: its telemetry dictionary (the
+      // packets, fields and scales of ICD 4; a pass missing some streams is the same craft)
+      const std::string cfg =
+          "telemetry dictionary '" + std::filesystem::path(s.dictionary).filename().string() + "'";
       if (config0.empty()) {
         config0 = cfg;
       } else if (cfg != config0) {

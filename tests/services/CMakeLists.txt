@@ -38,6 +38,20 @@ if(TARGET aosat)
                    LIBS aosat_products nlohmann_json::nlohmann_json)
     target_compile_definitions(aosat_twin_closed_loop_tests PRIVATE AOSAT_EXE="$<TARGET_FILE:aosat>")
     add_dependencies(aosat_twin_closed_loop_tests aosat)
+    # `aosat fit` (docs/fit.md): refusals, recovery of mu_s with a SIGKILL and resume, MPI ranks.
+    if(TARGET aosat_fit)
+      aosat_add_test(aosat_fit_tests SOURCES aosat_fit_test.cpp
+                     LIBS aosat_products SQLite::SQLite3)
+      # the MPI case runs where aosat was built with MPI (fit/CMakeLists.txt) and mpirun exists
+      find_package(MPI COMPONENTS CXX QUIET)
+      set(fit_mpirun "")
+      if(MPI_CXX_FOUND AND MPIEXEC_EXECUTABLE)
+        set(fit_mpirun "${MPIEXEC_EXECUTABLE}")
+      endif()
+      target_compile_definitions(aosat_fit_tests PRIVATE AOSAT_EXE="$<TARGET_FILE:aosat>"
+                                 MPIRUN_EXE="${fit_mpirun}")
+      add_dependencies(aosat_fit_tests aosat)
+    endif()
     # `aosat emulate --twin-materials`: refusals and the truth file of a twin-driven pass.
     aosat_add_test(aosat_emulate_twin_tests SOURCES aosat_emulate_twin_test.cpp
                    LIBS nlohmann_json::nlohmann_json)
