@@ -123,8 +123,8 @@ void finish_uncertainty(const std::vector<Parameter>& ps, const std::vector<doub
       const double ri = ps[i].upper - ps[i].lower, rj = ps[j].upper - ps[j].lower;
       const double c = cov_u(Eigen::Index(i), Eigen::Index(j));
       u.covariance[i][j] = c * ri * rj;
-      u.correlation[i][j] =
-          c / std::sqrt(cov_u(Eigen::Index(i), Eigen::Index(i)) * cov_u(Eigen::Index(j), Eigen::Index(j)));
+      u.correlation[i][j] = c / std::sqrt(cov_u(Eigen::Index(i), Eigen::Index(i)) *
+                                          cov_u(Eigen::Index(j), Eigen::Index(j)));
     }
 }
 
@@ -202,7 +202,9 @@ EnsembleStats ensemble_stats(const std::vector<std::vector<double>>& members) {
   return s;
 }
 
-double expected_chi2_per_dof(int n) { return n > 3 ? double(n - 1) / double(n - 3) : kInf; }
+double expected_chi2_per_dof(int n) {
+  return n > 3 ? double(n - 1) / double(n - 3) : kInf;
+}
 
 Residuals residuals(const std::vector<SeriesEnsemble>& series, const ObjectiveOptions& options) {
   Residuals out;
@@ -214,7 +216,8 @@ Residuals residuals(const std::vector<SeriesEnsemble>& series, const ObjectiveOp
                      " bed(s) has no bed-to-bed scatter (at least 2; 6 or more for a chi2 "
                      "near its expectation)");
     if (out.ensemble == 0) out.ensemble = n;
-    const EnsembleStats st = summarised ? EnsembleStats{s.mean, s.scatter} : ensemble_stats(s.members);
+    const EnsembleStats st =
+        summarised ? EnsembleStats{s.mean, s.scatter} : ensemble_stats(s.members);
     SeriesResidual r;
     r.experiment = s.experiment;
     r.name = s.name;
@@ -306,11 +309,21 @@ FitResult fit(const std::vector<Parameter>& ps, const Objective& objective, cons
   }
   if (failure) std::rethrow_exception(failure);
   switch (res) {
-    case nlopt::XTOL_REACHED: r.stop_reason = "xtol reached (step < " + num(o.xtol) + " of each range)"; break;
-    case nlopt::MAXEVAL_REACHED: r.stop_reason = "max evaluations reached (" + std::to_string(o.max_evaluations) + ")"; break;
-    case nlopt::FTOL_REACHED: r.stop_reason = "ftol reached"; break;
-    case nlopt::ROUNDOFF_LIMITED: r.stop_reason = "roundoff limited"; break;
-    default: r.stop_reason = "NLopt result " + std::to_string(int(res)); break;
+    case nlopt::XTOL_REACHED:
+      r.stop_reason = "xtol reached (step < " + num(o.xtol) + " of each range)";
+      break;
+    case nlopt::MAXEVAL_REACHED:
+      r.stop_reason = "max evaluations reached (" + std::to_string(o.max_evaluations) + ")";
+      break;
+    case nlopt::FTOL_REACHED:
+      r.stop_reason = "ftol reached";
+      break;
+    case nlopt::ROUNDOFF_LIMITED:
+      r.stop_reason = "roundoff limited";
+      break;
+    default:
+      r.stop_reason = "NLopt result " + std::to_string(int(res));
+      break;
   }
   r.stop_reason = "BOBYQA: " + r.stop_reason;
 
@@ -403,7 +416,8 @@ Uncertainty fit_uncertainty(const std::vector<Parameter>& ps, const std::vector<
   // residual scatter of the quadratic (the ensemble's noise on chi2, and the cubic terms)
   const double rss = (a * coef - y).squaredNorm();
   const double noise = dof > 0 ? std::sqrt(rss / double(dof)) : 0.0;
-  Eigen::MatrixXd hs = Eigen::MatrixXd::Zero(Eigen::Index(p), Eigen::Index(p));  // Hessian in units of step
+  Eigen::MatrixXd hs =
+      Eigen::MatrixXd::Zero(Eigen::Index(p), Eigen::Index(p));  // Hessian in units of step
   {
     Eigen::Index c = 1 + Eigen::Index(p);
     for (std::size_t i = 0; i < p; ++i)
@@ -416,19 +430,22 @@ Uncertainty fit_uncertainty(const std::vector<Parameter>& ps, const std::vector<
       }
   }
   // An eigen-direction is significant when chi2 rises over one design step by more than 3x the
-  // quadratic's residual scatter and by more than 0.5 (a quarter of the 1-sigma rise).
+  // quadratic's residual scatter (the ensemble's noise on chi2, and the cubic terms): a smaller
+  // rise is noise, not curvature. A weak but real curvature passes, and the 2-sigma rule of
+  // finish_uncertainty then decides whether the interval says anything.
   Eigen::SelfAdjointEigenSolver<Eigen::MatrixXd> es(hs);
   std::vector<bool> significant(p);
   for (std::size_t k = 0; k < p; ++k) {
     const double rise = 0.5 * es.eigenvalues()(Eigen::Index(k));
-    significant[k] = rise > 3.0 * noise && rise > 0.5;
+    significant[k] = rise > 3.0 * noise && rise > 0.0;
   }
   const PseudoInverse pi = positive_inverse(hs, significant);
   // back to unit scale: H_u = H_s / step^2, cov_u = 2 H_u^-1
   const Eigen::MatrixXd cov_u = 2.0 * pi.inverse * step * step;
   finish_uncertainty(ps, best, cov_u, pi.on_flat,
-                     "chi2 changes by less than max(0.5, 3 x the fit's scatter " + num(noise) +
-                         ") over a step of " + num(step) + " of its range",
+                     "its curvature is insignificant: chi2 changes by less than 3 x the "
+                     "quadratic's scatter, " +
+                         num(3 * noise) + ", over a step of " + num(step) + " of its range",
                      u);
   return u;
 }

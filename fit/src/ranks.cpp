@@ -17,8 +17,8 @@ Ranks::Ranks(int* argc, char*** argv) {
 #ifdef AOSAT_FIT_HAVE_MPI
   // Only under a launcher (mpirun, srun): a plain `aosat fit` stays one process without MPI's
   // singleton start-up (which Open MPI 4 makes by forking a daemon).
-  const bool launched = std::getenv("OMPI_COMM_WORLD_SIZE") || std::getenv("PMIX_RANK") ||
-                        std::getenv("PMI_RANK");
+  const bool launched =
+      std::getenv("OMPI_COMM_WORLD_SIZE") || std::getenv("PMIX_RANK") || std::getenv("PMI_RANK");
   if (!launched) return;
   int already = 0;
   MPI_Initialized(&already);

@@ -130,7 +130,9 @@ FitRecord::FitRecord(const std::filesystem::path& file, const std::string& fit_n
   }
 }
 
-FitRecord::~FitRecord() { sqlite3_close(db_); }
+FitRecord::~FitRecord() {
+  sqlite3_close(db_);
+}
 
 std::optional<RecordedEvaluation> FitRecord::find(const std::vector<double>& x) const {
   Statement q(db_,

@@ -36,7 +36,8 @@
 namespace aosat::cli {
 namespace {
 
-const char* kUsage = R"(usage: aosat fit PASS.h5 [PASS2.h5 ...] --experiments ID,... --params P,... [options]
+const char* kUsage =
+    R"(usage: aosat fit PASS.h5 [PASS2.h5 ...] --experiments ID,... --params P,... [options]
        aosat fit PASS.h5 ... --plan --experiments ID,... --params P,... [--at P=V,...]
 
 Fits the regolith's material parameters of the DEM twin to the telemetry of the passes: every
@@ -156,7 +157,8 @@ std::string materials_with(const std::string& base_file, const std::vector<std::
   for (const auto& node : *arr) {
     const auto* t = node.as_table();
     if (!t) continue;
-    const bool is_regolith = t->get("name") && t->get("name")->value_or(std::string()) == "regolith";
+    const bool is_regolith =
+        t->get("name") && t->get("name")->value_or(std::string()) == "regolith";
     regolith = regolith || is_regolith;
     std::map<std::string, std::string> kv;
     for (const auto& [k, v] : *t) {
@@ -260,8 +262,7 @@ int cmd_fit(int argc, char** argv, const char* version) {
     return kExitFailure;
   };
   auto usage = [&](const std::string& m) {
-    if (ranks.root())
-      std::cerr << "aosat fit: " << m << "\n(run 'aosat fit --help' for usage)\n";
+    if (ranks.root()) std::cerr << "aosat fit: " << m << "\n(run 'aosat fit --help' for usage)\n";
     return kExitUsage;
   };
   Options o;
@@ -314,11 +315,11 @@ int cmd_fit(int argc, char** argv, const char* version) {
     } else if (a == "--region-half-width" || a == "--xtol" || a == "--hessian-step") {
       const auto d = parse_double(*v);
       if (!d || !(*d > 0)) return usage(a + " needs a number > 0");
-      (a == "--xtol" ? o.xtol : a == "--hessian-step" ? o.hessian_step : o.region_half_width_m) =
-          *d;
+      (a == "--xtol"           ? o.xtol
+       : a == "--hessian-step" ? o.hessian_step
+                               : o.region_half_width_m) = *d;
       if (a == "--hessian-step" && *d > 0.25) return usage("--hessian-step: at most 0.25");
-    } else if (a == "--ensemble" || a == "--max-evaluations" || a == "--threads" ||
-               a == "--seed") {
+    } else if (a == "--ensemble" || a == "--max-evaluations" || a == "--threads" || a == "--seed") {
       const auto n = parse_int(*v);
       if (!n || *n < 0) return usage(a + " needs a whole number");
       if (a == "--ensemble") {
@@ -342,8 +343,7 @@ int cmd_fit(int argc, char** argv, const char* version) {
   if (o.params.empty()) return usage("--params P,... is required");
   if (o.materials.empty()) return usage("--materials FILE is required (the values not fitted)");
   if (o.bed_library.empty()) o.bed_library = default_bed_library();
-  if (o.record.empty())
-    o.record = o.passes.front().string() + ".fit-" + o.name + ".sqlite";
+  if (o.record.empty()) o.record = o.passes.front().string() + ".fit-" + o.name + ".sqlite";
   if (ranks.size() > o.ensemble)
     return fail(std::to_string(ranks.size()) + " ranks for an ensemble of " +
                 std::to_string(o.ensemble) + ": give at most one rank per bed");
@@ -362,11 +362,13 @@ int cmd_fit(int argc, char** argv, const char* version) {
       for (const auto& [k, v] : root.raw())
         if (!seen.count(std::string(k.str())))
           return fail(o.bounds.string() + ": [" + std::string(k.str()) +
-                      "] is not one of --params (" + [&] {
+                      "] is not one of --params (" +
+                      [&] {
                         std::string l;
                         for (const auto& n : o.params) l += (l.empty() ? "" : ", ") + n;
                         return l;
-                      }() + ")");
+                      }() +
+                      ")");
       for (auto& p : ps) {
         if (!root.has(p.name)) continue;
         const auto t = root.sub(p.name);
@@ -422,8 +424,8 @@ int cmd_fit(int argc, char** argv, const char* version) {
             return fail("experiment " + label + " (" + products::experiment_kind_name(e.kind) +
                         ") has no observable the twin replays (the replay builds penetrometer "
                         "scenes only so far, docs/twin_replay.md)");
-          const auto pen = products::read_table(pass, "/telemetry/PEN", {"force_n"},
-                                                "time_tai_ns", true);
+          const auto pen =
+              products::read_table(pass, "/telemetry/PEN", {"force_n"}, "time_tai_ns", true);
           std::size_t n = 0;
           for (auto t : pen.t_tai_ns) n += (t >= e.start_tai_ns && t <= e.stop_tai_ns);
           if (n < 2)
@@ -440,8 +442,8 @@ int cmd_fit(int argc, char** argv, const char* version) {
           << " on average (6 or more beds advised)\n";
 
     // ---- one evaluation: every (experiment, member) replay, shared over the ranks
-    const std::filesystem::path work =
-        std::filesystem::path(o.record.string() + ".work") / ("rank" + std::to_string(ranks.rank()));
+    const std::filesystem::path work = std::filesystem::path(o.record.string() + ".work") /
+                                       ("rank" + std::to_string(ranks.rank()));
     std::filesystem::create_directories(work);
     const std::filesystem::path mat_file = work / "materials.toml";
     const int n_members = o.ensemble;
@@ -502,7 +504,8 @@ int cmd_fit(int argc, char** argv, const char* version) {
             if (f.size() < off + s.observed.size())
               throw fit::FitError(t.label + ": ensemble member " + std::to_string(m) +
                                   " returned other series than member 0");
-            se.members.emplace_back(f.begin() + long(off), f.begin() + long(off + s.observed.size()));
+            se.members.emplace_back(f.begin() + long(off),
+                                    f.begin() + long(off + s.observed.size()));
           }
           off += s.observed.size();
           out.push_back(std::move(se));
@@ -524,7 +527,8 @@ int cmd_fit(int argc, char** argv, const char* version) {
           se.ensemble = n_members;
           const std::size_t n = s.observed.size();
           if (payload.size() < off + 2 * n)
-            throw fit::FitError(o.record.string() + ": a recorded evaluation is shorter than the "
+            throw fit::FitError(o.record.string() +
+                                ": a recorded evaluation is shorter than the "
                                 "series it should hold");
           se.mean.assign(payload.begin() + long(off), payload.begin() + long(off + n));
           se.scatter.assign(payload.begin() + long(off + n), payload.begin() + long(off + 2 * n));
@@ -557,7 +561,8 @@ int cmd_fit(int argc, char** argv, const char* version) {
             const double sd = std::isfinite(st.scatter[i]) ? st.scatter[i] : 0.0;
             const double so = s.observed_sigma[i];
             p.model.push_back(st.mean[i]);
-            p.sigma.push_back(std::sqrt(so * so + (1.0 + 1.0 / n_members) * sd * sd + floor * floor));
+            p.sigma.push_back(
+                std::sqrt(so * so + (1.0 + 1.0 / n_members) * sd * sd + floor * floor));
           }
         }
         if (!o.quiet) log << "aosat fit --plan: evaluation " << ++evaluation << " done\n";
@@ -565,12 +570,14 @@ int cmd_fit(int argc, char** argv, const char* version) {
       };
       const fit::Plan pl = fit::plan(ps, at, predict, o.hessian_step);
       if (ranks.root()) {
-        std::cout << "plan: " << targets.size() << " experiment(s), ensemble " << n_members
-                  << " beds (seeds " << o.seed << ".." << o.seed + std::uint64_t(n_members) - 1
-                  << "), " << pl.evaluations << " evaluations, "
-                  << g6(std::chrono::duration<double>(std::chrono::steady_clock::now() - wall0).count())
-                  << " s\n";
-        std::cout << "parameter        at           expected 1-sigma   bounds            constrained\n";
+        std::cout
+            << "plan: " << targets.size() << " experiment(s), ensemble " << n_members
+            << " beds (seeds " << o.seed << ".." << o.seed + std::uint64_t(n_members) - 1 << "), "
+            << pl.evaluations << " evaluations, "
+            << g6(std::chrono::duration<double>(std::chrono::steady_clock::now() - wall0).count())
+            << " s\n";
+        std::cout
+            << "parameter        at           expected 1-sigma   bounds            constrained\n";
         for (std::size_t i = 0; i < ps.size(); ++i) {
           std::cout << std::left << std::setw(16) << ps[i].name << " " << std::setw(12)
                     << g6(pl.at[i]) << " " << std::setw(18)
@@ -655,8 +662,8 @@ int cmd_fit(int argc, char** argv, const char* version) {
           payloads[std::size_t(index)] = rec.payload;
           record->add(rec);
         }
-        how = g6(std::chrono::duration<double>(std::chrono::steady_clock::now() - t0).count()) +
-              " s";
+        how =
+            g6(std::chrono::duration<double>(std::chrono::steady_clock::now() - t0).count()) + " s";
       }
       if (!o.quiet) {
         log << "aosat fit: evaluation " << index << " (" << stage << ")";
@@ -695,17 +702,17 @@ int cmd_fit(int argc, char** argv, const char* version) {
                 << ranks.size() << " rank(s), ensemble " << n_members << " beds (seeds " << o.seed
                 << ".." << o.seed + std::uint64_t(n_members) - 1 << "); " << fr.stop_reason << "\n";
       std::cout << "chi2 " << g6(fr.chi2) << " over " << fr.points << " points: chi2/dof "
-                << g6(fr.chi2 / double(fr.points)) << " (a correct model: "
-                << g6(fit::expected_chi2_per_dof(n_members)) << ")\n";
+                << g6(fr.chi2 / double(fr.points))
+                << " (a correct model: " << g6(fit::expected_chi2_per_dof(n_members)) << ")\n";
       std::cout << "parameter        best                   sigma        1-sigma interval        "
                    "2-sigma interval\n";
       std::string result_text;
       for (std::size_t i = 0; i < ps.size(); ++i) {
         std::cout << std::left << std::setw(16) << ps[i].name << " " << std::setw(22)
                   << g17(fr.best[i]) << " " << std::setw(12)
-                  << (u.constrained[i] ? g6(u.sigma[i]) : "unconstrained") << " [" << g6(u.lower1[i])
-                  << ", " << g6(u.upper1[i]) << "]   [" << g6(u.lower2[i]) << ", "
-                  << g6(u.upper2[i]) << "]" << std::right << "\n";
+                  << (u.constrained[i] ? g6(u.sigma[i]) : "unconstrained") << " ["
+                  << g6(u.lower1[i]) << ", " << g6(u.upper1[i]) << "]   [" << g6(u.lower2[i])
+                  << ", " << g6(u.upper2[i]) << "]" << std::right << "\n";
         if (!u.notes[i].empty()) std::cout << "  note: " << u.notes[i] << "\n";
         result_text += (result_text.empty() ? "" : "; ") + ps[i].name + " = " + g6(fr.best[i]) +
                        (u.constrained[i] ? " +- " + g6(u.sigma[i]) : " (unconstrained)");
@@ -727,9 +734,10 @@ int cmd_fit(int argc, char** argv, const char* version) {
       // the report and the fitted run, into every pass
       products::FitReport rep;
       rep.name = o.name;
-      rep.method = "NLopt LN_BOBYQA (Powell 2009) on the parameters scaled to their bounds; "
-                   "uncertainty: least-squares quadratic of the evaluations within 2.5 design "
-                   "steps, covariance 2 H^-1";
+      rep.method =
+          "NLopt LN_BOBYQA (Powell 2009) on the parameters scaled to their bounds; "
+          "uncertainty: least-squares quadratic of the evaluations within 2.5 design "
+          "steps, covariance 2 H^-1";
       rep.parameter_names = o.params;
       for (std::size_t i = 0; i < ps.size(); ++i) {
         rep.lower_bound.push_back(ps[i].lower);
@@ -778,7 +786,8 @@ int cmd_fit(int argc, char** argv, const char* version) {
         products::TwinRun run = t.run_template;
         run.run_name = "fit-" + o.name;
         run.ensemble_size = n_members;
-        for (std::size_t i = 0; i < ps.size(); ++i) run.material_parameters[ps[i].name] = fr.best[i];
+        for (std::size_t i = 0; i < ps.size(); ++i)
+          run.material_parameters[ps[i].name] = fr.best[i];
         run.preset_description += "fit " + o.name + ": best of " +
                                   std::to_string(fr.evaluations.size()) + " evaluations\n";
         for (auto& s : run.series) {

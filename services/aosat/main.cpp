@@ -29,7 +29,7 @@ commands:
 )"
 #endif
 #ifdef AOSAT_HAVE_FIT
-                     R"(  fit           fit the twin's material parameters to passes (MPI: mpirun -n K)
+                     R"(  fit           fit the twin's material parameters to passes (mpirun -n K)
 )"
 #endif
 #ifdef AOSAT_HAVE_PLAYBACK

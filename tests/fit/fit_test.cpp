@@ -92,12 +92,14 @@ TEST_CASE("fit: deterministic, so answers served from a record retrace the same 
   const fit::Objective served = [&](const std::vector<double>& x, const std::string&) {
     const auto it = record.find(x);
     if (it == record.end()) ++fresh;
-    return fit::Evaluation{{}, it != record.end() ? it->second : gaussian(-0.3)(x, "").chi2, 100, ""};
+    return fit::Evaluation{
+        {}, it != record.end() ? it->second : gaussian(-0.3)(x, "").chi2, 100, ""};
   };
   const auto b = fit::fit(ps, served, o);
   CHECK(fresh == 0);
   REQUIRE(a.evaluations.size() == b.evaluations.size());
-  for (std::size_t i = 0; i < a.evaluations.size(); ++i) CHECK(a.evaluations[i].x == b.evaluations[i].x);
+  for (std::size_t i = 0; i < a.evaluations.size(); ++i)
+    CHECK(a.evaluations[i].x == b.evaluations[i].x);
   CHECK(a.best == b.best);
 }
 

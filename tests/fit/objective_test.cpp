@@ -68,7 +68,8 @@ TEST_CASE("residuals: refused without an ensemble, or without any point", "[fit]
   CHECK_THROWS_WITH(fit::residuals({s}, {}), Catch::Contains("nothing to fit"));
 }
 
-TEST_CASE("expected chi2/dof of a correct model with N beds is (N - 1)/(N - 3)", "[fit][objective]") {
+TEST_CASE("expected chi2/dof of a correct model with N beds is (N - 1)/(N - 3)",
+          "[fit][objective]") {
   CHECK(fit::expected_chi2_per_dof(6) == Approx(5.0 / 3.0));
   CHECK(fit::expected_chi2_per_dof(4) == Approx(3.0));
   CHECK(std::isinf(fit::expected_chi2_per_dof(3)));

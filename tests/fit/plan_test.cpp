@@ -8,8 +8,8 @@
 using namespace aosat;
 
 TEST_CASE("plan: Fisher information of a linear model gives its exact covariance", "[fit][plan]") {
-  const std::vector<fit::Parameter> ps = {{"mu_s", 0.2, 1.2}, {"mu_r", 0.0, 0.5},
-                                          {"e_n", 0.1, 1.0}};
+  const std::vector<fit::Parameter> ps = {
+      {"mu_s", 0.2, 1.2}, {"mu_r", 0.0, 0.5}, {"e_n", 0.1, 1.0}};
   // model_i = 3 mu_s t_i + mu_r, sigma 0.1, for t = 0..9; e_n enters nowhere
   const fit::Predictor predict = [](const std::vector<double>& x) {
     fit::Prediction p;

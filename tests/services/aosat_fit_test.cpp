@@ -51,13 +51,13 @@ std::pair<std::string, std::string> make_pass(const testing::TempDir& d, const s
     std::ofstream f(p(name + ".toml"));
     f << "[pass]\nspin_rpm = 3.0\nspin_cmd_rpm = 3.0\nimage_rate_hz = 2.0\n" << extra_config;
   }
-  std::vector<std::string> args = {kAosat,     "emulate", "--out",  p(name + ".cadu"),
-                                   "--duration", kDuration, "--seed", "5",
+  std::vector<std::string> args = {kAosat,       "emulate",         "--out",  p(name + ".cadu"),
+                                   "--duration", kDuration,         "--seed", "5",
                                    "--config",   p(name + ".toml"), "--quiet"};
   if (twin)
-    args.insert(args.end(), {"--twin-materials", p("truth.toml"), "--twin-region-half-width",
-                             kRegionHalfWidth, "--twin-bed-library", p("beds"),
-                             "--twin-threads", "1"});
+    args.insert(args.end(),
+                {"--twin-materials", p("truth.toml"), "--twin-region-half-width", kRegionHalfWidth,
+                 "--twin-bed-library", p("beds"), "--twin-threads", "1"});
   auto r = run(args, d.path());
   INFO(r.err);
   REQUIRE(r.exit_code == 0);
@@ -78,11 +78,30 @@ std::vector<std::string> fit_args(const testing::TempDir& d, const std::string& 
     std::ofstream f(p("bounds.toml"));
     f << "[mu_s]\nlower = 0.2\nupper = 1.2\n";
   }
-  return {kAosat,         "fit",        pass,          "--experiments", id,
-          "--params",     "mu_s",       "--materials", p("base.toml"),  "--bounds",
-          p("bounds.toml"), "--name",   name,          "--ensemble",    "6",
-          "--region-half-width", kRegionHalfWidth, "--bed-library", p("beds"),
-          "--max-evaluations", max_evaluations, "--xtol", "0.01", "--quiet"};
+  return {kAosat,
+          "fit",
+          pass,
+          "--experiments",
+          id,
+          "--params",
+          "mu_s",
+          "--materials",
+          p("base.toml"),
+          "--bounds",
+          p("bounds.toml"),
+          "--name",
+          name,
+          "--ensemble",
+          "6",
+          "--region-half-width",
+          kRegionHalfWidth,
+          "--bed-library",
+          p("beds"),
+          "--max-evaluations",
+          max_evaluations,
+          "--xtol",
+          "0.01",
+          "--quiet"};
 }
 
 std::uint64_t record_rows(const std::string& file) {

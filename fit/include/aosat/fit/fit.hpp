@@ -99,15 +99,15 @@ struct Evaluation {
 using Objective = std::function<Evaluation(const std::vector<double>& x, const std::string& stage)>;
 
 struct FitOptions {
-  std::vector<double> start;       // empty: the middle of the bounds
-  double initial_step = 0.2;       // BOBYQA's initial trust radius, as a fraction of each range
-  double xtol = 1e-3;              // stop: a step smaller than this fraction of each range
-  int max_evaluations = 40;        // stop: this many optimiser evaluations
-  double hessian_step = 0.05;      // design step around the optimum, fraction of each range
+  std::vector<double> start;   // empty: the middle of the bounds
+  double initial_step = 0.2;   // BOBYQA's initial trust radius, as a fraction of each range
+  double xtol = 1e-3;          // stop: a step smaller than this fraction of each range
+  int max_evaluations = 40;    // stop: this many optimiser evaluations
+  double hessian_step = 0.05;  // design step around the optimum, fraction of each range
 };
 
 struct Uncertainty {
-  std::vector<double> sigma;                 // 1-sigma, physical units (NaN: unconstrained)
+  std::vector<double> sigma;  // 1-sigma, physical units (NaN: unconstrained)
   std::vector<std::vector<double>> covariance, correlation;  // of the constrained parameters
   std::vector<double> lower1, upper1, lower2, upper2;        // 1- and 2-sigma intervals
   std::vector<bool> constrained;
