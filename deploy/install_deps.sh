@@ -9,6 +9,7 @@ packages=(
   cyclonedds-dev cyclonedds-tools
   libsqlite3-dev sqlite3 catch2 libfec-dev
   libclang-rt-14-dev python3-h5py python3-numpy python3-matplotlib
+  python3-scipy python3-skimage
   libtomlplusplus-dev nlohmann-json3-dev
   iproute2 openssl
 )

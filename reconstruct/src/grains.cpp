@@ -1,14 +1,17 @@
 // Grain detection and linking (see grains.hpp for the methods and their sources).
 #include "aosat/reconstruct/grains.hpp"
 
+#include <Eigen/Cholesky>
 #include <algorithm>
 #include <array>
 #include <cmath>
+#include <map>
 #include <opencv2/calib3d.hpp>
 #include <opencv2/imgcodecs.hpp>
 #include <opencv2/imgproc.hpp>
 
 #include "image_stats.hpp"
+#include "sparse_lap.hpp"
 
 namespace aosat::reconstruct {
 
@@ -63,13 +66,247 @@ ImageDecodeResult decode_image(std::uint8_t encoding, int width, int height,
   return r;
 }
 
+namespace {
+
+constexpr int kFree = -1, kBlocked = -2;  // owner values besides detection ids
+
+// Position uncertainty (1 sigma, px per axis) of a point-like grain: the Cramer-Rao bound of a
+// Gaussian spot in white read noise, sqrt(2 / pi) noise / amplitude independent of its width
+// (the Fisher information A^2 pi / (2 sigma_n^2)), times 1.1 for the Gaussian mask's measured
+// efficiency (bench/results/reconstruct_grains.txt: RMSE / CRB 1.00-1.08).
+double point_sigma_px(double noise, double amplitude) {
+  return 1.1 * 0.798 * noise / std::max(amplitude, 1e-3) + 0.005;
+}
+
+// Resolved disc of radius R px, plateau A: the half-maximum contour moves by
+// dr = s_noise sigma_t sqrt(2 pi) / A (noise over the edge slope), correlated over ~2 sigma_t
+// of arc, so the region centroid moves by dr sqrt(2 sigma_t / (pi R)); the intensity weighting
+// adds noise / (2 sqrt(pi) A). Checked against rendered discs in tests/reconstruct/stereo_test.
+double disc_sigma_px(double noise, double s_noise, double sigma_t, double amplitude, double r) {
+  const double a = std::max(amplitude, 1e-3);
+  const double dr = s_noise * sigma_t * std::sqrt(2.0 * M_PI) / a;
+  const double edge2 = dr * dr * 2.0 * sigma_t / (M_PI * std::max(r, 1.0));
+  const double w = noise / (2.0 * std::sqrt(M_PI) * a);
+  return std::sqrt(edge2 + w * w) + 0.02;  // + the 1/16 px drawing grid of real renderers
+}
+
+// Resolved grains (a component of the thresholded matched-filter image wider than a point spot
+// of its brightness): markers at the maxima of the distance transform of the component, each
+// outside the inscribed circle of every larger one (two touching or overlapping discs keep
+// one marker each), then cv::watershed on the smoothed intensity (Beucher & Meyer 1993) splits
+// the component between the markers. Markers no wider than a point spot are left to the point
+// path. Every pixel of a resolved grain's cell is owned, so the point path skips it.
+void detect_resolved(const cv::Mat& f, const cv::Mat& s, float thr, double noise, double s_noise,
+                     double sigma_t, const DetectorDef& def, std::vector<int>& owner,
+                     std::vector<Detection>& out, DetectionStats* stats) {
+  const int W = s.cols, H = s.rows;
+  // Mask radius of a point spot of peak v: the blurred PSF crosses thr at sigma_t sqrt(2 ln v/thr).
+  auto point_radius = [&](double v) {
+    return sigma_t * std::sqrt(2.0 * std::log(std::max(v / thr, 1.0001)));
+  };
+  const double min_area = 1.5 * M_PI * std::pow(point_radius(255.0), 2);
+  // Candidates from a 4x block-averaged copy: connected components of the full frame cost as
+  // much as the whole point path, those of a sixteenth of it almost nothing; a resolved grain
+  // (radius >= 4 px) survives the averaging, an isolated point spot mostly does not.
+  constexpr int kBlock = 4;
+  thread_local cv::Mat small, small_mask, labels, cstats, cents, sub_mask, sub_labels, sub_stats,
+      sub_cents, roi_mask, dt, markers, img3, grey;
+  if (W < 4 * kBlock || H < 4 * kBlock) return;
+  cv::resize(s, small, cv::Size(W / kBlock, H / kBlock), 0, 0, cv::INTER_AREA);
+  cv::compare(small, thr, small_mask, cv::CMP_GT);
+  // A block-wide erosion leaves a core only where the grain is at least ~3 blocks (12 px)
+  // across: isolated spots and chains of spots have none, their boxes are never opened; smaller
+  // resolved grains (radius < ~6 px) go through the point path, whose descent region sizes them.
+  // The box is the whole (uneroded) component's, so a pile is segmented in one piece.
+  thread_local cv::Mat core;
+  cv::erode(small_mask, core, cv::Mat());
+  const int n_small =
+      cv::connectedComponentsWithStats(small_mask, labels, cstats, cents, 8, CV_32S);
+  std::vector<char> has_core(static_cast<std::size_t>(n_small), 0);
+  for (int y = 0; y < core.rows; ++y) {
+    const std::uint8_t* cr = core.ptr<std::uint8_t>(y);
+    const int* lr = labels.ptr<int>(y);
+    for (int x = 0; x < core.cols; ++x)
+      if (cr[x]) has_core[lr[x]] = 1;
+  }
+  for (int cs = 1; cs < n_small; ++cs) {
+    if (!has_core[cs]) continue;
+    const int bx0 = std::max(cstats.at<int>(cs, cv::CC_STAT_LEFT) * kBlock - 2 * kBlock, 0);
+    const int by0 = std::max(cstats.at<int>(cs, cv::CC_STAT_TOP) * kBlock - 2 * kBlock, 0);
+    const int bx1 = std::min(
+        (cstats.at<int>(cs, cv::CC_STAT_LEFT) + cstats.at<int>(cs, cv::CC_STAT_WIDTH)) * kBlock +
+            2 * kBlock,
+        W);
+    const int by1 = std::min(
+        (cstats.at<int>(cs, cv::CC_STAT_TOP) + cstats.at<int>(cs, cv::CC_STAT_HEIGHT)) * kBlock +
+            2 * kBlock,
+        H);
+    const cv::Rect box(bx0, by0, bx1 - bx0, by1 - by0);
+    cv::compare(s(box), thr, sub_mask, cv::CMP_GT);
+    const int n =
+        cv::connectedComponentsWithStats(sub_mask, sub_labels, sub_stats, sub_cents, 8, CV_32S);
+    for (int c = 1; c < n; ++c) {
+      if (sub_stats.at<int>(c, cv::CC_STAT_AREA) < min_area) continue;
+      const int rx0 = std::max(sub_stats.at<int>(c, cv::CC_STAT_LEFT) - 1, 0);
+      const int ry0 = std::max(sub_stats.at<int>(c, cv::CC_STAT_TOP) - 1, 0);
+      const int rx1 = std::min(rx0 + sub_stats.at<int>(c, cv::CC_STAT_WIDTH) + 2, box.width);
+      const int ry1 = std::min(ry0 + sub_stats.at<int>(c, cv::CC_STAT_HEIGHT) + 2, box.height);
+      const cv::Rect local(rx0, ry0, rx1 - rx0, ry1 - ry0);
+      const cv::Rect roi(box.x + rx0, box.y + ry0, local.width, local.height);
+      const int x0 = roi.x, y0 = roi.y;
+      cv::compare(sub_labels(local), c, roi_mask, cv::CMP_EQ);
+      {  // a component already segmented through an overlapping candidate box
+        bool seen = false;
+        for (int y = 0; y < roi.height && !seen; ++y) {
+          const std::uint8_t* mr = roi_mask.ptr<std::uint8_t>(y);
+          for (int x = 0; x < roi.width; ++x)
+            if (mr[x] && owner[static_cast<std::size_t>(y0 + y) * W + x0 + x] != kFree) {
+              seen = true;
+              break;
+            }
+        }
+        if (seen) continue;
+      }
+      {  // cheap necessary test: a resolved grain's half-maximum region is at least a disc of
+         // twice a point spot's half-maximum radius (clusters of two or three spots are not)
+        float vmax = 0;
+        for (int y = 0; y < roi.height; ++y) {
+          const std::uint8_t* mr = roi_mask.ptr<std::uint8_t>(y);
+          const float* sr = s.ptr<float>(y0 + y) + x0;
+          for (int x = 0; x < roi.width; ++x)
+            if (mr[x]) vmax = std::max(vmax, sr[x]);
+        }
+        int half = 0;
+        for (int y = 0; y < roi.height; ++y) {
+          const std::uint8_t* mr = roi_mask.ptr<std::uint8_t>(y);
+          const float* sr = s.ptr<float>(y0 + y) + x0;
+          for (int x = 0; x < roi.width; ++x) half += mr[x] && sr[x] >= 0.5f * vmax;
+        }
+        const double r_half_point = 1.1774 * sigma_t;
+        if (half < M_PI * 4.0 * r_half_point * r_half_point) continue;
+      }
+      if (stats) ++stats->candidates;
+      cv::distanceTransform(roi_mask, dt, cv::DIST_L2, cv::DIST_MASK_5);
+      struct Marker {
+        int x, y;
+        float r;
+        bool resolved;
+      };
+      std::vector<Marker> cand;
+      for (int y = 1; y < dt.rows - 1; ++y) {
+        const float* r0 = dt.ptr<float>(y - 1);
+        const float* r1 = dt.ptr<float>(y);
+        const float* r2 = dt.ptr<float>(y + 1);
+        for (int x = 1; x < dt.cols - 1; ++x) {
+          const float v = r1[x];
+          if (v < 1.5f) continue;
+          if (v < r0[x - 1] || v < r0[x] || v < r0[x + 1] || v < r1[x - 1] || v < r1[x + 1] ||
+              v < r2[x - 1] || v < r2[x] || v < r2[x + 1])
+            continue;
+          cand.push_back({x, y, v, false});
+        }
+      }
+      std::sort(cand.begin(), cand.end(),
+                [](const Marker& a, const Marker& b) { return a.r > b.r; });
+      std::vector<Marker> mk;
+      for (const auto& m : cand) {
+        bool inside = false;
+        for (const auto& k : mk) {
+          const double d2 = (m.x - k.x) * (m.x - k.x) + (m.y - k.y) * (m.y - k.y);
+          if (d2 < def.split_overlap * k.r * k.r * def.split_overlap) {
+            inside = true;
+            break;
+          }
+        }
+        if (inside) continue;
+        Marker m2 = m;
+        m2.resolved = m.r >= point_radius(s.at<float>(y0 + m.y, x0 + m.x)) + 1.5;
+        mk.push_back(m2);
+      }
+      if (std::none_of(mk.begin(), mk.end(), [](const Marker& m) { return m.resolved; })) continue;
+      const int bg_label = static_cast<int>(mk.size()) + 1;
+      markers.create(roi.size(), CV_32S);
+      markers.setTo(cv::Scalar(bg_label));
+      markers.setTo(cv::Scalar(0), roi_mask);
+      for (std::size_t k = 0; k < mk.size(); ++k)
+        markers.at<int>(mk[k].y, mk[k].x) = static_cast<int>(k) + 1;
+      if (mk.size() > 1) {
+        double vmax = 0;
+        cv::minMaxLoc(s(roi), nullptr, &vmax);
+        s(roi).convertTo(grey, CV_8U, 255.0 / std::max(vmax, 1e-3));
+        cv::cvtColor(grey, img3, cv::COLOR_GRAY2BGR);
+        cv::watershed(img3, markers);
+        if (stats) stats->split += mk.size() - 1;
+      } else {
+        markers.setTo(cv::Scalar(1), roi_mask);
+      }
+      // Accumulate each resolved cell's half-maximum region.
+      struct Acc {
+        double sum = 0, sx = 0, sy = 0;
+        int half = 0;
+      };
+      std::vector<Acc> acc(mk.size());
+      std::vector<float> plateau(mk.size());
+      std::vector<int> id_of(mk.size(), -1);
+      for (std::size_t k = 0; k < mk.size(); ++k) {
+        plateau[k] = s.at<float>(y0 + mk[k].y, x0 + mk[k].x);
+        if (!mk[k].resolved) continue;
+        id_of[k] = static_cast<int>(out.size());
+        out.emplace_back();
+      }
+      for (int y = 0; y < roi.height; ++y) {
+        const int* lr = markers.ptr<int>(y);
+        const std::uint8_t* mr = roi_mask.ptr<std::uint8_t>(y);
+        const float* sr = s.ptr<float>(y0 + y) + x0;
+        const float* fr = f.ptr<float>(y0 + y) + x0;
+        for (int x = 0; x < roi.width; ++x) {
+          if (!mr[x]) continue;
+          const std::size_t pidx = static_cast<std::size_t>(y0 + y) * W + (x0 + x);
+          const int l = lr[x];
+          if (l <= 0 || l > static_cast<int>(mk.size())) {
+            owner[pidx] = kBlocked;  // a watershed line inside the component
+            continue;
+          }
+          const int k = l - 1;
+          if (id_of[k] < 0) continue;
+          owner[pidx] = id_of[k];
+          if (sr[x] < 0.5f * plateau[k]) continue;
+          const double v = std::max(fr[x], 0.0f);
+          acc[k].sum += v;
+          acc[k].sx += v * (x0 + x);
+          acc[k].sy += v * (y0 + y);
+          ++acc[k].half;
+        }
+      }
+      for (std::size_t k = 0; k < mk.size(); ++k) {
+        if (id_of[k] < 0) continue;
+        Detection& d = out[id_of[k]];
+        d.resolved = true;
+        d.radius_px = std::sqrt(std::max(acc[k].half, 1) / M_PI);
+        d.flux = acc[k].sum;
+        d.x_px = acc[k].sum > 0 ? acc[k].sx / acc[k].sum : x0 + mk[k].x;
+        d.y_px = acc[k].sum > 0 ? acc[k].sy / acc[k].sum : y0 + mk[k].y;
+        d.amplitude = plateau[k];
+        d.snr = d.amplitude / noise;
+        d.quality = d.amplitude / s_noise;
+        d.sigma_px = disc_sigma_px(noise, s_noise, sigma_t, d.amplitude, d.radius_px);
+        if (stats) ++stats->resolved;
+      }
+    }
+  }
+}
+
+}  // namespace
+
 std::vector<Detection> detect_grains(const cv::Mat& image, const DetectorDef& def,
                                      DetectionStats* stats) {
   std::vector<Detection> out;
   if (image.empty() || image.type() != CV_8UC1 || image.cols < 3 || image.rows < 3) return out;
   double bg = 0, noise = 1;
   detail::background_noise(image, bg, noise);
-  cv::Mat f, s;
+  // Per-thread buffers: a fresh 1.2 MB allocation per frame is a page-faulting mmap each time.
+  thread_local cv::Mat f, s;
+  thread_local std::vector<int> owner;
   image.convertTo(f, CV_32F, 1.0, -bg);
   const double sp = std::max(def.psf_sigma_px, 0.3);
   // Kernel cut at 3 sigma (OpenCV's default for float images is 4): the tails change the
@@ -77,15 +314,25 @@ std::vector<Detection> detect_grains(const cv::Mat& image, const DetectorDef& de
   const int ks = 2 * static_cast<int>(std::ceil(3.0 * sp)) + 1;
   cv::GaussianBlur(f, s, cv::Size(ks, ks), sp, sp, cv::BORDER_REPLICATE);
   // White noise of sigma through a unit-sum Gaussian of sp: sigma / (2 sqrt(pi) sp).
-  const double s_noise = noise / (2.0 * std::sqrt(M_PI) * sp);
-  const float thr = static_cast<float>(def.threshold_sigma * std::max(s_noise, 0.05));
+  const double s_noise = std::max(noise / (2.0 * std::sqrt(M_PI) * sp), 0.05);
+  const float thr = static_cast<float>(def.threshold_sigma * s_noise);
+  const double sigma_t = std::sqrt(2.0) * sp;  // a point spot after the matched filter
+  if (stats) {
+    *stats = {};
+    stats->background = bg;
+    stats->noise_sigma = noise;
+  }
+  const int W = s.cols, H = s.rows;
+  // Region ownership: which detection covers a pixel (kFree: none, kBlocked: a split line).
+  owner.assign(static_cast<std::size_t>(W) * H, kFree);
+  if (def.split_resolved)
+    detect_resolved(f, s, thr, noise, s_noise, sigma_t, def, owner, out, stats);
 
   struct Peak {
     int x, y;
     float v;
   };
   std::vector<Peak> peaks;
-  const int W = s.cols, H = s.rows;
   for (int y = 1; y < H - 1; ++y) {
     const float* r0 = s.ptr<float>(y - 1);
     const float* r1 = s.ptr<float>(y);
@@ -100,22 +347,16 @@ std::vector<Detection> detect_grains(const cv::Mat& image, const DetectorDef& de
     }
   }
   std::sort(peaks.begin(), peaks.end(), [](const Peak& a, const Peak& b) { return a.v > b.v; });
-  if (stats) {
-    stats->background = bg;
-    stats->noise_sigma = noise;
-    stats->peaks = peaks.size();
-  }
+  if (stats) stats->peaks = peaks.size();
 
-  // Region ownership: which detection's half-maximum region covers a pixel (-1: none).
-  std::vector<int> owner(static_cast<std::size_t>(W) * H, -1);
   std::vector<int> stack, region;
   const int win = std::max(2, static_cast<int>(std::ceil(3.0 * sp)));
   const double inv2s2 = 1.0 / (2.0 * sp * sp);
   std::vector<double> wx(2 * win + 1), wy(2 * win + 1);
-  out.reserve(peaks.size());
+  out.reserve(out.size() + peaks.size());
   for (const Peak& pk : peaks) {
     const std::size_t pidx = static_cast<std::size_t>(pk.y) * W + pk.x;
-    if (owner[pidx] >= 0) {
+    if (owner[pidx] != kFree) {
       if (stats) ++stats->merged;
       continue;
     }
@@ -160,7 +401,7 @@ std::vector<Detection> detect_grains(const cv::Mat& image, const DetectorDef& de
         if (nx < 0 || ny < 0 || nx >= W || ny >= H) continue;
         if ((nx - pk.x) * (nx - pk.x) + (ny - pk.y) * (ny - pk.y) > rmax2) continue;
         const std::size_t n = static_cast<std::size_t>(ny) * W + nx;
-        if (owner[n] >= 0) continue;
+        if (owner[n] != kFree) continue;
         const float nv = s.at<float>(ny, nx);
         if (nv < half || nv > pv + slack) continue;
         owner[n] = id;
@@ -168,7 +409,6 @@ std::vector<Detection> detect_grains(const cv::Mat& image, const DetectorDef& de
       }
     }
     Detection d;
-    d.amplitude = pk.v;  // refined below from the raw image
     d.radius_px = std::sqrt(static_cast<double>(region.size()) / M_PI);
     double sum = 0, sx = 0, sy = 0;
     for (int p : region) {
@@ -180,7 +420,7 @@ std::vector<Detection> detect_grains(const cv::Mat& image, const DetectorDef& de
     d.flux = sum;
     // An unresolved spot's half-maximum radius is 1.18 sigma of the blurred PSF; a larger region
     // is a resolved grain.
-    const double unresolved_r = 1.1774 * std::sqrt(sp * sp + sp * sp);
+    const double unresolved_r = 1.1774 * sigma_t;
     d.resolved = d.radius_px > 2.0 * unresolved_r;
     if (d.resolved && sum > 0) {
       d.x_px = sx / sum;
@@ -192,10 +432,10 @@ std::vector<Detection> detect_grains(const cv::Mat& image, const DetectorDef& de
       double x0 = pk.x, y0 = pk.y;
       if (pk.x > 0 && pk.y > 0 && pk.x < W - 1 && pk.y < H - 1) {
         const float l = s.at<float>(pk.y, pk.x - 1), r = s.at<float>(pk.y, pk.x + 1);
-        const float u = s.at<float>(pk.y - 1, pk.x), d = s.at<float>(pk.y + 1, pk.x);
-        const double dxx = l - 2.0 * pk.v + r, dyy = u - 2.0 * pk.v + d;
+        const float u = s.at<float>(pk.y - 1, pk.x), dn = s.at<float>(pk.y + 1, pk.x);
+        const double dxx = l - 2.0 * pk.v + r, dyy = u - 2.0 * pk.v + dn;
         if (dxx < 0) x0 += std::clamp(0.5 * (l - r) / dxx, -0.5, 0.5);
-        if (dyy < 0) y0 += std::clamp(0.5 * (u - d) / dyy, -0.5, 0.5);
+        if (dyy < 0) y0 += std::clamp(0.5 * (u - dn) / dyy, -0.5, 0.5);
       }
       for (int it = 0; it < def.max_iterations; ++it) {
         const int cx = static_cast<int>(std::lround(x0)), cy = static_cast<int>(std::lround(y0));
@@ -231,12 +471,45 @@ std::vector<Detection> detect_grains(const cv::Mat& image, const DetectorDef& de
     }
     d.amplitude = std::max<double>(f.at<float>(pk.y, pk.x), pk.v);
     d.snr = d.amplitude / noise;
+    d.quality = pk.v / s_noise;
+    d.sigma_px = d.resolved ? disc_sigma_px(noise, s_noise, sigma_t, d.amplitude, d.radius_px)
+                            : point_sigma_px(noise, d.amplitude);
     out.push_back(d);
   }
   return out;
 }
 
 // --- Tracker ------------------------------------------------------------------------------
+
+namespace {
+
+// Constant-acceleration Kalman model per image axis (Bar-Shalom, Li & Kirubarajan 2001,
+// sec. 6.3.3, discrete Wiener process acceleration), plus a random-walk position term
+// (TrackMate's Brownian component). Time unit: one frame.
+using Mat3 = Eigen::Matrix3d;
+using Vec3 = Eigen::Vector3d;
+
+Mat3 transition(double dt) {
+  Mat3 F;
+  F << 1, dt, 0.5 * dt * dt, 0, 1, dt, 0, 0, 1;
+  return F;
+}
+
+Mat3 process_noise(double dt, double jerk, double diffusion) {
+  const double q = jerk * jerk;
+  const double d2 = dt * dt, d3 = d2 * dt, d4 = d3 * dt, d5 = d4 * dt;
+  Mat3 Q;
+  Q << d5 / 20, d4 / 8, d3 / 6, d4 / 8, d3 / 3, d2 / 2, d3 / 6, d2 / 2, dt;
+  Q *= q;
+  Q(0, 0) += diffusion * diffusion * dt;
+  return Q;
+}
+
+double measurement_var(const TrackerDef& def, double sigma_px) {
+  return sigma_px * sigma_px + def.position_floor_px * def.position_floor_px;
+}
+
+}  // namespace
 
 Tracker::Tracker(TrackerDef def) : def_(def) {}
 
@@ -245,12 +518,16 @@ void Tracker::retire(Active& a) {
     done_.push_back(std::move(a.track));
 }
 
+std::size_t Tracker::active() const {
+  return active_.size();
+}
+
 void Tracker::push(int frame, const std::vector<Detection>& dets) {
   if (frame <= last_frame_) return;  // out of order: the caller sorts frames (documented)
+  if (first_frame_ < 0) first_frame_ = frame;
   last_frame_ = frame;
-  // End tracks that have been missing too long.
   std::vector<Active> keep;
-  keep.reserve(active_.size());
+  keep.reserve(active_.size() + dets.size());
   for (auto& a : active_) {
     if (frame - a.last_frame > def_.max_gap_frames + 1)
       retire(a);
@@ -259,8 +536,7 @@ void Tracker::push(int frame, const std::vector<Detection>& dets) {
   }
   active_ = std::move(keep);
 
-  // Grid of the detections (cell = gate size) by counting sort over their bounding box: no
-  // per-cell allocation, so 1000 detections index in a few microseconds.
+  // Grid of the detections (cell = first-link radius) by counting sort over their bounding box.
   const double cell = std::max(def_.max_link_px, 1.0);
   double minx = 0, miny = 0, maxx = 0, maxy = 0;
   for (std::size_t i = 0; i < dets.size(); ++i) {
@@ -273,8 +549,7 @@ void Tracker::push(int frame, const std::vector<Detection>& dets) {
   const int gh = static_cast<int>((maxy - miny) / cell) + 1;
   const bool grid_ok = !dets.empty() && static_cast<double>(gw) * gh < 4e6;
   std::vector<int> cell_start(grid_ok ? static_cast<std::size_t>(gw) * gh + 1 : 1, 0);
-  std::vector<int> order(dets.size());
-  std::vector<int> det_cell(dets.size());
+  std::vector<int> order(dets.size()), det_cell(dets.size());
   if (grid_ok) {
     for (std::size_t i = 0; i < dets.size(); ++i) {
       const int cx = static_cast<int>((dets[i].x_px - minx) / cell);
@@ -287,61 +562,180 @@ void Tracker::push(int frame, const std::vector<Detection>& dets) {
     for (std::size_t i = 0; i < dets.size(); ++i) order[fill[det_cell[i]]++] = static_cast<int>(i);
   }
 
-  struct Cand {
-    double d2;
-    int track, det;
-  };
-  std::vector<Cand> cands;
-  const double gate2 = def_.max_link_px * def_.max_link_px;
+  // Candidate links: Mahalanobis distance of the detection from the track's prediction within
+  // the chi-square gate; cost = d^2 + ln det S (the negative log-likelihood of the link, as in
+  // the Kalman variant of Jaqaman et al.'s frame-to-frame LAP). A track that has no velocity
+  // yet (one point) may move at most max_link_px per frame.
+  const double gate2 = def_.gate_chi2;
+  const double r_nom = measurement_var(def_, def_.nominal_sigma_px);
+  std::vector<detail::LapEdge> edges;
+  std::vector<double> no_match(active_.size());
+  std::vector<Vec3> pred_x(active_.size()), pred_y(active_.size());
+  std::vector<Mat3> pred_P(active_.size());
   for (int t = 0; t < static_cast<int>(active_.size()); ++t) {
-    const auto& pts = active_[t].track.points;
-    const TrackPoint& last = pts.back();
-    double px = last.x_px, py = last.y_px;
-    if (pts.size() >= 2) {  // constant-velocity prediction from the last two points
-      const TrackPoint& prev = pts[pts.size() - 2];
-      const double df = last.frame - prev.frame;
-      const double ahead = frame - last.frame;
-      px += (last.x_px - prev.x_px) / df * ahead;
-      py += (last.y_px - prev.y_px) / df * ahead;
-    }
+    const Active& a = active_[t];
+    const double dt = frame - a.last_frame;
+    const Mat3 F = transition(dt);
+    pred_x[t] = F * a.sx;
+    pred_y[t] = F * a.sy;
+    pred_P[t] = F * a.P * F.transpose() + process_noise(dt, def_.jerk_px, def_.diffusion_px);
+    const double ppos = pred_P[t](0, 0);
+    no_match[t] = gate2 + 2.0 * std::log(ppos + r_nom);
     if (!grid_ok) continue;
+    const bool first_link = a.track.points.size() == 1;
+    const double max_step = def_.max_link_px * dt;
+    const double radius = std::min(std::sqrt(gate2 * (ppos + 4.0 * r_nom)), 3.0 * max_step);
+    const double px = pred_x[t](0), py = pred_y[t](0);
+    const int reach = static_cast<int>(std::ceil(radius / cell));
     const int cx = static_cast<int>(std::floor((px - minx) / cell));
     const int cy = static_cast<int>(std::floor((py - miny) / cell));
-    for (int gy = std::max(cy - 1, 0); gy <= std::min(cy + 1, gh - 1); ++gy)
-      for (int gx = std::max(cx - 1, 0); gx <= std::min(cx + 1, gw - 1); ++gx) {
+    for (int gy = std::max(cy - reach, 0); gy <= std::min(cy + reach, gh - 1); ++gy)
+      for (int gx = std::max(cx - reach, 0); gx <= std::min(cx + reach, gw - 1); ++gx) {
         const int c = gy * gw + gx;
         for (int k = cell_start[c]; k < cell_start[c + 1]; ++k) {
           const int i = order[k];
           const double dx = dets[i].x_px - px, dy = dets[i].y_px - py;
-          const double d2 = dx * dx + dy * dy;
-          if (d2 <= gate2) cands.push_back({d2, t, i});
+          const double e2 = dx * dx + dy * dy;
+          if (first_link && e2 > max_step * max_step) continue;
+          const double s = ppos + measurement_var(def_, dets[i].sigma_px);
+          const double d2 = e2 / s;
+          if (d2 > gate2) continue;
+          edges.push_back({t, i, d2 + 2.0 * std::log(s)});
         }
       }
   }
-  std::sort(cands.begin(), cands.end(), [](const Cand& a, const Cand& b) { return a.d2 < b.d2; });
-  std::vector<char> t_used(active_.size(), 0), d_used(dets.size(), 0);
-  for (const Cand& c : cands) {
-    if (t_used[c.track] || d_used[c.det]) continue;
-    t_used[c.track] = d_used[c.det] = 1;
-    const Detection& d = dets[c.det];
-    active_[c.track].track.points.push_back({frame, d.x_px, d.y_px, d.radius_px, d.flux, {}});
-    active_[c.track].last_frame = frame;
+  const auto link = detail::solve_sparse_lap(static_cast<int>(active_.size()),
+                                             static_cast<int>(dets.size()), edges, no_match);
+  std::vector<char> d_used(dets.size(), 0);
+  for (int t = 0; t < static_cast<int>(active_.size()); ++t) {
+    const int i = link.empty() ? -1 : link[t];
+    if (i < 0) continue;
+    d_used[i] = 1;
+    Active& a = active_[t];
+    const Detection& d = dets[i];
+    const double s = pred_P[t](0, 0) + measurement_var(def_, d.sigma_px);
+    const Vec3 K = pred_P[t].col(0) / s;
+    a.sx = pred_x[t] + K * (d.x_px - pred_x[t](0));
+    a.sy = pred_y[t] + K * (d.y_px - pred_y[t](0));
+    a.P = pred_P[t] - K * pred_P[t].row(0);
+    a.last_frame = frame;
+    a.track.points.push_back({frame, d.x_px, d.y_px, d.radius_px, d.flux, {}, d.sigma_px});
   }
   for (int i = 0; i < static_cast<int>(dets.size()); ++i) {
     if (d_used[i]) continue;
     Active a;
     a.track.id = next_id_++;
-    a.track.points.push_back(
-        {frame, dets[i].x_px, dets[i].y_px, dets[i].radius_px, dets[i].flux, {}});
+    const Detection& d = dets[i];
+    a.track.points.push_back({frame, d.x_px, d.y_px, d.radius_px, d.flux, {}, d.sigma_px});
     a.last_frame = frame;
+    a.sx = Vec3(d.x_px, 0, def_.gravity_px_per_frame2.x());
+    a.sy = Vec3(d.y_px, 0, def_.gravity_px_per_frame2.y());
+    const double sv = def_.max_link_px / std::sqrt(def_.gate_chi2);
+    a.P = Eigen::Vector3d(measurement_var(def_, d.sigma_px), sv * sv,
+                          def_.gravity_sigma_px_per_frame2 * def_.gravity_sigma_px_per_frame2)
+              .asDiagonal();
     active_.push_back(std::move(a));
   }
 }
+
+namespace {
+
+// Weighted least squares x(t) = x0 + v (t - tm) + a (t - tm)^2 / 2 per axis (a = 0 with fewer
+// than four points); covariance (A^T W A)^-1, scaled by the reduced chi-square where the model
+// fits worse than the position errors say.
+void fit_kinematics(Track& t, const TrackerDef& def) {
+  auto& k = t.kinematics;
+  const int n = static_cast<int>(t.points.size());
+  if (n < 2) return;
+  const int np = n >= 4 ? 3 : 2;
+  double tm = 0;
+  for (const auto& p : t.points) tm += p.frame;
+  tm /= n;
+  Eigen::MatrixXd A(n, np);
+  Eigen::VectorXd w(n), bx(n), by(n);
+  for (int i = 0; i < n; ++i) {
+    const auto& p = t.points[i];
+    const double tau = p.frame - tm;
+    A(i, 0) = 1;
+    A(i, 1) = tau;
+    if (np == 3) A(i, 2) = 0.5 * tau * tau;
+    w(i) = 1.0 / measurement_var(def, p.sigma_px);
+    bx(i) = p.x_px;
+    by(i) = p.y_px;
+  }
+  const Eigen::MatrixXd N = A.transpose() * w.asDiagonal() * A;
+  const Eigen::LDLT<Eigen::MatrixXd> ldlt(N);
+  if (ldlt.info() != Eigen::Success) return;
+  const Eigen::VectorXd cx = ldlt.solve(A.transpose() * w.asDiagonal() * bx);
+  const Eigen::VectorXd cy = ldlt.solve(A.transpose() * w.asDiagonal() * by);
+  const Eigen::MatrixXd C = ldlt.solve(Eigen::MatrixXd::Identity(np, np));
+  const int dof = 2 * (n - np);
+  double chi2 = 0;
+  if (dof > 0) {
+    const Eigen::VectorXd rx = A * cx - bx, ry = A * cy - by;
+    chi2 = (rx.cwiseProduct(rx).dot(w) + ry.cwiseProduct(ry).dot(w)) / dof;
+  }
+  const double scale = std::max(1.0, chi2);
+  k.fitted = true;
+  k.t_ref_frame = tm;
+  k.position_px = {cx(0), cy(0)};
+  k.velocity_px_per_frame = {cx(1), cy(1)};
+  k.velocity_sigma_px_per_frame = Eigen::Vector2d::Constant(std::sqrt(C(1, 1) * scale));
+  if (np == 3) {
+    k.acceleration_px_per_frame2 = {cx(2), cy(2)};
+    k.acceleration_sigma_px_per_frame2 = Eigen::Vector2d::Constant(std::sqrt(C(2, 2) * scale));
+  } else {
+    k.acceleration_px_per_frame2.setConstant(NAN);
+    k.acceleration_sigma_px_per_frame2.setConstant(NAN);
+  }
+}
+
+}  // namespace
 
 std::vector<Track> Tracker::finish() {
   for (auto& a : active_) retire(a);
   active_.clear();
   std::sort(done_.begin(), done_.end(), [](const Track& a, const Track& b) { return a.id < b.id; });
+  for (auto& t : done_) fit_kinematics(t, def_);
+
+  // Merge and split events (Jaqaman et al. 2008): a track that ends where another one goes on
+  // (its last point within the sum of the two radii of the other's point in the next frame,
+  // max_link_px at most) merged into it; a track that starts next to another one's point in the
+  // previous frame split from it. Nearest candidate per end or start.
+  events_.clear();
+  std::map<int, std::vector<std::pair<int, const TrackPoint*>>> by_frame;
+  for (int k = 0; k < static_cast<int>(done_.size()); ++k)
+    for (const auto& p : done_[k].points) by_frame[p.frame].push_back({k, &p});
+  auto nearest_other = [&](int self, const TrackPoint& p, int frame, bool need_before,
+                           bool need_after) {
+    int best = -1;
+    double best_d = 0;
+    const auto it = by_frame.find(frame);
+    if (it == by_frame.end()) return best;
+    for (const auto& [k, q] : it->second) {
+      if (k == self) continue;
+      const auto& pts = done_[k].points;
+      if (need_before && pts.front().frame >= frame) continue;
+      if (need_after && pts.back().frame <= frame) continue;
+      const double d = std::hypot(q->x_px - p.x_px, q->y_px - p.y_px);
+      const double lim = std::min(std::max(q->radius_px + p.radius_px, 2.0), def_.max_link_px);
+      if (d <= lim && (best < 0 || d < best_d)) best = k, best_d = d;
+    }
+    return best;
+  };
+  for (int k = 0; k < static_cast<int>(done_.size()); ++k) {
+    const auto& pts = done_[k].points;
+    if (pts.back().frame < last_frame_) {
+      const int o = nearest_other(k, pts.back(), pts.back().frame + 1, true, false);
+      if (o >= 0)
+        events_.push_back({TrackEventKind::kMerge, pts.back().frame + 1, done_[k].id, done_[o].id});
+    }
+    if (pts.front().frame > first_frame_) {
+      const int o = nearest_other(k, pts.front(), pts.front().frame - 1, false, true);
+      if (o >= 0)
+        events_.push_back({TrackEventKind::kSplit, pts.front().frame, done_[k].id, done_[o].id});
+    }
+  }
   return std::move(done_);
 }
 

@@ -1,21 +1,28 @@
 // Grains in camera images: decoding (raw mono8, PNG, JPEG), detection with subpixel centroids
 // and sizes, linking into tracks, and lifting laser-lit track points to chamber coordinates.
 //
-// Detection: background and noise from the image histogram (median, 1.4826 MAD), a Gaussian
-// matched filter (the PSF) for finding peaks, then per grain:
-//  - unresolved grains (image smaller than ~2.5 PSF widths): the iterated Gaussian-mask
-//    centroid of Thompson, Larson & Webb 2002 (Biophys. J. 82:2775), close to the maximum-
-//    likelihood estimate for a Gaussian spot and far faster than a full least-squares fit;
-//  - resolved grains: the intensity-weighted centroid of the half-maximum region, which a flat
-//    disk's plateau needs (a Gaussian mask wanders on it).
-// The half-maximum region is grown by descent from the peak (never uphill), so touching grains
-// stay separate, and it gives the size: equivalent radius sqrt(area / pi).
+// Detection (detect_grains), for grains from point-like to tens of pixels across: background and
+// noise from the image histogram, a Gaussian matched filter (the PSF), then two scales of
+// segmentation on the thresholded filtered image:
+//  - resolved grains (a connected component wider than a point spot of its brightness): the
+//    distance transform gives each grain's scale (its inscribed radius) and one marker per
+//    grain; cv::watershed splits touching and overlapping grains between the markers
+//    (Beucher & Meyer 1993; the distance-transform markers of Soille 2003, Morphological Image
+//    Analysis, sec. 9.3); centroid and size from each cell's half-maximum region;
+//  - point-like grains: local maxima of the filtered image, the half-maximum region grown by
+//    descent from each peak (never uphill, so touching spots stay separate) and the iterated
+//    Gaussian-mask centroid of Thompson, Larson & Webb 2002 (Biophys. J. 82:2775), near the
+//    Cramer-Rao bound.
+// Each detection has position with its 1-sigma uncertainty, size, brightness and a quality (the
+// matched-filter response in noise sigmas, TrackMate's "quality").
 //
-// Linking: constant-velocity prediction per track, gating at max_link_px, global nearest-
-// neighbour assignment by ascending distance (greedy; Crocker & Grier 1996, J. Colloid Interface
-// Sci. 179:298 use the same gated nearest-neighbour idea), tracks survive max_gap_frames missed
-// detections. Greedy instead of Hungarian assignment keeps 1000 grains per frame well under a
-// millisecond; ambiguous pairs are rare when the gate is below half the grain spacing.
+// Linking (Tracker): per frame a global linear assignment of tracks to detections (the frame-to-
+// frame LAP of Jaqaman et al. 2008, Nat. Methods 5:695, as in TrackMate) on Kalman predictions
+// of a constant-acceleration motion model (Bar-Shalom et al. 2001, sec. 6.3.3) whose prior
+// acceleration is the chamber's effective gravity in the image where the caller knows it; cost
+// the negative log-likelihood of the innovation, chi-square gated. Gaps: a track keeps
+// predicting (with growing uncertainty) for max_gap_frames missed frames. At finish: merge and
+// split events, and per-track velocity and acceleration with their uncertainties.
 #pragma once
 
 #include <Eigen/Core>
@@ -50,6 +57,8 @@ struct DetectorDef {
   double converge_px = 2e-3;       // well below the CRB (0.017 px at SNR 50)
   int max_region_radius_px = 40;   // half-maximum region growth bound (10 mm grain at 0.15 m)
   double min_separation_px = 2.0;  // peaks closer than this to a brighter detection are dropped
+  bool split_resolved = true;      // resolved grains by distance transform + watershed
+  double split_overlap = 1.0;      // a marker inside this fraction of a larger one's radius merges
 };
 
 struct Detection {
@@ -59,11 +68,15 @@ struct Detection {
   double radius_px = 0;       // equivalent radius of the half-maximum region
   double snr = 0;             // amplitude / noise sigma
   bool resolved = false;      // centroid from the region (true) or the Gaussian mask (false)
+  double sigma_px = 0;        // 1-sigma centroid uncertainty per axis (noise model, see .cpp)
+  double quality = 0;         // matched-filter response at the grain, in filtered-noise sigmas
 };
 
 struct DetectionStats {
   double background = 0, noise_sigma = 0;
   std::size_t peaks = 0, merged = 0;
+  std::size_t resolved = 0, split = 0;  // resolved grains, extra grains from watershed splits
+  std::size_t candidates = 0;           // components tested for resolved grains
 };
 
 std::vector<Detection> detect_grains(const cv::Mat& image_u8, const DetectorDef& def = {},
@@ -76,17 +89,48 @@ struct TrackPoint {
   double radius_px = 0;
   double flux = 0;
   std::optional<Eigen::Vector3d> r_B_m;  // chamber coordinates, for laser-lit points
+  double sigma_px = 0;                   // the detection's centroid uncertainty
+};
+
+// Constant-acceleration least-squares fit over the whole track, at its mean frame t_ref;
+// time unit one frame (px/frame, px/frame^2). Acceleration NaN for tracks under four points.
+struct TrackKinematics {
+  bool fitted = false;
+  double t_ref_frame = 0;
+  Eigen::Vector2d position_px = Eigen::Vector2d::Zero();
+  Eigen::Vector2d velocity_px_per_frame = Eigen::Vector2d::Zero();
+  Eigen::Vector2d velocity_sigma_px_per_frame = Eigen::Vector2d::Zero();
+  Eigen::Vector2d acceleration_px_per_frame2 = Eigen::Vector2d::Zero();
+  Eigen::Vector2d acceleration_sigma_px_per_frame2 = Eigen::Vector2d::Zero();
 };
 
 struct Track {
   int id = 0;
   std::vector<TrackPoint> points;  // increasing frame; missed frames are absent
+  TrackKinematics kinematics;      // filled by Tracker::finish
+};
+
+enum class TrackEventKind : std::uint8_t { kMerge, kSplit };
+// kMerge: `track` ended at frame - 1 onto `other`; kSplit: `track` began at frame out of `other`.
+struct TrackEvent {
+  TrackEventKind kind = TrackEventKind::kMerge;
+  int frame = 0;
+  int track = 0, other = 0;
 };
 
 struct TrackerDef {
-  double max_link_px = 8.0;  // gate on the distance to the predicted position
-  int max_gap_frames = 3;    // missed detections a track survives (overlaps hide grains)
-  int min_points = 2;        // shorter tracks are dropped from the output
+  double max_link_px = 25.0;  // largest step per frame of a track without a velocity yet
+  int max_gap_frames = 3;     // missed detections a track survives (overlaps hide grains)
+  int min_points = 2;         // shorter tracks are dropped from the output
+  double gate_chi2 = 13.8;    // innovation gate, chi-square 2 dof at 99.9 %
+  // Motion model (px, frames): white jerk and random-walk position per frame; the prior
+  // acceleration of a new track (the effective gravity projected into the image, 0 when not
+  // known) and its uncertainty.
+  double jerk_px = 0.05, diffusion_px = 0.5;
+  Eigen::Vector2d gravity_px_per_frame2 = Eigen::Vector2d::Zero();
+  double gravity_sigma_px_per_frame2 = 0.5;
+  double position_floor_px = 0.1;  // added in quadrature to each detection's sigma_px
+  double nominal_sigma_px = 0.2;   // a typical detection's sigma (the no-link cost, search radius)
 };
 
 class Tracker {
@@ -96,18 +140,23 @@ class Tracker {
   void push(int frame, const std::vector<Detection>& detections);
   // Ends all tracks and returns those with at least min_points points, in id order.
   std::vector<Track> finish();
-  std::size_t active() const { return active_.size(); }
+  // Merge and split events found by the last finish(), by track id.
+  const std::vector<TrackEvent>& events() const { return events_; }
+  std::size_t active() const;
 
  private:
   struct Active {
     Track track;
     int last_frame = 0;
+    Eigen::Vector3d sx = Eigen::Vector3d::Zero(), sy = Eigen::Vector3d::Zero();  // p, v, a
+    Eigen::Matrix3d P = Eigen::Matrix3d::Zero();  // shared by both axes (isotropic noise)
   };
   TrackerDef def_;
   std::vector<Active> active_;
   std::vector<Track> done_;
+  std::vector<TrackEvent> events_;
   int next_id_ = 0;
-  int last_frame_ = -1;
+  int first_frame_ = -1, last_frame_ = -1;
   void retire(Active& a);
 };
 
