@@ -87,7 +87,10 @@ double disc_sigma_px(double noise, double s_noise, double sigma_t, double amplit
   const double dr = s_noise * sigma_t * std::sqrt(2.0 * M_PI) / a;
   const double edge2 = dr * dr * 2.0 * sigma_t / (M_PI * std::max(r, 1.0));
   const double w = noise / (2.0 * std::sqrt(M_PI) * a);
-  return std::sqrt(edge2 + w * w) + 0.02;  // + the 1/16 px drawing grid of real renderers
+  // Shape term: the rasterised edge of a disc a few px across moves its centroid by ~0.08-0.1 px
+  // (measured on anti-aliased discs, tests/reconstruct/stereo_test.cpp), less for larger ones.
+  const double shape = 0.1 * std::min(1.0, 8.0 / std::max(r, 1.0));
+  return std::sqrt(edge2 + w * w + shape * shape);
 }
 
 // Resolved grains (a component of the thresholded matched-filter image wider than a point spot
@@ -472,8 +475,12 @@ std::vector<Detection> detect_grains(const cv::Mat& image, const DetectorDef& de
     d.amplitude = std::max<double>(f.at<float>(pk.y, pk.x), pk.v);
     d.snr = d.amplitude / noise;
     d.quality = pk.v / s_noise;
-    d.sigma_px = d.resolved ? disc_sigma_px(noise, s_noise, sigma_t, d.amplitude, d.radius_px)
-                            : point_sigma_px(noise, d.amplitude);
+    d.sigma_px = d.resolved
+                     ? disc_sigma_px(noise, s_noise, sigma_t, d.amplitude, d.radius_px)
+                     : std::hypot(point_sigma_px(noise, d.amplitude),
+                                  // a small disc rather than a PSF spot: the Gaussian mask meets
+                                  // its rasterised edge (0.15-0.2 px measured, stereo_test.cpp)
+                                  0.2 * std::clamp(d.radius_px / unresolved_r - 1.0, 0.0, 1.0));
     out.push_back(d);
   }
   return out;

@@ -15,3 +15,4 @@ if(TARGET aosat_emulator)
 endif()
 aosat_add_test(reconstruct_experiment_science_tests SOURCES experiment_science_test.cpp
                LIBS aosat_reconstruct aosat_geometry)
+aosat_add_test(reconstruct_stereo_tests SOURCES stereo_test.cpp LIBS aosat_reconstruct aosat_geometry)
