@@ -16,3 +16,5 @@ endif()
 aosat_add_test(reconstruct_experiment_science_tests SOURCES experiment_science_test.cpp
                LIBS aosat_reconstruct aosat_geometry)
 aosat_add_test(reconstruct_stereo_tests SOURCES stereo_test.cpp LIBS aosat_reconstruct aosat_geometry)
+aosat_add_test(reconstruct_sparse_lap_tests SOURCES sparse_lap_test.cpp LIBS aosat_reconstruct)
+target_include_directories(reconstruct_sparse_lap_tests PRIVATE ${PROJECT_SOURCE_DIR}/reconstruct/src)

@@ -188,3 +188,100 @@ TEST_CASE("grains lit by a laser sheet are placed on the sheet in chamber coordi
   REQUIRE(tracks[0].points[1].r_B_m);
   CHECK((*tracks[0].points[1].r_B_m - r_true).norm() < 1e-6);
 }
+
+namespace {
+// Detections straight from positions (the linker's unit of input).
+std::vector<Detection> dets_at(const std::vector<Eigen::Vector2d>& p, double r = 2.0) {
+  std::vector<Detection> d;
+  for (const auto& q : p) {
+    Detection e;
+    e.x_px = q.x();
+    e.y_px = q.y();
+    e.radius_px = r;
+    e.sigma_px = 0.1;
+    d.push_back(e);
+  }
+  return d;
+}
+}  // namespace
+
+TEST_CASE("grains falling under the effective gravity link at speeds far beyond the old 8 px gate",
+          "[grains][tracker]") {
+  // 40 grains released from rest on a 60 px grid, a = 0.4 px/frame^2 down: after 25 frames they
+  // move 10 px/frame. The prior acceleration is the gravity in the image.
+  std::mt19937 rng(9);
+  std::normal_distribution<double> n01(0, 1);
+  const double a = 0.4;
+  TrackerDef def;
+  def.gravity_px_per_frame2 = {0, a};
+  def.gravity_sigma_px_per_frame2 = 0.05;
+  Tracker tr(def);
+  std::vector<Track> truth(40);
+  for (int f = 0; f < 26; ++f) {
+    std::vector<Eigen::Vector2d> p;
+    for (int g = 0; g < 40; ++g) {
+      const Eigen::Vector2d q(30 + 60 * (g % 10) + 0.1 * n01(rng),
+                              20 + 25 * (g / 10) + 0.5 * a * f * f + 0.1 * n01(rng));
+      p.push_back(q);
+      truth[g].id = g;
+      truth[g].points.push_back({f, q.x(), q.y(), 2, 0, {}, 0.1});
+    }
+    tr.push(f, dets_at(p));
+  }
+  const auto tracks = tr.finish();
+  const auto m = track_metrics(truth, tracks, 3.0);
+  INFO("JSC tracks " << m.jaccard_tracks << ", tracks " << tracks.size());
+  CHECK(m.jaccard_tracks == Approx(1.0));
+  CHECK(tracks.size() == 40);
+  // Per-track acceleration and velocity at the mean frame (12.5), within 3 sigma.
+  for (const auto& t : tracks) {
+    REQUIRE(t.kinematics.fitted);
+    const auto& k = t.kinematics;
+    CHECK(std::abs(k.acceleration_px_per_frame2.y() - a) <
+          3 * k.acceleration_sigma_px_per_frame2.y());
+    CHECK(std::abs(k.velocity_px_per_frame.y() - a * k.t_ref_frame) <
+          3 * k.velocity_sigma_px_per_frame.y());
+    CHECK(k.acceleration_sigma_px_per_frame2.y() < 0.01);
+  }
+}
+
+TEST_CASE("global assignment resolves a crossing that greedy nearest-neighbour gets wrong",
+          "[grains][tracker]") {
+  // Two grains on known straight paths cross; at the crossing frame the detections are closer
+  // to the other grain's prediction for one of them, never for both: the LAP keeps identities.
+  Tracker tr;
+  for (int f = 0; f < 12; ++f) {
+    const Eigen::Vector2d a(100 + 3.0 * f, 100 + 1.0 * f), b(100 + 3.0 * f, 122 - 1.0 * f);
+    tr.push(f, dets_at({a, b}));
+  }
+  const auto tracks = tr.finish();
+  REQUIRE(tracks.size() == 2);
+  for (const auto& t : tracks) {
+    CHECK(t.points.size() == 12);
+    const double dy = t.points.back().y_px - t.points.front().y_px;
+    CHECK(std::abs(std::abs(dy) - 11.0) < 0.5);  // each kept its own direction through the crossing
+  }
+}
+
+TEST_CASE("merge and split events are reported", "[grains][tracker]") {
+  // A at rest; B approaches and vanishes onto A at frame 5 (merge); C leaves A at frame 10.
+  Tracker tr;
+  int merge_frame = 5, split_frame = 10;
+  for (int f = 0; f < 15; ++f) {
+    std::vector<Eigen::Vector2d> p{{200, 200}};
+    if (f < merge_frame) p.push_back({200 + 2.0 * (merge_frame - f), 200});
+    if (f >= split_frame) p.push_back({200, 200 - 2.0 * (f - split_frame + 1)});
+    tr.push(f, dets_at(p, 2.5));
+  }
+  const auto tracks = tr.finish();
+  const auto& ev = tr.events();
+  REQUIRE(tracks.size() == 3);
+  bool merge = false, split = false;
+  for (const auto& e : ev) {
+    if (e.kind == TrackEventKind::kMerge && e.frame == merge_frame) merge = true;
+    if (e.kind == TrackEventKind::kSplit && e.frame == split_frame) split = true;
+  }
+  CHECK(merge);
+  CHECK(split);
+  CHECK(ev.size() == 2);
+}
