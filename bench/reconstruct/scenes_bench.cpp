@@ -9,7 +9,7 @@
 // not overlap another in projection), Particle Tracking Challenge metrics (Chenouard et al. 2014:
 // alpha, beta, Jaccard of points and of tracks, RMSE), and CPU time per frame.
 // Prints the table and writes it to bench/results/reconstruct_scenes.txt.
-// Usage: reconstruct_bench_scenes [output_file]
+// Usage: reconstruct_bench_scenes [output_file [ours]]   ("ours": skip the baseline)
 #include <unistd.h>
 
 #include <algorithm>
@@ -288,9 +288,10 @@ int main(int argc, char** argv) {
   const std::string out_path =
       argc > 1 ? argv[1] : std::string(AOSAT_SOURCE_DIR) + "/bench/results/reconstruct_scenes.txt";
   cv::setNumThreads(1);
-  std::fputs("| scene | method | P | R | J | P alone | R alone | J alone | alpha | beta | JSC pts | "
-             "JSC trk | RMSE px | ms/frame |\n",
-             stdout);
+  std::fputs(
+      "| scene | method | P | R | J | P alone | R alone | J alone | alpha | beta | JSC pts | "
+      "JSC trk | RMSE px | ms/frame |\n",
+      stdout);
   std::vector<Scene> scenes;
   scenes.push_back(make_emulator(0));
   scenes.push_back(make_emulator(2));
@@ -356,7 +357,8 @@ int main(int argc, char** argv) {
     const std::string cmd = py + " '" + std::string(AOSAT_SOURCE_DIR) +
                             "/bench/reconstruct/baseline_log_lap.py' '" + dir.string() + "'";
     Result r_base;
-    bool have_base = std::system(cmd.c_str()) == 0;
+    const bool skip_base = argc > 2 && std::string(argv[2]) == "ours";
+    bool have_base = !skip_base && std::system(cmd.c_str()) == 0;
     if (have_base) {
       std::vector<std::vector<Det>> bd(s.frames.size());
       std::ifstream in(dir / "baseline_detections.csv");

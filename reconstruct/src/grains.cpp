@@ -9,6 +9,7 @@
 #include <opencv2/calib3d.hpp>
 #include <opencv2/imgcodecs.hpp>
 #include <opencv2/imgproc.hpp>
+#include <set>
 
 #include "image_stats.hpp"
 #include "sparse_lap.hpp"
@@ -576,6 +577,7 @@ void Tracker::push(int frame, const std::vector<Detection>& dets) {
   const double gate2 = def_.gate_chi2;
   const double r_nom = measurement_var(def_, def_.nominal_sigma_px);
   std::vector<detail::LapEdge> edges;
+  stop_edge_.clear();
   std::vector<double> no_match(active_.size());
   std::vector<Vec3> pred_x(active_.size()), pred_y(active_.size());
   std::vector<Mat3> pred_P(active_.size());
@@ -610,6 +612,42 @@ void Tracker::push(int frame, const std::vector<Detection>& dets) {
           edges.push_back({t, i, d2 + 2.0 * std::log(s)});
         }
       }
+    // Second hypothesis for a moving track: the grain stopped (landed on the floor or the heap,
+    // hit a wall or another grain), searched around its last position. A cheap two-model
+    // stand-in for an interacting-multiple-model filter (Blom & Bar-Shalom 1988, IEEE TAC
+    // 33:780); the model switch costs stop_switch_cost on top of the likelihood.
+    const double speed2 = a.sx(1) * a.sx(1) + a.sy(1) * a.sy(1);
+    if (a.track.points.size() >= 2 && speed2 * dt * dt > r_nom * gate2) {
+      const double lx = a.sx(0), ly = a.sy(0);
+      const double ss = a.P(0, 0) + def_.diffusion_px * def_.diffusion_px * dt + 4.0 * r_nom;
+      const double rs = std::sqrt(gate2 * ss);
+      const int reach_s = static_cast<int>(std::ceil(rs / cell));
+      const int sx = static_cast<int>(std::floor((lx - minx) / cell));
+      const int sy = static_cast<int>(std::floor((ly - miny) / cell));
+      for (int gy = std::max(sy - reach_s, 0); gy <= std::min(sy + reach_s, gh - 1); ++gy)
+        for (int gx = std::max(sx - reach_s, 0); gx <= std::min(sx + reach_s, gw - 1); ++gx) {
+          const int c = gy * gw + gx;
+          for (int k = cell_start[c]; k < cell_start[c + 1]; ++k) {
+            const int i = order[k];
+            const double dx = dets[i].x_px - lx, dy = dets[i].y_px - ly;
+            const double s = ss + measurement_var(def_, dets[i].sigma_px);
+            const double d2 = (dx * dx + dy * dy) / s;
+            if (d2 > gate2) continue;
+            const double cost = d2 + 2.0 * std::log(s) + def_.stop_switch_cost;
+            bool replaced = false;
+            for (std::size_t e = edges.size(); e-- > 0 && edges[e].row == t;)
+              if (edges[e].col == i) {
+                if (cost < edges[e].cost) edges[e].cost = cost, stop_edge_.insert({t, i});
+                replaced = true;
+                break;
+              }
+            if (!replaced) {
+              edges.push_back({t, i, cost});
+              stop_edge_.insert({t, i});
+            }
+          }
+        }
+    }
   }
   const auto link = detail::solve_sparse_lap(static_cast<int>(active_.size()),
                                              static_cast<int>(dets.size()), edges, no_match);
@@ -620,6 +658,17 @@ void Tracker::push(int frame, const std::vector<Detection>& dets) {
     d_used[i] = 1;
     Active& a = active_[t];
     const Detection& d = dets[i];
+    if (stop_edge_.count({t, i})) {  // the grain stopped: restart the motion state at rest
+      const double rv = measurement_var(def_, d.sigma_px);
+      a.sx = Vec3(d.x_px, 0, def_.gravity_px_per_frame2.x());
+      a.sy = Vec3(d.y_px, 0, def_.gravity_px_per_frame2.y());
+      a.P = Eigen::Vector3d(rv, 1.0,
+                            def_.gravity_sigma_px_per_frame2 * def_.gravity_sigma_px_per_frame2)
+                .asDiagonal();
+      a.last_frame = frame;
+      a.track.points.push_back({frame, d.x_px, d.y_px, d.radius_px, d.flux, {}, d.sigma_px});
+      continue;
+    }
     const double s = pred_P[t](0, 0) + measurement_var(def_, d.sigma_px);
     const Vec3 K = pred_P[t].col(0) / s;
     a.sx = pred_x[t] + K * (d.x_px - pred_x[t](0));

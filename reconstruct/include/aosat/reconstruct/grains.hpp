@@ -29,6 +29,7 @@
 #include <cstdint>
 #include <opencv2/core.hpp>
 #include <optional>
+#include <set>
 #include <string>
 #include <vector>
 
@@ -131,6 +132,7 @@ struct TrackerDef {
   double gravity_sigma_px_per_frame2 = 0.5;
   double position_floor_px = 0.1;  // added in quadrature to each detection's sigma_px
   double nominal_sigma_px = 0.2;   // a typical detection's sigma (the no-link cost, search radius)
+  double stop_switch_cost = 6.0;   // extra cost of linking a moving track as stopped (-2 ln p)
 };
 
 class Tracker {
@@ -155,6 +157,7 @@ class Tracker {
   std::vector<Active> active_;
   std::vector<Track> done_;
   std::vector<TrackEvent> events_;
+  std::set<std::pair<int, int>> stop_edge_;  // (track, detection) links of the stopped model
   int next_id_ = 0;
   int first_frame_ = -1, last_frame_ = -1;
   void retire(Active& a);
