@@ -9,10 +9,11 @@ jobs="${AOSAT_JOBS:-2}"
 fuzz_seconds="${AOSAT_FUZZ_SECONDS:-60}"
 status=0
 # ccache, where the machine has it, makes a rebuild of an unchanged tree cheap (CI reruns on the same
-# machine); paths are taken relative to the checkout so another clone of the same tree hits too.
+# machine); paths are taken relative to the checkout, and the build folder is left out of the
+# hash (debug info names it), so another clone of the same tree hits too.
 launcher=()
 if command -v ccache > /dev/null; then
-  export CCACHE_BASEDIR="$PWD"
+  export CCACHE_BASEDIR="$PWD" CCACHE_NOHASHDIR=1
   launcher=(-DCMAKE_CXX_COMPILER_LAUNCHER=ccache -DCMAKE_C_COMPILER_LAUNCHER=ccache)
 fi
 
