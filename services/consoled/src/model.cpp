@@ -767,7 +767,8 @@ json ConsoleModel::live_update(const std::vector<std::string>& subscribed, Curso
                     {"delivered", r.delivered},
                     {"total", r.total},
                     {"last_command_id", r.last_command_id},
-                    {"arrival_order", r.arrival_order}});
+                    {"arrival_order", r.arrival_order},
+                    {"t_utc_ms", static_cast<double>(r.t_utc_ns) * 1e-6}});
   out["replays"] = reps;
   out["pass_id"] = m.pass_id ? json(*m.pass_id) : json(nullptr);
   out["newest"] = m.newest_tai_ns ? json(m.unix_s(m.newest_tai_ns)) : json(nullptr);

@@ -145,19 +145,21 @@ async function main() {
   await page.waitForFunction(() => document.getElementById('state').textContent.includes('10x'), { timeout: 3000 });
   await page.evaluate(() => { window.aosatMetrics.frame_ms.length = 0; window.aosatMetrics.latency_ms.length = 0;
                               window.aosatMetrics.image_latency_ms.length = 0; });
-  // The cursor's rate over 1 s spans that did not wrap (a 50 s range loops every 5 s at 10x).
+  // The cursor's rate between two playback statuses (their own wall-clock stamps) 1 s apart that
+  // did not wrap (a 50 s range loops every 5 s at 10x).
+  const stamp = () => page.evaluate(() => [window.aosatMetrics.cursor, window.aosatMetrics.cursor_utc_ms]);
   const rss = [];
   let rate = NaN;
   for (let i = 0; i < 4; i++) {
-    const c5 = await cursor(); const w5 = Date.now();
+    const [c5, w5] = await stamp();
     await sleep(1000); rss.push(rssKb(daemon.pid));
-    const c6 = await cursor(); const w6 = Date.now();
-    if (c6 > c5 && Number.isNaN(rate)) rate = (c6 - c5) / ((w6 - w5) / 1000);
+    const [c6, w6] = await stamp();
+    if (c6 > c5 && w6 > w5 && Number.isNaN(rate)) rate = (c6 - c5) / ((w6 - w5) / 1000);
   }
   const m10 = await page.evaluate(() => ({ frames: window.aosatMetrics.frame_ms.slice(),
                                             lat: window.aosatMetrics.latency_ms.slice(),
                                             img: window.aosatMetrics.image_latency_ms.slice() }));
-  check(rate > 8 && rate < 12, 'speed 10x: the cursor advances about 10 s a second', rate.toFixed(2) + ' x');
+  check(rate > 9.5 && rate < 10.5, 'speed 10x: the cursor advances 10 s a second (within 5 %)', rate.toFixed(2) + ' x');
   results.frame_ms = { n: m10.frames.length, p50: pct(m10.frames, 0.5), p95: pct(m10.frames, 0.95), max: Math.max(...m10.frames) };
   results.latency_10x_ms = { n: m10.lat.length, p50: pct(m10.lat, 0.5), p95: pct(m10.lat, 0.95), max: Math.max(...m10.lat) };
   results.image_latency_ms = { n: m10.img.length, p50: pct(m10.img, 0.5), max: Math.max(...m10.img) };

@@ -282,7 +282,7 @@ function showReplay() {
                            replay.delivered + '/' + replay.total;
   if (document.activeElement !== $('seek') && replay.to > replay.from)
     $('seek').value = Math.round(1000 * (replay.cursor - replay.from) / (replay.to - replay.from));
-  metrics.cursor = replay.cursor; metrics.state = replay.state;
+  metrics.cursor = replay.cursor; metrics.cursor_utc_ms = replay.t_utc_ms; metrics.state = replay.state;
 }
 
 // ---- live updates ---------------------------------------------------------------------------
