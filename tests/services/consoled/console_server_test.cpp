@@ -246,7 +246,7 @@ TEST_CASE("a non-loopback bind is refused by the config unless allow_remote", "[
   CHECK(d.server.bind == "127.0.0.1");
   CHECK(d.server.port == 8642);
   CHECK(d.capacity.values_per_stream == 250000);
-  CHECK(d.qos_class == "live");
+  CHECK(d.qos_class == "display");
   const auto s = parse("[console]\ncatalogue = \"cat.sqlite\"\nport = 9000\n");
   CHECK(s.catalogue == "/etc/aosat/cat.sqlite");
   CHECK(s.server.port == 9000);

@@ -20,7 +20,7 @@ struct Settings {
   std::string catalogue_pass;  // pass whose anomalies are listed; "" = the playback's source
   std::chrono::milliseconds catalogue_poll{2000};
   std::string dictionary;          // "" = embedded
-  std::string qos_class = "live";  // reader QoS for telemetry ("" = each topic's own class)
+  std::string qos_class = "display";  // reader QoS for telemetry ("" = each topic's own class)
   // Reads [console] (and [console.capacity]); relative paths against base_dir. Throws
   // config::ConfigError naming file, table and key.
   static Settings from_table(const config::Table& console, const std::filesystem::path& base_dir);
