@@ -36,7 +36,7 @@ check_pass() {
 # here, so the job leaves no server behind.
 console_hint() {
   local src consoled cfg
-  src="$(cd "$(dirname "$0")/.." && pwd)"
+  src="$(cd "$(dirname "${BASH_SOURCE[0]}")/.." && pwd)"
   consoled="$(realpath -m "$build/services/consoled/aosat-consoled")"
   cfg="$dir/consoled.toml"
   {
