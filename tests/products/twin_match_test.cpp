@@ -120,6 +120,8 @@ TwinRun full_run() {
   run.steps = (1ULL << 53) + 1;  // not representable as a double
   run.dt_s = 1e-6 / 3.0;
   run.ensemble_size = 8;
+  run.stop_lost = true;  // the data's range, flagged
+  run.imu_gaps_tai_ns = {run.start_tai_ns + 1'000'000'000, run.start_tai_ns + 1'300'000'001};
   run.series = {pen_force_series(), taxel_series()};
   MatchedSeries empty;  // an observable with no telemetry times at all
   empty.name = "bed_height";
@@ -166,6 +168,9 @@ void check_same(const TwinRun& a, const TwinRun& b) {
   CHECK(same_bits(a.dt_s, b.dt_s));
   CHECK(a.ensemble_size == b.ensemble_size);
   CHECK(a.trajectory_file == b.trajectory_file);
+  CHECK(a.start_lost == b.start_lost);
+  CHECK(a.stop_lost == b.stop_lost);
+  CHECK(a.imu_gaps_tai_ns == b.imu_gaps_tai_ns);
   REQUIRE(a.series.size() == b.series.size());
   for (std::size_t i = 0; i < a.series.size(); ++i) check_same(a.series[i], b.series[i]);
 }
