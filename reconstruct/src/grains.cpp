@@ -577,10 +577,12 @@ void Tracker::push(int frame, const std::vector<Detection>& dets) {
   const double gate2 = def_.gate_chi2;
   const double r_nom = measurement_var(def_, def_.nominal_sigma_px);
   std::vector<detail::LapEdge> edges;
-  stop_edge_.clear();
+  std::vector<char> stop_edge;                        // parallel to edges: the stopped model's link
+  std::vector<int> row_start(active_.size() + 1, 0);  // edges of track t: [row_start[t], [t+1])
   std::vector<double> no_match(active_.size());
   std::vector<Vec3> pred_x(active_.size()), pred_y(active_.size());
   std::vector<Mat3> pred_P(active_.size());
+  const double min_s = def_.min_search_px * def_.min_search_px / gate2;
   for (int t = 0; t < static_cast<int>(active_.size()); ++t) {
     const Active& a = active_[t];
     const double dt = frame - a.last_frame;
@@ -590,6 +592,8 @@ void Tracker::push(int frame, const std::vector<Detection>& dets) {
     pred_P[t] = F * a.P * F.transpose() + process_noise(dt, def_.jerk_px, def_.diffusion_px);
     const double ppos = pred_P[t](0, 0);
     no_match[t] = gate2 + 2.0 * std::log(ppos + r_nom);
+    row_start[t] = static_cast<int>(edges.size());
+    row_start[t + 1] = row_start[t];
     if (!grid_ok) continue;
     const bool first_link = a.track.points.size() == 1;
     const double max_step = def_.max_link_px * dt;
@@ -606,10 +610,14 @@ void Tracker::push(int frame, const std::vector<Detection>& dets) {
           const double dx = dets[i].x_px - px, dy = dets[i].y_px - py;
           const double e2 = dx * dx + dy * dy;
           if (first_link && e2 > max_step * max_step) continue;
-          const double s = ppos + measurement_var(def_, dets[i].sigma_px);
+          // Floor on the gate (Jaqaman's minimum search radius): a wall bounce or a collision
+          // turns the velocity within a frame, which no smooth motion model predicts.
+          const double s =
+              std::max(ppos + measurement_var(def_, dets[i].sigma_px), first_link ? 0.0 : min_s);
           const double d2 = e2 / s;
           if (d2 > gate2) continue;
           edges.push_back({t, i, d2 + 2.0 * std::log(s)});
+          stop_edge.push_back(0);
         }
       }
     // Second hypothesis for a moving track: the grain stopped (landed on the floor or the heap,
@@ -637,17 +645,18 @@ void Tracker::push(int frame, const std::vector<Detection>& dets) {
             bool replaced = false;
             for (std::size_t e = edges.size(); e-- > 0 && edges[e].row == t;)
               if (edges[e].col == i) {
-                if (cost < edges[e].cost) edges[e].cost = cost, stop_edge_.insert({t, i});
+                if (cost < edges[e].cost) edges[e].cost = cost, stop_edge[e] = 1;
                 replaced = true;
                 break;
               }
             if (!replaced) {
               edges.push_back({t, i, cost});
-              stop_edge_.insert({t, i});
+              stop_edge.push_back(1);
             }
           }
         }
     }
+    row_start[t + 1] = static_cast<int>(edges.size());
   }
   const auto link = detail::solve_sparse_lap(static_cast<int>(active_.size()),
                                              static_cast<int>(dets.size()), edges, no_match);
@@ -658,7 +667,10 @@ void Tracker::push(int frame, const std::vector<Detection>& dets) {
     d_used[i] = 1;
     Active& a = active_[t];
     const Detection& d = dets[i];
-    if (stop_edge_.count({t, i})) {  // the grain stopped: restart the motion state at rest
+    bool stopped = false;
+    for (int e = row_start[t]; e < row_start[t + 1]; ++e)
+      if (edges[e].col == i) stopped = stop_edge[e];
+    if (stopped) {  // the grain stopped: restart the motion state at rest
       const double rv = measurement_var(def_, d.sigma_px);
       a.sx = Vec3(d.x_px, 0, def_.gravity_px_per_frame2.x());
       a.sy = Vec3(d.y_px, 0, def_.gravity_px_per_frame2.y());

@@ -29,7 +29,6 @@
 #include <cstdint>
 #include <opencv2/core.hpp>
 #include <optional>
-#include <set>
 #include <string>
 #include <vector>
 
@@ -132,6 +131,7 @@ struct TrackerDef {
   double gravity_sigma_px_per_frame2 = 0.5;
   double position_floor_px = 0.1;  // added in quadrature to each detection's sigma_px
   double nominal_sigma_px = 0.2;   // a typical detection's sigma (the no-link cost, search radius)
+  double min_search_px = 4.0;      // gate floor for tracks with a velocity (bounces, collisions)
   double stop_switch_cost = 6.0;   // extra cost of linking a moving track as stopped (-2 ln p)
 };
 
@@ -157,7 +157,6 @@ class Tracker {
   std::vector<Active> active_;
   std::vector<Track> done_;
   std::vector<TrackEvent> events_;
-  std::set<std::pair<int, int>> stop_edge_;  // (track, detection) links of the stopped model
   int next_id_ = 0;
   int first_frame_ = -1, last_frame_ = -1;
   void retire(Active& a);
