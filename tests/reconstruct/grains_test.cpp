@@ -182,7 +182,7 @@ TEST_CASE("grains lit by a laser sheet are placed on the sheet in chamber coordi
   REQUIRE(rd);
   CHECK((*rd - r_true).norm() < 1e-6);
   std::vector<Track> tracks{
-      {0, {{3, img[0].x, img[0].y, 0, 0, {}}, {4, img[0].x, img[0].y, 0, 0, {}}}}};
+      {0, {{3, img[0].x, img[0].y, 0, 0, {}}, {4, img[0].x, img[0].y, 0, 0, {}}}, {}}};
   lift_to_sheet(tracks, dc, sheet, {4});
   CHECK_FALSE(tracks[0].points[0].r_B_m);
   REQUIRE(tracks[0].points[1].r_B_m);
