@@ -4,7 +4,9 @@
 //  2. Particle Tracking Challenge metrics (Chenouard et al. 2014) at low, medium and high grain
 //     density (goal: Jaccard index of tracks >= 0.9 at medium density);
 //  3. throughput of detection + linking on 640x480 frames with 1,000 grains, one thread
-//     (goal: >= 200 frames/s per core).
+//     (goal: >= 500 frames/s per core);
+//  4. two-camera matching + triangulation (cameras 0 and 2 of ICD 5) at 1,000 grains per view
+//     (goal: >= 100 frame pairs/s per core).
 // Prints the tables and writes them to bench/results/reconstruct_grains.txt.
 // Usage: reconstruct_bench_grains [output_file]
 #include <chrono>
@@ -17,6 +19,7 @@
 #include <string>
 
 #include "aosat/reconstruct/grains.hpp"
+#include "aosat/reconstruct/stereo.hpp"
 #include "aosat/reconstruct/track_metrics.hpp"
 #include "support/grain_synth.hpp"
 
@@ -144,7 +147,53 @@ int main(int argc, char** argv) {
                   static_cast<double>(dets) / frames, 1e3 * t_detect / frames,
                   1e3 * (total - t_detect) / frames, frames / total, frames / wall);
     o << line;
-    o << "(goal >= 200 frames/s; RelWithDebInfo build, cv::setNumThreads(1))\n";
+    o << "(goal >= 500 frames/s; RelWithDebInfo build, cv::setNumThreads(1))\n\n";
+  }
+
+  o << "## 4. two-camera matching + triangulation, cameras 0 and 2, 2 mm grains over the chamber\n";
+  {
+    const auto lab = aosat::geometry::nominal_laboratory();
+    const auto& a = lab.camera(0);
+    const auto& b = lab.camera(2);
+    std::mt19937 rg(1);
+    std::uniform_real_distribution<double> u(0, 1);
+    std::vector<Detection> da, db;
+    while (da.size() < 1000) {
+      const Eigen::Vector3d r(-0.09 + 0.18 * u(rg), -0.09 + 0.18 * u(rg), -0.15 + 0.18 * u(rg));
+      Eigen::Vector2d pa, pb;
+      if (!a.project(r, pa) || !b.project(r, pb)) continue;
+      if (pa.x() < 0 || pa.y() < 0 || pa.x() > 639 || pa.y() > 479 || pb.x() < 0 || pb.y() < 0 ||
+          pb.x() > 639 || pb.y() > 479)
+        continue;
+      Detection x;
+      x.x_px = pa.x();
+      x.y_px = pa.y();
+      x.radius_px = a.fx_px * 0.001 / a.to_camera(r).z();
+      x.sigma_px = 0.1;
+      Detection y = x;
+      y.x_px = pb.x();
+      y.y_px = pb.y();
+      y.radius_px = b.fx_px * 0.001 / b.to_camera(r).z();
+      da.push_back(x);
+      db.push_back(y);
+    }
+    const int reps = 20;
+    std::size_t matched = 0, correct = 0;
+    const double c0 = cpu_s();
+    for (int k = 0; k < reps; ++k) {
+      const auto st = match_stereo(a, da, b, db);
+      matched += st.size();
+      for (const auto& g : st) correct += g.det_a == g.det_b;
+    }
+    const double dt = cpu_s() - c0;
+    o << "| grains per view | ms per frame pair (CPU) | frame pairs/s per core | matched per pair "
+         "| "
+         "correct |\n| --- | --- | --- | --- | --- |\n";
+    std::snprintf(line, sizeof line, "| 1000 | %.2f | %.0f | %.0f | %.4f |\n", 1e3 * dt / reps,
+                  reps / dt, static_cast<double>(matched) / reps,
+                  static_cast<double>(correct) / std::max<std::size_t>(matched, 1));
+    o << line;
+    o << "(exact projections, sigma 0.1 px: the matching cost alone; goal >= 100 pairs/s)\n";
   }
   std::fputs(o.str().c_str(), stdout);
   std::ofstream f(out_path);

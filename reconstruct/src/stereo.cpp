@@ -66,6 +66,15 @@ std::vector<StereoGrain> match_stereo(const geometry::Camera& a, const std::vect
   const double gate2 = def.gate_sigma * def.gate_sigma;
   std::vector<Eigen::Vector3d> la(da.size());  // epipolar lines in b of a's points
   for (std::size_t i = 0; i < da.size(); ++i) la[i] = F * Eigen::Vector3d(ua[i].x(), ua[i].y(), 1);
+  // b's epipolar lines in a, rays and variances, once per detection (not per pair).
+  std::vector<double> nb_of(db.size()), sb2_of(db.size());
+  std::vector<Eigen::Vector3d> rb_of(db.size());
+  for (std::size_t j = 0; j < db.size(); ++j) {
+    const Eigen::Vector3d lb = F.transpose() * Eigen::Vector3d(ub[j].x(), ub[j].y(), 1);
+    nb_of[j] = std::hypot(lb.x(), lb.y());
+    sb2_of[j] = db[j].sigma_px * db[j].sigma_px + floor2;
+    rb_of[j] = b.ray_B(ub[j]);
+  }
   std::vector<detail::LapEdge> edges;
   for (std::size_t i = 0; i < da.size(); ++i) {
     const Eigen::Vector3d& l = la[i];
@@ -74,17 +83,17 @@ std::vector<StereoGrain> match_stereo(const geometry::Camera& a, const std::vect
     const double sa2 = da[i].sigma_px * da[i].sigma_px + floor2;
     const Eigen::Vector3d ra = a.ray_B(ua[i]);
     for (std::size_t j = 0; j < db.size(); ++j) {
-      const double sb2 = db[j].sigma_px * db[j].sigma_px + floor2;
+      const double sb2 = sb2_of[j];
       const double e = l.x() * ub[j].x() + l.y() * ub[j].y() + l.z();
       // Symmetric: the same residual measured in both images.
-      const Eigen::Vector3d lb = F.transpose() * Eigen::Vector3d(ub[j].x(), ub[j].y(), 1);
-      const double nb = std::hypot(lb.x(), lb.y());
+      const double nb = nb_of[j];
       if (!(nb > 0)) continue;
+      if (e * e > gate2 * (nl * nl * sb2 + nb * nb * sa2)) continue;  // cheap reject first
       // e = x_b^T F x_a moves by nl per px of x_b and by nb per px of x_a: its variance.
       const double chi2 = e * e / (nl * nl * sb2 + nb * nb * sa2);
       if (chi2 > gate2) continue;
       // Closest points of the two rays: depths along each.
-      const Eigen::Vector3d rb = b.ray_B(ub[j]);
+      const Eigen::Vector3d& rb = rb_of[j];
       const Eigen::Vector3d w0 = a.position_B - b.position_B;
       const double bb = ra.dot(rb), dd = ra.dot(w0), ee = rb.dot(w0);
       const double den = 1 - bb * bb;
