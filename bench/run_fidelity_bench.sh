@@ -87,7 +87,7 @@ lines = ["# penetrometer replay fidelity, %s, load %s; pass: aosat emulate --dur
          (when, load, duration, eid, ", region half-width " + region + " m for every preset" if region else "",
           ref, " ".join(map(str, seeds))),
          "# wall_x = replay wall time (bed from the library) / flight time of the experiment; bed_s = making its bed",
-         "# kind          preset    seed  wall_x  force_err_%%  bed_err_%%  wall_s  flight_s  grains    steps   bed_s"]
+         "# kind          preset    seed  wall_x  force_err_%  bed_err_%  wall_s  flight_s  grains    steps   bed_s"]
 table = []
 for p in presets:
     for s in seeds:
