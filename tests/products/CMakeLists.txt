@@ -19,3 +19,5 @@ aosat_add_test(products_experiment_science_tests SOURCES experiment_science_test
                LIBS aosat_products hdf5::hdf5 hdf5::hdf5_hl)
 aosat_add_test(products_pass_reader_tests SOURCES pass_reader_test.cpp product_fixtures.cpp
                LIBS aosat_products)
+aosat_add_test(products_fit_record_tests SOURCES fit_record_test.cpp product_fixtures.cpp
+               LIBS aosat_products)
