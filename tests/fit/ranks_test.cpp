@@ -19,8 +19,8 @@ namespace {
 std::vector<double> member_values(int m, double x) {
   std::vector<double> v(200);
   for (std::size_t i = 0; i < v.size(); ++i)
-    v[i] = std::sin(0.37 * double(i) + 1.3 * m) * x * x + std::exp(-0.01 * double(i) * x) +
-           1e-3 * m;
+    v[i] =
+        std::sin(0.37 * double(i) + 1.3 * m) * x * x + std::exp(-0.01 * double(i) * x) + 1e-3 * m;
   return v;
 }
 
@@ -41,7 +41,9 @@ fit::Evaluation chi2_of(const std::vector<std::vector<double>>& members) {
   return {{}, r.chi2, r.points, ""};
 }
 
-bool same_bits(double a, double b) { return std::memcmp(&a, &b, sizeof a) == 0; }
+bool same_bits(double a, double b) {
+  return std::memcmp(&a, &b, sizeof a) == 0;
+}
 
 }  // namespace
 

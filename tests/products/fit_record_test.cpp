@@ -50,8 +50,8 @@ TEST_CASE("fit record: evaluations round-trip, found by their exact x, kept acro
   // another fit under the same record and name
   CHECK_THROWS_WITH(FitRecord(db, "a", "passes=q.h5"),
                     Catch::Contains("is of another fit") && Catch::Contains("passes=q.h5"));
-  r.add_summary({"a", "p.h5", "p.h5:6", "mu_s", "preview", "2026-12-22T08:00:00Z", 5593.1, 3607,
-                 6, 6, "mu_s = 0.9 +- 0.1"});
+  r.add_summary({"a", "p.h5", "p.h5:6", "mu_s", "preview", "2026-12-22T08:00:00Z", 5593.1, 3607, 6,
+                 6, "mu_s = 0.9 +- 0.1"});
   REQUIRE(r.summaries().size() == 1);
   CHECK(r.summaries()[0].result_text == "mu_s = 0.9 +- 0.1");
 }

@@ -20,8 +20,8 @@
 #include <thread>
 
 #include "aosat/products/experiments.hpp"
-#include "aosat/products/pass_product.hpp"
 #include "aosat/products/fit_record.hpp"
+#include "aosat/products/pass_product.hpp"
 #include "aosat/products/twin_match.hpp"
 #include "run_process.hpp"
 #include "temp_dir.hpp"
