@@ -21,3 +21,5 @@ aosat_add_test(products_pass_reader_tests SOURCES pass_reader_test.cpp product_f
                LIBS aosat_products)
 aosat_add_test(products_pass_archiver_tests SOURCES pass_archiver_test.cpp product_fixtures.cpp
                LIBS aosat_products SQLite::SQLite3 nlohmann_json::nlohmann_json)
+aosat_add_test(products_fit_record_tests SOURCES fit_record_test.cpp product_fixtures.cpp
+               LIBS aosat_products)
