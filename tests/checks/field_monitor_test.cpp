@@ -80,8 +80,13 @@ TEST_CASE("FieldMonitor reports a limit excursion when it ends, before the pass 
   CHECK(limit->samples == 2);
   CHECK(limit->value == 8.8);
   CHECK(limit->limit == 8.7);
+  // The step back (-0.8 V/s at row 3) is a rate violation still open: finish() closes it.
   m.finish();
-  CHECK(m.take().empty());
+  const auto rest = m.take();
+  REQUIRE(rest.size() == 1);
+  CHECK(rest[0].kind == "rate");
+  CHECK(rest[0].start_tai_ns == t_of(3));
+  CHECK(rest[0].value == Approx(-0.8));
 }
 
 TEST_CASE("FieldMonitor refuses an element beyond the field's width", "[checks][field_monitor]") {
