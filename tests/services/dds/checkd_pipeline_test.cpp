@@ -127,11 +127,13 @@ TEST_CASE("checkd on loopback raises what aosat check raises on the archived pro
   std::vector<products::Anomaly> live, final_dds;
   std::optional<aosat_topics_AnomalyRun> run;
   const auto take = [&]() {
-    areader.take_each([&](const aosat_topics_Anomaly& a, const dds_sample_info_t&) {
-      (a.provisional ? live : final_dds).push_back(dds::from_dds(a));
-      CHECK(a.pass_id == 3);
-      CHECK(std::string(a.pass_name) == "CHK-PASS");
-    });
+    areader.take_each(
+        [&](const aosat_topics_Anomaly& a, const dds_sample_info_t&) {
+          (a.provisional ? live : final_dds).push_back(dds::from_dds(a));
+          CHECK(a.pass_id == 3);
+          CHECK(std::string(a.pass_name) == "CHK-PASS");
+        },
+        std::size_t{1} << 20);
     rreader.take_each([&](const aosat_topics_AnomalyRun& r, const dds_sample_info_t&) { run = r; });
   };
 

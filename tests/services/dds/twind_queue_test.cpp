@@ -120,10 +120,12 @@ TEST_CASE("twind: SIGKILL mid-replay, restart: the queued experiment is replayed
   std::vector<aosat_topics_TwinRunStatus> statuses;
   std::uint64_t observables = 0;
   const auto take = [&]() {
-    oreader.take_each([&](const aosat_topics_TwinObservable& o, const dds_sample_info_t&) {
-      ++observables;
-      CHECK(o.pass_id == 11);
-    });
+    oreader.take_each(
+        [&](const aosat_topics_TwinObservable& o, const dds_sample_info_t&) {
+          ++observables;
+          CHECK(o.pass_id == 11);
+        },
+        std::size_t{1} << 24);
     sreader.take_each([&](const aosat_topics_TwinRunStatus& s, const dds_sample_info_t&) {
       statuses.push_back(s);
     });
