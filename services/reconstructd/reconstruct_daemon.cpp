@@ -122,6 +122,7 @@ int run(const Config& cfg, const std::atomic<bool>& stop) {
                std::to_string(cfg.live_window_s) + " s");
 
   reconstruction::LiveSpin live(cfg.live_window_s);
+  std::string logged_error;  // the live filter's last failure, logged once
   std::uint32_t pass_id = cfg.pass_id.value_or(0);
   bool pass_complete = false;
   std::uint64_t samples = 0, images = 0, live_states = 0, bed_profiles = 0;
@@ -183,6 +184,10 @@ int run(const Config& cfg, const std::atomic<bool>& stop) {
         o.g_floor_m_s2 = st->g_floor_mps2;
         spin_writer.write(o);
         ++live_states;
+        logged_error.clear();
+      } else if (live.last_error() != logged_error) {
+        logged_error = live.last_error();
+        health.event("live spin: no estimate yet: " + logged_error);
       }
       last_live = std::chrono::steady_clock::now();
       health.set_counter("samples_received", samples);
@@ -201,7 +206,10 @@ int run(const Config& cfg, const std::atomic<bool>& stop) {
   }
 
   // Pass end: the final reconstruction is computed from the archiver's finished product.
-  health.event("pass end: waiting for the finished product " + cfg.product);
+  health.event("pass end: " + std::to_string(samples) + " samples and " + std::to_string(images) +
+               " images received, " + std::to_string(live_states) + " live spin states and " +
+               std::to_string(bed_profiles) + " bed profiles published; waiting for the " +
+               "finished product " + cfg.product);
   const auto wait_end = std::chrono::steady_clock::now() + cfg.product_wait;
   std::string product_pass;
   for (;;) {

@@ -64,7 +64,10 @@ void LiveSpin::add(const ingest::StreamDef& def, const ingest::Sample& s) {
 
 std::optional<LiveSpinState> LiveSpin::estimate(const geometry::Laboratory& lab) {
   new_samples_ = 0;
-  if (rows_.empty()) return std::nullopt;
+  if (rows_.empty()) {
+    last_error_ = "no IMU or ADCS sample in the window";
+    return std::nullopt;
+  }
   std::int64_t t0 = INT64_MAX, t_last = INT64_MIN;
   for (const Row& r : rows_) {
     t0 = std::min(t0, r.t_tai_ns);
@@ -92,10 +95,15 @@ std::optional<LiveSpinState> LiveSpin::estimate(const geometry::Laboratory& lab)
   reconstruct::SpinSolution sol;
   try {
     sol = reconstruct::filter_spin(lab, imu[0], imu[1], adcs, commands);
-  } catch (const std::invalid_argument&) {
-    return std::nullopt;  // too little in the window yet
+  } catch (const std::invalid_argument& e) {
+    last_error_ = e.what();  // too little in the window yet
+    return std::nullopt;
   }
-  if (sol.empty()) return std::nullopt;
+  if (sol.empty()) {
+    last_error_ = "no filter step in the window";
+    return std::nullopt;
+  }
+  last_error_.clear();
   const reconstruct::SpinState& st = sol.states.back();
   LiveSpinState out;
   out.t_tai_ns = t0 + static_cast<std::int64_t>(std::llround(st.t_s * 1e9));

@@ -463,8 +463,9 @@ TEST_CASE("reconstructd, killed and restarted mid-pass: /reconstruct equals aosa
           "[dds][multiprocess][reconstructd]") {
   const std::string kReconstructd = kBin + "/services/reconstructd/aosat-reconstructd";
   Setup s("dds_reconstructd");
-  Child station({kStation, (s.dir / "port").string(), (s.dir / "truth.json").string(),
-                 std::to_string(kRateX), std::to_string(kPassS)},
+  // 4x: the 40 s pass streams for 10 s, so the kill lands mid-pass.
+  Child station({kStation, (s.dir / "port").string(), (s.dir / "truth.json").string(), "4",
+                 std::to_string(kPassS)},
                 (s.dir / "station.out").string(), (s.dir / "station.err").string());
   const int port = s.wait_port(station);
   REQUIRE(port > 0);
@@ -498,11 +499,13 @@ TEST_CASE("reconstructd, killed and restarted mid-pass: /reconstruct equals aosa
                      (s.dir / "reconstructd.out").string(), (s.dir / "reconstructd.err").string());
   Child ingestd({kIngestd, (s.dir / "ingestd.toml").string()}, (s.dir / "ingestd.out").string(),
                 (s.dir / "ingestd.err").string());
+  // Kill it once its first live SpinState arrived, while the station still streams.
   const auto t_start = Clock::now();
-  while (Clock::now() - t_start < 2s) {
+  while (spin_states == 0 && Clock::now() - t_start < 60s) {
     drain();
-    std::this_thread::sleep_for(50ms);
+    std::this_thread::sleep_for(20ms);
   }
+  CHECK_FALSE(station.wait(0ms).has_value());  // mid-pass
   const std::size_t live_before_kill = spin_states;
   reconstructd.signal(SIGKILL);
   REQUIRE(reconstructd.wait(5s) == 128 + SIGKILL);

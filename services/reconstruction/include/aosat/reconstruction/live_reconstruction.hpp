@@ -36,6 +36,8 @@ class LiveSpin {
   bool has_new() const { return new_samples_ > 0; }
   // The filter's state at the newest sample; none while the window holds too little to solve.
   std::optional<LiveSpinState> estimate(const geometry::Laboratory& lab);
+  // Why the last estimate gave none ("" after one that succeeded).
+  const std::string& last_error() const { return last_error_; }
 
  private:
   struct Row {
@@ -47,6 +49,7 @@ class LiveSpin {
   std::deque<Row> rows_;       // IMU and ADCS samples of the window
   std::vector<Row> commands_;  // every SPIN_CMD of the pass
   std::size_t new_samples_ = 0;
+  std::string last_error_;
 };
 
 // The bed profile of one laser sheet in one image, resampled on a uniform grid along the sheet
