@@ -206,14 +206,22 @@ int run(const Config& cfg, const std::atomic<bool>& stop) {
     });
     anomaly_reader.take_each([&](const aosat_topics_Anomaly& in, const dds_sample_info_t&) {
       products::Anomaly a;
-      a.id = "dds-" + std::to_string(in.id);
-      a.rule = in.source;
-      a.kind = "dds";
+      // As aosat-checkd publishes it (docs/checks.md "The check daemon"): live ones provisional.
+      a.id = in.id;
+      a.rule = in.rule;
+      a.kind = in.kind;
       a.severity = in.severity == aosat_topics_ALARM     ? "critical"
                    : in.severity == aosat_topics_WARNING ? "warning"
                                                          : "info";
-      a.start_tai_ns = a.stop_tai_ns = in.t_tai_ns;
-      a.message = in.text;
+      a.stream = in.stream;
+      a.field = in.field;
+      a.start_tai_ns = in.t_tai_ns;
+      a.stop_tai_ns = in.stop_tai_ns;
+      a.samples = in.samples;
+      a.value = in.value;
+      a.limit = in.limit;
+      a.unit = in.unit;
+      a.message = std::string(in.provisional ? "(live) " : "") + in.text;
       model.add_dds_anomaly(a);
     });
     const auto now = std::chrono::steady_clock::now();
