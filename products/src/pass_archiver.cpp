@@ -140,7 +140,7 @@ struct PassArchiver::Impl final : ingest::TelemetrySink {
 
 PassArchiver::PassArchiver(const ArchiveTarget& target,
                            const std::vector<ingest::StreamDef>& streams) {
-  if (!target.product.parent_path().empty())
+  if (target.create_parent_dirs && !target.product.parent_path().empty())
     std::filesystem::create_directories(target.product.parent_path());
   impl_ = std::make_unique<Impl>(target, streams);
 }

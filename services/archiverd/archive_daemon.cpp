@@ -75,6 +75,7 @@ int run(const Config& cfg, const std::atomic<bool>& stop) {
   products::ArchiveTarget target;
   target.product = cfg.product;
   target.catalogue = cfg.catalogue;
+  target.create_parent_dirs = true;
   target.info = {cfg.pass_name, cfg.station, "aosat-archiverd " AOSAT_VERSION,
                  products::dictionary_label(cfg.dictionary), tai_minus_utc_s};
   products::PassArchiver archive(target, dictionary.streams());

@@ -47,6 +47,7 @@ TEST_CASE("PassArchiver keeps each identity once and names exactly what never ar
   const ingest::StreamDef& imu = streams[0];
   products::ArchiveTarget target;
   target.product = dir.path() / "out/pass.h5";
+  target.create_parent_dirs = true;  // as aosat-archiverd does
   target.catalogue = dir.path() / "cat.sqlite";
   target.info = {"ARCH-TEST", "lab", "test", products::dictionary_label(""), 37};
   target.start_tai_ns = 1'000'000'000LL;

@@ -37,6 +37,9 @@ struct ArchiveTarget {
   PassInfo info;
   std::string raw_path;           // raw CADU archive of the pass, for the catalogue ("" none)
   std::int64_t start_tai_ns = 0;  // catalogue start/stop while the product has no coverage
+  // A daemon makes the product's folder (its config names where passes go); a command does not:
+  // a mistyped output folder is an error naming the file, not a new folder.
+  bool create_parent_dirs = false;
 };
 
 struct PacketHole {
