@@ -96,7 +96,7 @@ FitRecord::FitRecord(const std::filesystem::path& file, const std::string& fit_n
     : path_(file) {
   if (sqlite3_open(path_.c_str(), &db_) != SQLITE_OK) {
     const std::string msg = db_ ? sqlite3_errmsg(db_) : "out of memory";
-    sqlite3_close(db_);
+    sqlite3_close_v2(db_);
     db_ = nullptr;
     throw ProductError(path_.string() + ": cannot open the fit record: " + msg);
   }
@@ -105,7 +105,7 @@ FitRecord::FitRecord(const std::filesystem::path& file, const std::string& fit_n
   if (sqlite3_exec(db_, kSchema, nullptr, nullptr, &err) != SQLITE_OK) {
     const std::string msg = err ? err : "?";
     sqlite3_free(err);
-    sqlite3_close(db_);
+    sqlite3_close_v2(db_);
     db_ = nullptr;
     throw ProductError(path_.string() + ": not a fit record: " + msg);
   }
@@ -115,7 +115,7 @@ FitRecord::FitRecord(const std::filesystem::path& file, const std::string& fit_n
   if (sqlite3_step(q.get()) == SQLITE_ROW) {
     const std::string stored = column_text(q.get(), 0);
     if (stored != fingerprint) {
-      sqlite3_close(db_);
+      sqlite3_close_v2(db_);
       db_ = nullptr;
       throw ProductError(where + ": the record of fit '" + fit_name +
                          "' is of another fit (recorded: " + stored + "; now: " + fingerprint +
@@ -125,13 +125,20 @@ FitRecord::FitRecord(const std::filesystem::path& file, const std::string& fit_n
     Statement ins(db_, "INSERT INTO fit (name, fingerprint) VALUES (?, ?)", where);
     ins.text(1, fit_name);
     ins.text(2, fingerprint);
-    if (sqlite3_step(ins.get()) != SQLITE_DONE)
-      throw ProductError(where + ": cannot write the fit record: " + sqlite3_errmsg(db_));
+    if (sqlite3_step(ins.get()) != SQLITE_DONE) {
+      const std::string msg = sqlite3_errmsg(db_);
+      sqlite3_close_v2(db_);
+      db_ = nullptr;
+      throw ProductError(where + ": cannot write the fit record: " + msg);
+    }
   }
 }
 
+// sqlite3_close_v2 throughout: a refusal closes the handle while a Statement of its scope is still
+// alive; close_v2 frees it once that statement is finalized (sqlite.org/c3ref/close.html), where
+// sqlite3_close would fail with SQLITE_BUSY and leak the connection.
 FitRecord::~FitRecord() {
-  sqlite3_close(db_);
+  sqlite3_close_v2(db_);
 }
 
 std::optional<RecordedEvaluation> FitRecord::find(const std::vector<double>& x) const {
