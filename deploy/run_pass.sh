@@ -9,6 +9,10 @@
 # runs `aosat ingest` straight off the TCP stream, deploy/demo_pass.sh)
 set -euo pipefail
 cd "$(dirname "$0")/.."
+# Five daemons, the twin's OpenMP threads among them, share 2 cores: threads wait passively at a
+# barrier instead of spinning (docs/twin.md "Threads on a shared machine": a spinning replay ran 7x
+# slower than on one thread on a loaded machine).
+export OMP_WAIT_POLICY="${OMP_WAIT_POLICY:-passive}"
 bash deploy/install_deps.sh
 cmake -S . -B build -DCMAKE_BUILD_TYPE=RelWithDebInfo > build.cmake.log
 out="${1:-out}"

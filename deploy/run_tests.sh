@@ -8,6 +8,10 @@ bash deploy/install_deps.sh
 jobs="${AOSAT_JOBS:-2}"
 fuzz_seconds="${AOSAT_FUZZ_SECONDS:-60}"
 status=0
+# ctest -j runs tests side by side, so the twin's OpenMP threads share the cores with other tests:
+# threads that wait passively at a barrier instead of spinning (docs/twin.md "Threads on a shared
+# machine") keep a twin test from running several times slower than on one thread.
+export OMP_WAIT_POLICY="${OMP_WAIT_POLICY:-passive}"
 # ccache, where the machine has it, makes a rebuild of an unchanged tree cheap (CI reruns on the same
 # machine); paths are taken relative to the checkout, and the build folder is left out of the
 # hash (debug info names it), so another clone of the same tree hits too.

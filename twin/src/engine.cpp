@@ -365,7 +365,8 @@ bool Engine::Impl::kick(double h, bool close, bool open) {
   const KickStep k = kick_step(h, close, open);
   const std::size_t n = x.size();
   int moved = 0;
-#pragma omp parallel num_threads(threads) if (std::int64_t(n) >= kParallelMin) reduction(| : moved)
+#pragma omp parallel num_threads(threads) if (std::int64_t(work_grains) >= kParallelMin) \
+    reduction(| : moved)
   {
     const int nt = omp_get_num_threads(), tid = omp_get_thread_num();
     const auto [g0, g1] = thread_block(split_grains, n, tid, nt);  // the force pass's blocks
@@ -386,7 +387,12 @@ bool Engine::Impl::compute_forces(const KickStep* kick_after) {
   const std::size_t n = x.size();
   const WallStep ws = wall_step_begin();
   const bool jets = !def.gas_jets.empty();
-  const int want = std::int64_t(n) >= kParallelMin ? std::max(1, threads) : 1;
+  // With sleeping grains on, the work is that of the awake grains: a settled bed of a few
+  // thousand grains, mostly asleep, ran 7x slower on two threads than on one on a loaded 2-core
+  // machine (the threads wait for each other at every step for microseconds of work).
+  work_grains = sleep_on() ? std::size_t(std::count(state.begin(), state.end(), GrainState::active))
+                           : n;
+  const int want = std::int64_t(work_grains) >= kParallelMin ? std::max(1, threads) : 1;
   if (int(pair_side_j.size()) < want) pair_side_j.resize(std::size_t(want));
   if (int(pair_cross_j.size()) < want) pair_cross_j.resize(std::size_t(want));
   if (int(wall_hits.size()) < want) wall_hits.resize(std::size_t(want));

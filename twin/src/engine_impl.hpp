@@ -186,6 +186,9 @@ struct Engine::Impl {
   std::vector<double> r, m, inv_m, inv_i;
   std::vector<MaterialId> mat;
   std::vector<GrainState> state;
+  // Grains the last force pass integrated (the awake ones when sleeping is on): whether a loop
+  // over grains is worth a parallel region (kParallelMin).
+  std::size_t work_grains = 0;
   std::vector<Vec3> x_ref;                     // positions at the last neighbour build
   std::vector<double> lightest_m, lightest_r;  // lightest grain per material (time step)
   // Grain-wall contact history, kept only for grains near a wall: wall_near lists them (in
