@@ -97,12 +97,9 @@ void check_dictionary_range(Context& cx) {
       for (double f : flags.column("out_of_range").values) any = any || f != 0;
       if (!any) continue;
       // Which field: those with a dictionary range, compared in physical units.
-      static const std::set<std::string> provenance = {
-          "time_tai_ns", "sclk_ticks",     "t_ert_ns",    "vc",
-          "playback",    "sequence_count", "out_of_range"};
       std::vector<std::string> fields;
       for (const auto& nme : names)
-        if (!provenance.count(nme)) fields.push_back(nme);
+        if (!products::is_provenance_column(nme)) fields.push_back(nme);
       const auto table = products::read_table(cx.h5, group, fields);
       const std::string stream = group.substr(group.rfind('/') + 1);
       for (const auto& [fname, col] : table.columns) {

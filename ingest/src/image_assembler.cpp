@@ -10,6 +10,12 @@ namespace {
 std::string image_name(const DecodedImage& im) {
   return "image " + std::to_string(im.image_no);
 }
+// The header fields that decide where an image goes and how its bytes are read (the product has
+// a table per camera 0..3; encoding, size and byte count frame the bytes).
+bool is_structural_image_field(const std::string& name) {
+  return name == "camera" || name == "encoding" || name == "width" || name == "height" ||
+         name == "total_bytes";
+}
 }  // namespace
 
 ImageAssembler::Result ImageAssembler::push(const PacketDef& def, const SpacePacket& packet,
@@ -50,6 +56,7 @@ ImageAssembler::Result ImageAssembler::push(const PacketDef& def, const SpacePac
     // First-segment header, as the dictionary declares it.
     std::vector<FieldValue> hdr;
     std::size_t pos = 0;
+    bool out_of_range = false;
     for (const auto& f : def.fields) {
       const std::size_t w = scalar_width(f.type);
       if (pos + w > body_size) {
@@ -60,8 +67,13 @@ ImageAssembler::Result ImageAssembler::push(const PacketDef& def, const SpacePac
       FieldValue v = read_value(f.type, body + pos);
       pos += w;
       if (!in_range(f, v)) {
-        discard(RejectCause::kBadField, describe_range(f, v), flags == kSeqUnsegmented);
-        return r;
+        // Only what places, sizes or decodes the image rejects it (issue 20: a value outside the
+        // dictionary's range is kept and flagged); the rest (illumination) is kept, flagged.
+        if (is_structural_image_field(f.name)) {
+          discard(RejectCause::kBadField, describe_range(f, v), flags == kSeqUnsegmented);
+          return r;
+        }
+        out_of_range = true;
       }
       hdr.push_back(v);
     }
@@ -88,6 +100,7 @@ ImageAssembler::Result ImageAssembler::push(const PacketDef& def, const SpacePac
     }
     im.sclk_ticks = sclk;
     im.from = from;
+    im.out_of_range = out_of_range;
     const std::size_t image_bytes = body_size - pos;
     if (im.encoding == 0 &&
         std::uint64_t{st.total_bytes} != std::uint64_t{im.width} * std::uint64_t{im.height}) {

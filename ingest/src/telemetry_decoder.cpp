@@ -111,8 +111,8 @@ struct TelemetryDecoder::Impl {
     sink.on_reject(cause, s.str(), p.t_ert_ns);
   }
 
-  std::int64_t tai(std::uint64_t sclk) const {
-    return fitter.fit().valid() ? fitter.fit().to_tai_ns(sclk) : 0;
+  std::int64_t tai(std::uint64_t sclk, std::int32_t residual_ns = 0) const {
+    return fitter.fit().valid() ? fitter.fit().to_tai_ns(sclk, residual_ns) : 0;
   }
 
   // Reads `fields` at data[pos], appending raw values; false + failure on length, and on a value
@@ -202,7 +202,7 @@ struct TelemetryDecoder::Impl {
     ++per_apid[apid];
     if (def.time_correlation && !out.empty()) add_time_point(def, out.front().second);
     for (auto& [stream, sample] : out) {
-      sample.t_tai_ns = tai(sample.sclk_ticks);
+      sample.t_tai_ns = tai(sample.sclk_ticks, sample.sclk_residual_ns);
       ++stats.samples_out;
       sink.on_sample(dictionary.impl->streams[stream], sample);
     }
@@ -255,9 +255,16 @@ struct TelemetryDecoder::Impl {
           return;
         }
         for (std::uint64_t i = 0; i < n; ++i) {
-          // Sample i at packet time + i * period (ICD 4), rounded to the nearest SCLK tick.
+          // Sample i at packet time + i * period (ICD 4): named by the nearest SCLK tick, the
+          // rest kept in ns (a 10 ms period is 655.36 ticks: up to 7.6 us otherwise lost).
           const std::uint64_t offset_ticks = (i * period_us * 65536 + 500000) / 1000000;
+          // exact - tick, in units of 1/65536 ns, then rounded to the ns
+          const std::int64_t rest = std::int64_t(i * period_us * 1000 * 65536) -
+                                    std::int64_t(offset_ticks * 1000000000ull);
+          const std::int64_t rest_ns =
+              rest >= 0 ? (rest + 32768) / 65536 : -((-rest + 32768) / 65536);
           Sample s{sclk + offset_ticks, 0, from, {}};
+          s.sclk_residual_ns = std::int32_t(rest_ns);
           if (!read_fields(def.fields, d, size, pos, s.values, failure)) return;
           out.emplace_back(def.stream, std::move(s));
         }

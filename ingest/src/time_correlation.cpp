@@ -27,7 +27,8 @@ std::int64_t round_ns(double x) {
 }
 }  // namespace
 
-std::int64_t TimeCorrelation::to_tai_ns(std::uint64_t sclk_ticks) const {
+std::int64_t TimeCorrelation::to_tai_ns(std::uint64_t sclk_ticks,
+                                        std::int32_t sclk_residual_ns) const {
   if (segments.empty()) return 0;
   // The segment whose SCLK range covers the tick; otherwise the nearest one.
   const TimeCorrelationSegment* best = &segments.front();
@@ -48,7 +49,8 @@ std::int64_t TimeCorrelation::to_tai_ns(std::uint64_t sclk_ticks) const {
       (sclk_ticks >= best->sclk0_ticks ? double(sclk_ticks - best->sclk0_ticks)
                                        : -double(best->sclk0_ticks - sclk_ticks)) /
       65536.0;
-  return wrap_add(best->tai0_ns, round_ns(dt_sclk_s * best->rate * 1e9));
+  return wrap_add(best->tai0_ns,
+                  round_ns((dt_sclk_s * 1e9 + double(sclk_residual_ns)) * best->rate));
 }
 
 TimeCorrelationFitter::TimeCorrelationFitter(TimeCorrelationSettings settings)

@@ -7,6 +7,7 @@
 #include <set>
 #include <string>
 
+#include "aosat/products/pass_tables.hpp"
 #include "h5util.hpp"
 
 namespace aosat::products::experiment_table {
@@ -19,13 +20,6 @@ constexpr std::uint16_t kHkApid = 0x010;  // ICD section 4
 constexpr const char* kRoot = "/experiments";
 constexpr const char* kCommands = "/experiments/commands";
 constexpr std::size_t kNameBytes = 16;
-
-// The columns every stream carries besides its dictionary fields (docs/products.md).
-const std::set<std::string>& provenance_columns() {
-  static const std::set<std::string> names = {"time_tai_ns",    "t_ert_ns", "sclk_ticks",  "vc",
-                                              "sequence_count", "playback", "out_of_range"};
-  return names;
-}
 
 Handle open_group(hid_t loc, const std::string& path) {
   return h5::group_handle(H5Gopen2(loc, path.c_str(), H5P_DEFAULT), "cannot open " + path);
@@ -58,7 +52,7 @@ double shortest_f32(double v) {
 std::vector<std::string> fields_json(hid_t group, const std::string& group_path, std::size_t rows) {
   std::vector<nlohmann::json> objects(rows, nlohmann::json::object());
   for (const auto& name : h5::child_names(group)) {
-    if (provenance_columns().count(name) != 0) continue;
+    if (is_provenance_column(name)) continue;
     Handle ds = open_dataset(group, group_path, name);
     Handle type =
         h5::type_handle(H5Dget_type(ds), "cannot read type of " + group_path + "/" + name);

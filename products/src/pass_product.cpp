@@ -84,6 +84,9 @@ std::vector<ColumnSpec> image_specs() {
   specs.push_back({"width", H5T_NATIVE_UINT16, 0, "px", "image width"});
   specs.push_back({"height", H5T_NATIVE_UINT16, 0, "px", "image height"});
   specs.push_back({"byte_count", H5T_NATIVE_UINT64, 0, "byte", "bytes as downlinked"});
+  specs.push_back({"out_of_range", H5T_NATIVE_UINT8, 0, "1",
+                   "1: a header field that does not frame the image (illumination) lies outside "
+                   "its dictionary range (kept)"});
   return specs;
 }
 
@@ -186,6 +189,10 @@ std::vector<ColumnSpec> stream_specs(const ingest::StreamDef& def) {
   }
   specs.push_back({"out_of_range", H5T_NATIVE_UINT8, 0, "1",
                    "1: a value of the row lies outside its field's dictionary_min/max (kept)"});
+  // ingest::Sample::sclk_residual_ns: time_tai_ns is taken at sclk_ticks plus this
+  specs.push_back({"sclk_residual_ns", H5T_NATIVE_INT32, 0, "ns",
+                   "exact SCLK time of the sample (packet SCLK + i x period, ICD 4) minus "
+                   "sclk_ticks; 0 for one-sample packets"});
   return specs;
 }
 
@@ -511,6 +518,7 @@ void PassProduct::add_sample(const ingest::StreamDef& stream, const ingest::Samp
     }
   }
   s.cols[6 + s.def.fields.size()].push(out_of_range);
+  s.cols[7 + s.def.fields.size()].push(sample.sclk_residual_ns);
   ++s.pending_rows;
   m.pending_bytes += 40 + sample.values.size() * 8;
   if (m.pending_bytes > kAutoFlushBytes) m.flush_all();
@@ -540,6 +548,7 @@ void PassProduct::add_image(const ingest::DecodedImage& image) {
   c.cols[10].push(image.width);
   c.cols[11].push(image.height);
   c.cols[12].push(static_cast<std::uint64_t>(image.bytes.size()));
+  c.cols[13].push(static_cast<std::uint8_t>(image.out_of_range ? 1 : 0));
   c.byte_offset.push(c.bytes_written + c.bytes.pending.size());
   c.bytes.pending.insert(c.bytes.pending.end(), image.bytes.begin(), image.bytes.end());
   ++c.pending_rows;
@@ -627,7 +636,14 @@ std::vector<std::int64_t> final_tai(hid_t group, const ingest::TimeCorrelation& 
   if (!fit.valid()) return tai;
   Handle s_ds = h5::dataset_handle(H5Dopen2(group, "sclk_ticks", H5P_DEFAULT), "sclk_ticks");
   const auto sclk = h5::read_column<std::uint64_t>(s_ds, H5T_NATIVE_UINT64);
-  for (std::size_t i = 0; i < tai.size() && i < sclk.size(); ++i) tai[i] = fit.to_tai_ns(sclk[i]);
+  std::vector<std::int32_t> residual;  // stream tables only (images are one-sample packets)
+  if (h5::link_exists(group, "sclk_residual_ns")) {
+    Handle r_ds =
+        h5::dataset_handle(H5Dopen2(group, "sclk_residual_ns", H5P_DEFAULT), "sclk_residual_ns");
+    residual = h5::read_column<std::int32_t>(r_ds, H5T_NATIVE_INT32);
+  }
+  for (std::size_t i = 0; i < tai.size() && i < sclk.size(); ++i)
+    tai[i] = fit.to_tai_ns(sclk[i], i < residual.size() ? residual[i] : 0);
   return tai;
 }
 

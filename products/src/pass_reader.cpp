@@ -279,12 +279,19 @@ std::vector<ingest::Sample> PassReader::samples(std::size_t stream) const {
       Handle d = open_dataset(grp, f.name, g);
       fields.push_back(read_field_bytes(d, f, rows));
     }
+    // sclk_residual_ns: absent from products written before 2026-12-22 (read as 0)
+    std::vector<std::int32_t> residual;
+    if (h5::link_exists(grp, "sclk_residual_ns")) {
+      Handle d = open_dataset(grp, "sclk_residual_ns", g);
+      residual = read_rows<std::int32_t>(d, H5T_NATIVE_INT32, rows, 1);
+    }
     std::vector<ingest::Sample> out(rows);
     const std::size_t values = def.value_count();
     for (std::size_t i = 0; i < rows; ++i) {
       auto& s = out[i];
       s.sclk_ticks = prov.sclk[i];
       s.t_tai_ns = prov.tai[i];
+      if (i < residual.size()) s.sclk_residual_ns = residual[i];
       s.from = provenance_at(prov, i);
       s.values.reserve(values);
       for (std::size_t k = 0; k < def.fields.size(); ++k) {
@@ -328,6 +335,9 @@ std::vector<ingest::DecodedImage> PassReader::images() const {
       const auto width = col_u64("width");
       const auto height = col_u64("height");
       const auto byte_count = col_u64("byte_count");
+      // out_of_range: absent from products written before 2026-12-22 (read as 0)
+      const auto flagged = h5::link_exists(grp, "out_of_range") ? col_u64("out_of_range")
+                                                                : std::vector<std::uint64_t>{};
       // Bytes: concatenated while the pass runs, one dataset per image (attribute row) after.
       std::vector<std::uint8_t> staged;
       std::vector<std::uint64_t> offsets;
@@ -352,6 +362,7 @@ std::vector<ingest::DecodedImage> PassReader::images() const {
         img.encoding = static_cast<std::uint8_t>(enc[i]);
         img.width = static_cast<std::uint16_t>(width[i]);
         img.height = static_cast<std::uint16_t>(height[i]);
+        img.out_of_range = i < flagged.size() && flagged[i] != 0;
         img.sclk_ticks = prov.sclk[i];
         img.t_tai_ns = prov.tai[i];
         img.from = provenance_at(prov, i);

@@ -4,6 +4,7 @@
 #include <hdf5.h>
 
 #include <algorithm>
+#include <set>
 
 #include "aosat/products/pass_product.hpp"
 #include "h5util.hpp"
@@ -100,6 +101,13 @@ Table read_table(const std::filesystem::path& path, const std::string& group,
     t.columns.emplace(name, std::move(c));
   }
   return t;
+}
+
+bool is_provenance_column(const std::string& name) {
+  static const std::set<std::string> names = {"time_tai_ns", "sclk_ticks",  "sclk_residual_ns",
+                                              "t_ert_ns",    "vc",          "sequence_count",
+                                              "playback",    "out_of_range"};
+  return names.count(name) != 0;
 }
 
 }  // namespace aosat::products

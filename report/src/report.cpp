@@ -48,10 +48,6 @@ Color cycle_colour(std::size_t i) {
   return kCycle[i % std::size(kCycle)];
 }
 
-// The provenance columns of a stream: they say where a sample came from, not what it measured.
-const std::set<std::string> kProvenance = {"time_tai_ns", "sclk_ticks", "t_ert_ns",
-                                           "vc",          "playback",   "sequence_count"};
-
 std::string fmt(double v, const char* f = "%.4g") {
   if (!std::isfinite(v)) return "n/a";
   char buf[48];
@@ -453,7 +449,7 @@ void section_events(Context& c) {
     for (const auto& r : t.rows) {
       Row row{std::stoll(r[tc]), st.name.rfind("EVENT_", 0) == 0 ? st.name.substr(6) : st.name, ""};
       for (std::size_t j = 0; j < r.size(); ++j) {
-        if (kProvenance.count(t.columns[j])) continue;
+        if (products::is_provenance_column(t.columns[j])) continue;
         if (!row.fields.empty()) row.fields += ", ";
         row.fields += t.columns[j] + " = " + r[j];
       }
@@ -569,7 +565,8 @@ void section_telemetry(Context& c) {
     for (auto& fi : products::list_fields(c.product, st.group)) {
       // Times (TAI ns) are the x axis, not a value to plot.
       const bool is_time = fi.name.size() > 3 && fi.name.compare(fi.name.size() - 3, 3, "_ns") == 0;
-      if (fi.numeric && !kProvenance.count(fi.name) && !is_time && fi.rows == st.samples)
+      if (fi.numeric && !products::is_provenance_column(fi.name) && !is_time &&
+          fi.rows == st.samples)
         fields.push_back(fi);
     }
     if (fields.empty()) continue;

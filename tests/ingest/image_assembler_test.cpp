@@ -140,6 +140,33 @@ TEST_CASE("an image header field out of range is a bad field", "[image]") {
   CHECK_THAT(fx.sink.rejects.at(0).second, Catch::Contains("camera=4"));
 }
 
+TEST_CASE("an illumination outside its range keeps the image, flagged; a structural field rejects",
+          "[image]") {
+  Fixture fx;
+  auto first = header(0, 10, 10, 100);
+  first[9] = 0x0C;  // bit 3: no such light (dictionary 0..7); the image is still a 10 x 10 image
+  const auto px = ramp(100, 0);
+  first.insert(first.end(), px.begin(), px.end());
+  fx.dec.on_packet(make_packet(0x060, 3, 0, kSclk, first, 1));
+  CHECK(fx.dec.stats().rejects(RejectCause::kBadField) == 0);
+  REQUIRE(fx.sink.images.size() == 1);
+  CHECK(fx.sink.images[0].illumination == 12);
+  CHECK(fx.sink.images[0].out_of_range);
+  CHECK(fx.sink.images[0].bytes == px);
+  // the next, in range, is not flagged
+  auto second = header(0, 10, 10, 100);
+  second.insert(second.end(), px.begin(), px.end());
+  fx.dec.on_packet(make_packet(0x060, 3, 1, kSclk + 65536, second, 1));
+  REQUIRE(fx.sink.images.size() == 2);
+  CHECK_FALSE(fx.sink.images[1].out_of_range);
+  // encoding 3 would be read as nothing we know: rejected
+  auto third = header(3, 10, 10, 100);
+  third.insert(third.end(), px.begin(), px.end());
+  fx.dec.on_packet(make_packet(0x060, 3, 2, kSclk + 131072, third, 1));
+  CHECK(fx.dec.stats().rejects(RejectCause::kBadField) == 1);
+  CHECK(fx.sink.images.size() == 2);
+}
+
 TEST_CASE("an image still incomplete at the end of the pass is rejected", "[image]") {
   Fixture fx;
   auto segs = raw_image_segments(0);

@@ -94,6 +94,35 @@ TEST_CASE("a time-sampled group (IMU) gives n samples at packet time + i x perio
   CHECK(u(fx.sink.samples[2].sample.values[2]) == 1);
 }
 
+TEST_CASE("sample i of a time-sampled packet is at packet time + i x period exactly, not at a tick",
+          "[decoder]") {
+  Fixture fx;
+  fx.dec.on_packet(packet(kTimecorr));  // one point: TAI = SCLK + offset, rate 1
+  fx.dec.on_packet(packet(kImu));
+  REQUIRE(fx.sink.samples.size() == 3);  // TIMECORR's own sample, then the two IMU samples
+  const auto& s0 = fx.sink.samples[1].sample;
+  const auto& s1 = fx.sink.samples[2].sample;
+  REQUIRE(fx.sink.samples[1].stream == "IMU_A");
+  // The tick still names the sample (its identity), 655 ticks = 9,994,506.8 ns after sample 0;
+  // the 0.36 tick it leaves out (5,493.2 ns) is kept.
+  CHECK(s1.sclk_ticks == s0.sclk_ticks + 655);
+  CHECK(s0.sclk_residual_ns == 0);
+  CHECK(s1.sclk_residual_ns == 5493);
+  CHECK(s0.t_tai_ns != 0);
+  CHECK(s1.t_tai_ns - s0.t_tai_ns == 10'000'000);  // the 10000 us period of the packet, to the ns
+  // The time correlation applies its rate to the residual as to the ticks.
+  TimeCorrelation tc;
+  TimeCorrelationSegment seg;
+  seg.sclk0_ticks = s0.sclk_ticks;
+  seg.tai0_ns = 1'000'000'000;
+  seg.rate = 1.0 + 50e-6;
+  seg.sclk_first_ticks = 0;
+  seg.sclk_last_ticks = ~0ull;
+  tc.segments.push_back(seg);
+  CHECK(tc.to_tai_ns(s1.sclk_ticks, s1.sclk_residual_ns) - tc.to_tai_ns(s0.sclk_ticks) ==
+        10'000'500);
+}
+
 TEST_CASE("ADCS decodes the quaternion, rate and status", "[decoder]") {
   Fixture fx;
   fx.dec.on_packet(packet(kAdcs));

@@ -235,6 +235,7 @@ void fill_meta(aosat_topics_SampleMeta& m, const StreamDef& def, const Sample& s
   m.pass_id = pass_id;
   m.replay = replay;
   m.sclk_ticks = s.sclk_ticks;
+  m.sclk_residual_ns = s.sclk_residual_ns;
   m.t_tai_ns = s.t_tai_ns;
   m.t_ert_ns = s.from.t_ert_ns;
   m.vc = s.from.vc;
@@ -246,6 +247,7 @@ void fill_meta(aosat_topics_SampleMeta& m, const StreamDef& def, const Sample& s
 
 void read_meta(const aosat_topics_SampleMeta& m, Sample& s) {
   s.sclk_ticks = m.sclk_ticks;
+  s.sclk_residual_ns = m.sclk_residual_ns;
   s.t_tai_ns = m.t_tai_ns;
   s.from.t_ert_ns = m.t_ert_ns;
   s.from.vc = m.vc;
@@ -419,6 +421,7 @@ void TelemetryPublisher::on_image(const ingest::DecodedImage& image) {
   out.image_no = image.image_no;
   out.exposure_us = image.exposure_us;
   out.illumination = image.illumination;
+  out.out_of_range = image.out_of_range;
   out.encoding = image.encoding;
   out.width = image.width;
   out.height = image.height;
@@ -601,6 +604,7 @@ TelemetrySubscriber::TelemetrySubscriber(const Node& node,
           img.image_no = in.image_no;
           img.exposure_us = in.exposure_us;
           img.illumination = in.illumination;
+          img.out_of_range = in.out_of_range;
           img.encoding = in.encoding;
           img.width = in.width;
           img.height = in.height;

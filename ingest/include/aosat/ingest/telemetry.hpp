@@ -61,13 +61,18 @@ struct Provenance {
 struct Sample {
   // Spacecraft clock of the sample, units of 2^-16 s (coarse<<16|fine). For time-sampled groups
   // (IMU, PEN) sample i is at packet SCLK + round(i * period_us * 65536 / 1e6) ticks
-  // (docs/telemetry.md).
+  // (docs/telemetry.md): the tick that names the sample (its identity with apid and sequence).
   std::uint64_t sclk_ticks = 0;
   // From the time correlation in force when decoded; 0 while no TIMECORR point has arrived.
   // Products recompute it from sclk_ticks with the final fit (TelemetryDecoder::time_correlation).
   std::int64_t t_tai_ns = 0;
   Provenance from;
   std::vector<FieldValue> values;  // flattened over StreamDef::fields (arrays expanded in order)
+  // What the tick leaves out: the sample's exact SCLK time (packet SCLK + i x period, ICD 4)
+  // minus sclk_ticks, in SCLK nanoseconds (|.| <= 7630, half a tick); 0 for one-sample packets.
+  // t_tai_ns is taken at the exact time (TimeCorrelation::to_tai_ns with both).
+  // (Last, so that brace initialisers of the fields above stay as they are.)
+  std::int32_t sclk_residual_ns = 0;
 };
 
 struct DecodedImage {
@@ -82,6 +87,9 @@ struct DecodedImage {
   std::uint64_t sclk_ticks = 0;
   std::int64_t t_tai_ns = 0;
   Provenance from;
+  // A header field that does not frame the image (illumination) lies outside its dictionary
+  // range: the image is kept and its row flagged (products' out_of_range column).
+  bool out_of_range = false;
 };
 
 // SCLK -> TAI: t_tai_ns = tai0_ns + (sclk - sclk0) * 2^-16 s * (1 + drift), fitted by least
@@ -101,7 +109,9 @@ struct TimeCorrelation {
   // TAI - UTC from the dictionary's [time] table (37 s for the whole mission, ICD 4).
   std::int64_t tai_minus_utc_ns = 0;
   // TAI for a given SCLK using the segment that covers it (nearest segment otherwise); 0 if none.
-  std::int64_t to_tai_ns(std::uint64_t sclk_ticks) const;
+  std::int64_t to_tai_ns(std::uint64_t sclk_ticks) const { return to_tai_ns(sclk_ticks, 0); }
+  // TAI of SCLK sclk_ticks + sclk_residual_ns (Sample::sclk_residual_ns), the rate applied to both.
+  std::int64_t to_tai_ns(std::uint64_t sclk_ticks, std::int32_t sclk_residual_ns) const;
   std::int64_t to_utc_ns(std::uint64_t sclk_ticks) const {
     return to_tai_ns(sclk_ticks) - tai_minus_utc_ns;
   }

@@ -38,6 +38,10 @@ bool has_group(const std::filesystem::path& path, const std::string& group);
 // group does not exist.
 std::vector<std::string> dataset_names(const std::filesystem::path& path, const std::string& group);
 
+// Whether a dataset of a stream or event group is one of the columns every stream carries beside
+// its dictionary fields (time, clock, provenance, flags: docs/products.md), not a measurement.
+bool is_provenance_column(const std::string& name);
+
 // Reads `fields` of `group` (every one must exist, else ProductError naming file, group and
 // field). time_field: the int64 TAI column of that group ("time_tai_ns", or e.g.
 // "bed_time_tai_ns" in /reconstruct/cam<N>). A group that does not exist: ProductError, unless
