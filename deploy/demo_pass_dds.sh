@@ -3,9 +3,9 @@
 # end at 10x the link rate -> aosat-ingestd (raw archive, DDS) -> aosat-archiverd (HDF5 product,
 # SQLite catalogue) + aosat-reconstructd (live spin state and bed profiles, the pass's
 # reconstruction at its end, which the archiver writes as /reconstruct) + aosat-checkd (anomaly
-# checks: live per-field, final on the archived product, stored by the archiver), then
-# aosat-twind (the penetrometer experiment replayed in the twin), everything on loopback without
-# multicast (deploy/cyclonedds-loopback.xml).
+# checks: live per-field, final on the archived product, stored by the archiver) + aosat-twind
+# (the penetrometer experiment replayed in the twin once the archiver announces the product
+# final), everything on loopback without multicast (deploy/cyclonedds-loopback.xml).
 # The station front end is `aosat emulate --tcp` (services/aosat).
 # Usage: bash deploy/demo_pass_dds.sh BUILD_DIR [OUT_DIR]    (default out/; env AOSAT_DEMO_PASS_S)
 set -euo pipefail
@@ -85,6 +85,24 @@ chk=$!
 pids+=($chk)
 # --- end of aosat-checkd
 
+# --- aosat-twind (docs/twin_replay.md "The twin daemon"): live beside the others. It queues the
+# penetrometer experiment when its EXPERIMENT stop arrives and replays it (preset preview) once
+# the archiver announces the product final (ProductStatus without pending_writes: /reconstruct
+# and /anomalies written, the archiver closed it for good), then writes /twin and exits.
+cat > "$out/twind.toml" <<TOML
+[twind]
+queue = "twin_queue.sqlite"
+bed_library = "${AOSAT_BED_LIBRARY:-$out/beds}"
+exit_when_idle = true
+[dds]
+domain_id = $domain
+cyclone_config = "$loopback"
+TOML
+"$twind_bin" "$out/twind.toml" 2> "$out/twind.log" &
+twpid=$!
+pids+=($twpid)
+# --- end of aosat-twind
+
 "$build/services/archiverd/aosat-archiverd" "$out/archiverd.toml" 2> "$out/archiverd.log" &
 arch=$!
 pids+=($arch)
@@ -101,29 +119,12 @@ cat "$out/checkd.log"
 echo "demo_pass_dds: product $out/pass.h5, catalogue $out/catalogue.sqlite, raw archive $out/pass.cadu"
 echo "demo_pass_dds: missing report $out/pass.h5.missing.json:"
 cat "$out/pass.h5.missing.json" | head -20
-echo "demo_pass_dds: anomalies raised by aosat-checkd, stored by aosat-archiverd:"
-"$aosat" anomalies "$out/pass.h5" || true
 
-# --- aosat-twind (docs/twin_replay.md "The twin daemon"): the archived pass's penetrometer
-# experiment replayed in the DEM twin (preset preview) from the archived product, whose
-# /reconstruct aosat-reconstructd made. twind starts once the archiver has closed the product (one
-# HDF5 writer at a time) and takes it with --enqueue (its SQLite queue, then the worker pool); it
-# publishes TwinObservable and TwinRunStatus and writes /twin. deploy/replay_pass.sh then skips
-# the steps done here.
 if ! h5ls "$out/pass.h5" 2> /dev/null | grep -q "^reconstruct "; then
   echo "demo_pass_dds: the product has no /reconstruct from aosat-reconstructd; reconstructing it here"
   "$aosat" reconstruct "$out/pass.h5"
 fi
-cat > "$out/twind.toml" <<TOML
-[twind]
-queue = "twin_queue.sqlite"
-bed_library = "${AOSAT_BED_LIBRARY:-$out/beds}"
-exit_when_idle = true
-[dds]
-domain_id = $domain
-cyclone_config = "$loopback"
-TOML
-if "$twind_bin" "$out/twind.toml" --enqueue "$out/pass.h5" 2> "$out/twind.log"; then
+if wait "$twpid"; then
   touch "$out/twind.done"
 else
   echo "demo_pass_dds: aosat-twind failed (its log below); deploy/replay_pass.sh replays instead"
@@ -131,4 +132,6 @@ fi
 cat "$out/twind.log"
 echo "demo_pass_dds: twin residual summary from aosat-twind:"
 grep -E "replayed experiment|FAILED experiment" "$out/twind.log" || echo "  (no replay)"
-# --- end of aosat-twind
+# Read once twind has written /twin: the product has no writer now.
+echo "demo_pass_dds: anomalies raised by aosat-checkd, stored by aosat-archiverd:"
+"$aosat" anomalies "$out/pass.h5" || true

@@ -34,17 +34,22 @@ AnomalyStore::~AnomalyStore() = default;
 
 void AnomalyStore::announce(std::uint32_t pass_id, const std::string& pass_name,
                             const std::filesystem::path& product_path,
-                            const std::string& catalogue_path, bool complete) {
+                            const std::string& catalogue_path, bool complete, bool pending_writes) {
   aosat_topics_ProductStatus st{};
   st.pass_id = pass_id;
   dds::copy_bounded(st.pass_name, pass_name);
   dds::copy_bounded(st.product_path, std::filesystem::absolute(product_path).string());
   dds::copy_bounded(st.catalogue_path, catalogue_path);
   st.complete = complete;
+  st.pending_writes = pending_writes;
   st.t_utc_ns = std::chrono::duration_cast<std::chrono::nanoseconds>(
                     std::chrono::system_clock::now().time_since_epoch())
                     .count();
   impl_->status_writer.write(st);
+}
+
+void AnomalyStore::wait_for_acks(std::chrono::milliseconds timeout) {
+  impl_->status_writer.wait_for_acks(timeout);
 }
 
 bool AnomalyStore::poll(const std::string& pass_name) {

@@ -25,10 +25,13 @@ class AnomalyStore {
   explicit AnomalyStore(const dds::Node& node);
   ~AnomalyStore();
 
-  // The product of pass_name is finished and readable at product_path.
+  // The product of pass_name is finished and readable at product_path; pending_writes: this
+  // daemon will still write into it (the anomalies), and announces it again when done.
   void announce(std::uint32_t pass_id, const std::string& pass_name,
                 const std::filesystem::path& product_path, const std::string& catalogue_path,
-                bool complete);
+                bool complete, bool pending_writes);
+  // Waits (up to timeout) until the readers have the last announcement.
+  void wait_for_acks(std::chrono::milliseconds timeout);
   // Takes what arrived; true once the final check of pass_name is complete (its AnomalyRun and
   // every final anomaly it counts).
   bool poll(const std::string& pass_name);

@@ -176,9 +176,10 @@ int run(const Config& cfg, const std::atomic<bool>& stop) {
   // announce it, then store the final anomalies of aosat-checkd when configured to wait for them
   // (anomaly_store.hpp). /reconstruct is written first so that aosat-twind, which replays from
   // the announced product, finds the spin state it needs.
+  const bool store_anomalies = cfg.anomalies_wait.count() > 0;
   anomaly_store.announce(dds_pass_id.value_or(0), cfg.pass_name, cfg.product, cfg.catalogue,
-                         result.complete());
-  if (cfg.anomalies_wait.count() > 0) {
+                         result.complete(), store_anomalies);
+  if (store_anomalies) {
     const auto until = std::chrono::steady_clock::now() + cfg.anomalies_wait;
     bool have = false;
     while (!(have = anomaly_store.poll(cfg.pass_name)) &&
@@ -199,8 +200,13 @@ int run(const Config& cfg, const std::atomic<bool>& stop) {
       health.event(
           "no final anomalies from aosat-checkd within anomalies_wait_s: /anomalies not written");
     }
+    // Done with the product: the stages that write into it (aosat-twind) may open it now.
+    anomaly_store.announce(dds_pass_id.value_or(0), cfg.pass_name, cfg.product, cfg.catalogue,
+                           result.complete(), false);
+    health.event("product " + cfg.product + " announced final (no more writes by the archiver)");
     health.tick(true);
   }
+  anomaly_store.wait_for_acks(std::chrono::seconds(2));
   return 0;
 }
 

@@ -1,6 +1,7 @@
 #include "check_daemon.hpp"
 
 #include <cmath>
+#include <map>
 #include <thread>
 
 #include "aosat/checks/checks.hpp"
@@ -92,6 +93,11 @@ int run(const Config& cfg, const std::atomic<bool>& stop) {
 
   std::optional<std::uint32_t> pass_id = cfg.pass_id;
   std::vector<products::Anomaly> live_raised;
+  // Live ids number each rule's anomalies apart: a rule watches one stream, whose samples come
+  // in order, so a restarted daemon (fed the pass again from the writers' history) gives each
+  // anomaly the id it had. A count over all rules would not: topics are not ordered with one
+  // another, and the same id could name another anomaly after a restart.
+  std::map<std::string, std::size_t> live_per_rule;
   std::uint64_t write_timeouts = 0;
   const auto publish = [&](const products::Anomaly& a, bool provisional) {
     aosat_topics_Anomaly msg;
@@ -100,7 +106,7 @@ int run(const Config& cfg, const std::atomic<bool>& stop) {
   };
   const auto publish_live = [&]() {
     for (auto& a : live.take()) {
-      a.id = cfg.pass_name + "-live-" + std::to_string(live_raised.size() + 1);
+      a.id = cfg.pass_name + "-live-" + a.rule + "-" + std::to_string(++live_per_rule[a.rule]);
       publish(a, true);
       live_raised.push_back(std::move(a));
     }

@@ -2,7 +2,8 @@
 // over DDS. Wiring only:
 // - every decoded sample goes through checks::LiveFieldChecks (the per-field rules: limits,
 //   rate, stuck, cadence); each anomaly is published on the Anomaly topic as soon as it is over,
-//   provisional (id "<pass_name>-live-<n>", TAI from the fit in force when it was decoded);
+//   provisional (id "<pass_name>-live-<rule>-<n>", the n-th of its rule; TAI from the fit in
+//   force when it was decoded);
 // - at the pass end (the ingest daemon reports it complete and nothing new arrived for
 //   finish_idle), once the archiver announces the finished product (ProductStatus), the whole
 //   rule set runs on that product (checks::run_checks, the pass-level rules included) and its

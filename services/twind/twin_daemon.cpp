@@ -230,7 +230,9 @@ int run(const Config& cfg, const std::atomic<bool>& stop) {
     // Finished products: every penetrometer experiment they hold, then the product path.
     product_reader.take_each([&](const aosat_topics_ProductStatus& p, const dds_sample_info_t&) {
       // Announcements are idempotent (a job is queued once), so one repeated to a restarted
-      // daemon by the writer's history changes nothing.
+      // daemon by the writer's history changes nothing. While the archiver still writes into the
+      // product (its anomalies) the replay, which writes /twin, waits for its next announcement.
+      if (p.pending_writes) return;
       product_seen = true;
       std::vector<products::Experiment> exps;
       try {

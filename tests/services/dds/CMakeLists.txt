@@ -37,3 +37,11 @@ add_test(NAME dds_netns_test
          COMMAND bash ${CMAKE_CURRENT_SOURCE_DIR}/dds_netns_test.sh ${PROJECT_BINARY_DIR}
                  ${PROJECT_SOURCE_DIR})
 set_tests_properties(dds_netns_test PROPERTIES SKIP_RETURN_CODE 77 TIMEOUT 120)
+# SIGKILL of ingestd, archiverd and checkd mid-pass, each restarted: the product equals
+# `aosat ingest` of the raw archive, checkd's final anomalies equal `aosat check`.
+if(TARGET aosat-checkd AND TARGET aosat)
+  aosat_add_test(daemon_sigkill_test SOURCES daemon_sigkill_test.cpp
+                 LIBS aosat_dds_anomaly aosat_products nlohmann_json::nlohmann_json)
+  add_dependencies(daemon_sigkill_test aosat dds_test_station aosat-ingestd aosat-archiverd
+                   aosat-checkd)
+endif()

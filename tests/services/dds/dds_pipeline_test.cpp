@@ -23,6 +23,7 @@
 #include "aosat/products/pass_product.hpp"
 #include "dds_test_util.hpp"
 #include "process_util.hpp"
+#include "product_compare.hpp"
 #include "temp_dir.hpp"
 
 namespace fs = std::filesystem;
@@ -161,34 +162,6 @@ std::multiset<Key> read_archived(const fs::path& product, const products::Produc
   return out;
 }
 
-// Runs a shell command, its stdout and stderr into `out`; returns (exit status, what it wrote).
-std::pair<int, std::string> shell(const std::string& cmd, const fs::path& out) {
-  const int rc = std::system((cmd + " > '" + out.string() + "' 2>&1").c_str());
-  std::ifstream in(out);
-  return {rc, std::string(std::istreambuf_iterator<char>(in), {})};
-}
-
-// h5diff exits 0 for objects it cannot compare (other shapes, empty datasets): with -c it names
-// them. Equal means exit 0 and no such object other than a dataset empty in both files (the
-// object lists, with shapes, are compared separately with h5ls -r).
-void require_h5diff_equal(const std::string& args, const fs::path& dir) {
-  const auto [rc, text] = shell("h5diff -c " + args, dir / "h5diff.out");
-  INFO("h5diff -c " << args << "\n" << text);
-  CHECK(rc == 0);
-  std::istringstream lines(text);
-  for (std::string line; std::getline(lines, line);) {
-    if (line.rfind("Not comparable:", 0) != 0) continue;
-    INFO(line);
-    CHECK(line.find("is an empty dataset") != std::string::npos);
-  }
-}
-
-// Every object's path and shape under `group`, as h5ls -r lists them.
-std::string h5ls_objects(const fs::path& file, const std::string& group, const fs::path& dir) {
-  const auto [rc, text] = shell("h5ls -r '" + file.string() + "'" + group, dir / "h5ls.out");
-  REQUIRE(rc == 0);
-  return text;
-}
 }  // namespace
 
 TEST_CASE("10x pass: every sample arrives once, a mid-pass subscriber gets the whole pass",
