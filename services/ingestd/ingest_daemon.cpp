@@ -134,6 +134,18 @@ int run(const Config& cfg, const std::atomic<bool>& stop) {
   dds::Node node(cfg.dds);
   dds::HealthPublisher health(node, kName, cfg.health_period);
   dds::TelemetryPublisher publisher(node, dictionary, cfg.pass_id);
+  // A reader that does not keep up (a restarted archiver catching up on the pass from the
+  // writers' history) blocks a write past its max_blocking_ms: write it again rather than drop
+  // it, which every reader would miss. The bytes are in the raw archive already and the link is
+  // read into memory by the Pump thread meanwhile; SIGTERM gives up (then counted as dropped).
+  publisher.set_stall_handler([&] {
+    health.set_state(aosat_topics_DEGRADED);
+    health.set_counter("write_stalls", publisher.write_stalls());
+    health.event("DDS write blocked (a reader is not keeping up): writing it again (" +
+                 std::to_string(publisher.write_stalls()) + " stalls so far)");
+    health.tick(true);
+    return !stop.load();
+  });
   health.event("up: pass " + std::to_string(cfg.pass_id) + " (" + cfg.pass_name + "), source " +
                cfg.source + ", domain " + std::to_string(cfg.dds.domain_id) +
                (cfg.dds.security.enabled ? ", DDS Security on" : ""));
@@ -180,6 +192,7 @@ int run(const Config& cfg, const std::atomic<bool>& stop) {
     health.set_counter("samples_published", publisher.samples_published());
     health.set_counter("images_published", publisher.images_published());
     health.set_counter("write_timeouts", publisher.write_timeouts());
+    health.set_counter("write_stalls", publisher.write_stalls());
     std::uint64_t rejected = 0;
     for (auto r : s.rejected) rejected += r;
     health.set_counter("rejected", rejected);
@@ -211,7 +224,7 @@ int run(const Config& cfg, const std::atomic<bool>& stop) {
   health.event("connected to " + source->describe());
   Pump pump(std::move(source));
   std::vector<std::uint8_t> chunk;
-  std::uint64_t timeouts_logged = 0;
+  std::uint64_t timeouts_logged = 0, stalls_seen = 0;
   bool ended = false;
   while (!stop.load()) {
     if (!ended && !pump.take(chunk, std::chrono::milliseconds(100))) {
@@ -233,6 +246,12 @@ int run(const Config& cfg, const std::atomic<bool>& stop) {
       if (raw) raw->append(chunk);
       receiver.push(chunk);
       chunk.clear();
+    }
+    if (publisher.write_stalls() > stalls_seen && publisher.write_timeouts() == timeouts_logged) {
+      stalls_seen = publisher.write_stalls();
+      health.set_state(aosat_topics_RUNNING);
+      health.event("DDS writes flow again after " + std::to_string(stalls_seen) +
+                   " stalls; nothing dropped");
     }
     if (publisher.write_timeouts() > timeouts_logged) {
       timeouts_logged = publisher.write_timeouts();

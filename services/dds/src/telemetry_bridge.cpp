@@ -277,10 +277,23 @@ struct TelemetryPublisher::Impl {
   std::uint32_t pass_id;
   bool replay;
   std::string source;
+  // TelemetryPublisher::set_stall_handler; how often a write timed out and was tried again.
+  std::function<bool()> on_stall;
+  std::uint64_t stalls = 0;
   // Per stream name: converts and writes; returns false on a write timeout.
   std::map<std::string, std::function<bool(const StreamDef&, const Sample&)>> by_stream;
   std::vector<std::shared_ptr<void>> keep;  // topics and writers, type-erased
   std::vector<std::function<bool(std::chrono::nanoseconds)>> acks;  // per writer
+
+  // Writes; a timed-out write is tried again while the stall handler says so.
+  template <class T>
+  bool write(Writer<T>& w, const T& sample) {
+    while (w.write(sample) != WriteResult::kOk) {
+      ++stalls;
+      if (!on_stall || !on_stall()) return false;
+    }
+    return true;
+  }
 
   template <class T>
   void add(const ingest::TelemetryDictionary& dict, const std::string& stream,
@@ -295,12 +308,12 @@ struct TelemetryPublisher::Impl {
     acks.push_back([w = writer.get()](std::chrono::nanoseconds t) { return w->wait_for_acks(t); });
     const std::uint32_t pid = pass_id;
     const bool rep = replay;
-    by_stream[stream] = [writer, binding, pid, rep](const StreamDef& d, const Sample& s) {
+    by_stream[stream] = [this, writer, binding, pid, rep](const StreamDef& d, const Sample& s) {
       T out{};
       fill_meta(out.meta, d, s, pid, rep);
       set_keys(out, d);
       binding->to_dds(s, out);
-      return writer->write(out) == WriteResult::kOk;
+      return write(*writer, out);
     };
   }
 
@@ -322,6 +335,8 @@ TelemetryPublisher::TelemetryPublisher(const Node& node,
                                         pass_id,
                                         replay,
                                         "telemetry dictionary",
+                                        {},
+                                        0,
                                         {},
                                         {},
                                         {},
@@ -365,6 +380,14 @@ TelemetryPublisher::TelemetryPublisher(const Node& node,
   m.acks.push_back([w = m.image_writer.get()](auto t) { return w->wait_for_acks(t); });
   m.acks.push_back([w = m.tc_writer.get()](auto t) { return w->wait_for_acks(t); });
   m.acks.push_back([w = m.stats_writer.get()](auto t) { return w->wait_for_acks(t); });
+}
+
+void TelemetryPublisher::set_stall_handler(std::function<bool()> retry) {
+  impl_->on_stall = std::move(retry);
+}
+
+std::uint64_t TelemetryPublisher::write_stalls() const {
+  return impl_->stalls;
 }
 
 bool TelemetryPublisher::wait_for_acks(std::chrono::nanoseconds timeout) const {
@@ -426,7 +449,7 @@ void TelemetryPublisher::on_image(const ingest::DecodedImage& image) {
   out.bytes._buffer = const_cast<std::uint8_t*>(image.bytes.data());
   out.bytes._length = out.bytes._maximum = static_cast<std::uint32_t>(image.bytes.size());
   out.bytes._release = false;
-  if (impl_->image_writer->write(out) == WriteResult::kOk) {
+  if (impl_->write(*impl_->image_writer, out)) {
     ++images_;
   } else {
     ++timeouts_;
@@ -445,7 +468,7 @@ void TelemetryPublisher::on_time_correlation(const ingest::TimeCorrelation& fit)
   out.segments._buffer = segs.data();
   out.segments._length = out.segments._maximum = static_cast<std::uint32_t>(segs.size());
   out.segments._release = false;
-  if (impl_->tc_writer->write(out) != WriteResult::kOk) ++timeouts_;
+  if (!impl_->write(*impl_->tc_writer, out)) ++timeouts_;
 }
 
 void TelemetryPublisher::on_reject(ingest::RejectCause cause, const std::string& context,
@@ -458,7 +481,7 @@ void TelemetryPublisher::on_reject(ingest::RejectCause cause, const std::string&
   out.cause = static_cast<std::uint8_t>(cause);
   out.t_ert_ns = t_ert_ns;
   out.context = const_cast<char*>(context.c_str());  // serialised before write returns
-  if (impl_->reject_writer->write(out) != WriteResult::kOk) ++timeouts_;
+  if (!impl_->write(*impl_->reject_writer, out)) ++timeouts_;
 }
 
 void to_dds(const ingest::DecodeStats& s, aosat_topics_DecodeStats& o) {
@@ -512,7 +535,7 @@ void TelemetryPublisher::publish_stats(const ingest::DecodeStats& stats, bool pa
   out.t_utc_ns = std::chrono::duration_cast<std::chrono::nanoseconds>(
                      std::chrono::system_clock::now().time_since_epoch())
                      .count();
-  if (impl_->stats_writer->write(out) != WriteResult::kOk) ++timeouts_;
+  if (!impl_->write(*impl_->stats_writer, out)) ++timeouts_;
 }
 
 // ---- subscriber ------------------------------------------------------------------------------

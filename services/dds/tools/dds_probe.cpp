@@ -4,13 +4,13 @@
 //   aosat-dds-probe CONFIG.toml sub TOPIC[,TOPIC...] EXPECT TIMEOUT_S
 // Each topic is used with its own IDL type (topics.hpp: the later stages' topics, the rejection
 // log, the anomalies, the product and twin statuses); any other name carries PenSample, as the
-// telemetry topics do. Each sample written is a new instance where the type is keyed (key = its
-// number), so keep-last topics keep all of them too. pub waits for a matched reader on every
-// topic (or the timeout), writes COUNT samples on each, waits for acknowledgements and prints
-// "published COUNT matched M" (M: the fewest matched readers of a topic), then one line per
-// topic. sub prints "received K" (K: the total) when it has EXPECT samples on every topic or the
-// timeout passed, then "TOPIC received K" per topic. A config of "-" means no [dds] table: plain
-// participant from CYCLONEDDS_URI, no security. Exit: 0 ok, 1 failure, 2 bad usage.
+// telemetry topics do. On the keep-last topics (status, anomaly classes) each sample written is a
+// new instance (key = its number), so that all of them are kept there too. pub waits for a matched
+// reader on every topic (or the timeout), writes COUNT samples on each, waits for acknowledgements
+// and prints "published COUNT matched M" (M: the fewest matched readers of a topic), then one line
+// per topic. sub prints "received K" (K: the total) when it has EXPECT samples on every topic or
+// the timeout passed, then "TOPIC received K" per topic. A config of "-" means no [dds] table:
+// plain participant from CYCLONEDDS_URI, no security. Exit: 0 ok, 1 failure, 2 bad usage.
 #include <algorithm>
 #include <chrono>
 #include <cstdint>
@@ -69,7 +69,8 @@ void number(aosat_topics_TwinRunStatus& s, std::uint64_t i) {
 }
 template <>
 void number(aosat_topics_TwinObservable& s, std::uint64_t i) {
-  dds::copy_bounded(s.name, "probe_" + std::to_string(i));
+  dds::copy_bounded(s.name, "probe");  // class science: few instances (configs/qos.toml), keep-all
+  s.t_tai_ns = static_cast<std::int64_t>(i);
 }
 template <>
 void number(aosat_topics_Rejection& s, std::uint64_t i) {
@@ -83,7 +84,7 @@ void number(aosat_topics_PassReconstruction& s, std::uint64_t i) {
 }
 template <>
 void number(aosat_topics_GrainTrack& s, std::uint64_t i) {
-  s.track_id = static_cast<std::uint32_t>(i);
+  s.diameter_m = static_cast<float>(i);  // one instance, as TwinObservable
 }
 
 template <class T>
@@ -182,6 +183,10 @@ int main(int argc, char** argv) {
       while (fewest() == 0 && std::chrono::steady_clock::now() < end) {
         std::this_thread::sleep_for(10ms);
       }
+      // A writer matches a reader before that reader has matched the writer (discovery runs
+      // both ways); with several topics the first ones' samples could reach a reader that drops
+      // them still, so let discovery settle.
+      std::this_thread::sleep_for(500ms);
       for (auto& p : probes)
         for (long i = 0; i < count; ++i)
           if (!p->write(static_cast<std::uint64_t>(i))) {

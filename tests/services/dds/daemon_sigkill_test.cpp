@@ -50,6 +50,9 @@ struct Station {
   aosat::testing::TempDir tmp;
   fs::path dir;
   std::uint32_t domain = private_domain_id();
+  // Domain ids are few (1..200, dds_test_util.hpp): another test process may share ours. The
+  // pass id, unique per process, keeps the archiver and checkd to our pass (their pass_id key).
+  std::uint32_t pass_id = 100000 + static_cast<std::uint32_t>(getpid());
   Child station;
   explicit Station(const std::string& label) : tmp(label), dir(tmp.path()) {}
 
@@ -82,12 +85,14 @@ struct Station {
     REQUIRE(p > 0);
     std::ofstream(dir / "ingestd.toml")
         << "[ingestd]\nsource = \"tcp://127.0.0.1:" << p << "\"\nconnect_timeout_s = 10\n"
-        << "pass_id = 11\npass_name = \"KILL-PASS\"\nraw_archive = \"raw/pass.cadu\"\n"
+        << "pass_id = " << pass_id
+        << "\npass_name = \"KILL-PASS\"\nraw_archive = \"raw/pass.cadu\"\n"
         << "stats_period_ms = 200\n[health]\nperiod_ms = 200\n"
         << dds_table();
     std::ofstream(dir / "archiverd.toml")
         << "[archiverd]\nproduct = \"out/pass.h5\"\ncatalogue = \"out/catalogue.sqlite\"\n"
-        << "pass_name = \"KILL-PASS\"\nflush_interval_s = 0.3\nfinish_idle_s = 2.0\n"
+        << "pass_id = " << pass_id << "\npass_name = \"KILL-PASS\"\n"
+        << "flush_interval_s = 0.3\nfinish_idle_s = 2.0\n"
         << "[health]\nperiod_ms = 200\n"
         << dds_table();
   }
@@ -275,17 +280,19 @@ TEST_CASE("checkd killed mid-pass and restarted: its final anomalies equal aosat
   REQUIRE(port > 0);
   std::ofstream(s.dir / "ingestd.toml")
       << "[ingestd]\nsource = \"tcp://127.0.0.1:" << port << "\"\nconnect_timeout_s = 10\n"
-      << "pass_id = 12\npass_name = \"KILLCHK\"\nraw_archive = \"pass.cadu\"\n"
+      << "pass_id = " << s.pass_id << "\npass_name = \"KILLCHK\"\nraw_archive = \"pass.cadu\"\n"
       << "stats_period_ms = 200\n"
       << s.dds_table();
   std::ofstream(s.dir / "archiverd.toml")
       << "[archiverd]\nproduct = \"pass.h5\"\ncatalogue = \"catalogue.sqlite\"\n"
-      << "pass_name = \"KILLCHK\"\nfinish_idle_s = 2.0\nanomalies_wait_s = 60\n"
+      << "pass_id = " << s.pass_id << "\npass_name = \"KILLCHK\"\n"
+      << "finish_idle_s = 2.0\nanomalies_wait_s = 60\n"
       << "[health]\nperiod_ms = 200\n"
       << s.dds_table();
-  std::ofstream(s.dir / "checkd.toml") << "[checkd]\npass_name = \"KILLCHK\"\nfinish_idle_s = 2.0\n"
-                                       << "product_wait_s = 60\n[health]\nperiod_ms = 200\n"
-                                       << s.dds_table();
+  std::ofstream(s.dir / "checkd.toml")
+      << "[checkd]\npass_id = " << s.pass_id << "\npass_name = \"KILLCHK\"\nfinish_idle_s = 2.0\n"
+      << "product_wait_s = 60\n[health]\nperiod_ms = 200\n"
+      << s.dds_table();
 
   dds::Node node(loopback_config(s.domain));
   auto atopic = node.topic<aosat_topics_Anomaly>(dds::topic::kAnomaly);
@@ -297,10 +304,13 @@ TEST_CASE("checkd killed mid-pass and restarted: its final anomalies equal aosat
   const auto take = [&]() {
     areader.take_each(
         [&](const aosat_topics_Anomaly& a, const dds_sample_info_t&) {
-          (a.provisional ? live : final_dds).push_back(dds::from_dds(a));
+          if (a.pass_id == s.pass_id)
+            (a.provisional ? live : final_dds).push_back(dds::from_dds(a));
         },
         std::size_t{1} << 20);
-    rreader.take_each([&](const aosat_topics_AnomalyRun& r, const dds_sample_info_t&) { run = r; });
+    rreader.take_each([&](const aosat_topics_AnomalyRun& r, const dds_sample_info_t&) {
+      if (r.pass_id == s.pass_id) run = r;
+    });
   };
 
   Child checkd = s.spawn(kCheckd, "checkd.toml", "checkd");

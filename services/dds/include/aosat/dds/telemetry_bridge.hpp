@@ -54,6 +54,14 @@ class TelemetryPublisher final : public ingest::TelemetrySink {
   // writers), up to timeout in total; false when some reader had not acknowledged in time.
   bool wait_for_acks(std::chrono::nanoseconds timeout) const;
 
+  // Called each time a write timed out (a matched reliable reader did not acknowledge within the
+  // topic's max_blocking_ms: a restarted archiver catching up on the pass, say): true writes it
+  // again, false drops it (counted in write_timeouts). Without a handler it is dropped. A daemon
+  // whose readers must get every sample retries (aosat-ingestd: its raw archive already holds
+  // the bytes, and the link is read by another thread meanwhile).
+  void set_stall_handler(std::function<bool()> retry);
+  std::uint64_t write_stalls() const;  // timed-out writes, retried or not
+
   std::uint64_t samples_published() const { return samples_; }
   std::uint64_t images_published() const { return images_; }
   std::uint64_t write_timeouts() const { return timeouts_; }
