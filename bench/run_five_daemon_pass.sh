@@ -25,7 +25,11 @@ results="$src/bench/results/five_daemon_pass.txt"
 mkdir -p "$(dirname "$results")"
 
 t0=$(date +%s.%N)
-if ! AOSAT_DEMO_PASS_S="$pass_s" AOSAT_BED_LIBRARY="$tmp/beds" \
+# The settled beds of the twin: a persistent library (as aosat-twind defaults to), so only the
+# first run settles one (about 90 s on 2 cores, bench/results/replay.txt).
+beds="${AOSAT_BED_LIBRARY:-${XDG_CACHE_HOME:-$HOME/.cache}/aosat/beds}"
+mkdir -p "$beds"
+if ! AOSAT_DEMO_PASS_S="$pass_s" AOSAT_BED_LIBRARY="$beds" \
   bash "$src/deploy/demo_pass_dds.sh" "$build" "$tmp" > "$tmp/demo.log" 2>&1; then
   tail -60 "$tmp/demo.log"
   echo "run_five_daemon_pass.sh: the main job failed" >&2

@@ -138,8 +138,9 @@ int run(const Config& cfg, const std::atomic<bool>& stop) {
   std::optional<aosat_topics_ProductStatus> product;
   const auto poll_product = [&]() {
     product_reader.take_each([&](const aosat_topics_ProductStatus& st, const dds_sample_info_t&) {
-      // Only a product finished after this daemon started, of our pass.
-      if (st.t_utc_ns < started_utc_ns) return;
+      // Of our pass: finished after this daemon started, or announced for our pass name (a
+      // restart after the announcement: the archiver's history repeats it, and waits for us).
+      if (st.t_utc_ns < started_utc_ns && std::string(st.pass_name) != cfg.pass_name) return;
       if (pass_id && st.pass_id != *pass_id) return;
       product = st;
     });

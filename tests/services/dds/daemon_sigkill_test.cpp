@@ -269,8 +269,9 @@ bool same(const products::Anomaly& a, const products::Anomaly& b) {
 
 }  // namespace
 
-TEST_CASE("checkd killed mid-pass and restarted: its final anomalies equal aosat check",
-          "[dds][multiprocess][sigkill][checkd]") {
+// checkd killed once it raised its first live anomaly, mid-pass; restarted at once, or only once
+// the archiver has announced the product (the announcement then predates the restarted daemon).
+static void checkd_killed_and_restarted(bool restart_after_announcement) {
   Station s("sigkill-checkd");
   std::ofstream(s.dir / "emulator.toml") << kEmulator;
   s.station = Child({kAosat, "emulate", "--tcp", "0", "--port-file", (s.dir / "port").string(),
@@ -299,6 +300,8 @@ TEST_CASE("checkd killed mid-pass and restarted: its final anomalies equal aosat
   auto areader = node.reader(atopic);
   auto rtopic = node.topic<aosat_topics_AnomalyRun>(dds::topic::kAnomalyRun);
   auto rreader = node.reader(rtopic);
+  auto ptopic = node.topic<aosat_topics_ProductStatus>(dds::topic::kProductStatus);
+  auto preader = node.reader(ptopic);
   std::vector<products::Anomaly> live, final_dds;
   std::optional<aosat_topics_AnomalyRun> run;
   const auto take = [&]() {
@@ -326,6 +329,16 @@ TEST_CASE("checkd killed mid-pass and restarted: its final anomalies equal aosat
   CHECK_FALSE(s.station.wait(0ms).has_value());  // mid-pass
   checkd.signal(SIGKILL);
   REQUIRE(checkd.wait(5s) == 128 + SIGKILL);
+  if (restart_after_announcement) {
+    bool announced = false;
+    for (const auto end = Clock::now() + 60s; Clock::now() < end && !announced;) {
+      preader.take_each([&](const aosat_topics_ProductStatus& p, const dds_sample_info_t&) {
+        announced = announced || (p.pass_id == s.pass_id && p.pending_writes);
+      });
+      std::this_thread::sleep_for(20ms);
+    }
+    REQUIRE(announced);  // and the archiver waits for the anomalies (anomalies_wait_s)
+  }
   Child restarted = s.spawn(kCheckd, "checkd.toml", "checkd2");
   INFO("checkd (restarted): " << restarted.err() << "archiverd: " << archiverd.err());
   for (const auto end = Clock::now() + 120s; Clock::now() < end && !run;) {
@@ -391,4 +404,14 @@ TEST_CASE("checkd killed mid-pass and restarted: its final anomalies equal aosat
   CHECK(live_by_id.size() == 2);
   CHECK(run->live_anomalies == 2);
   CHECK(restarted.err().find("2 of 2 live anomalies confirmed") != std::string::npos);
+}
+
+TEST_CASE("checkd killed mid-pass and restarted: its final anomalies equal aosat check",
+          "[dds][multiprocess][sigkill][checkd]") {
+  checkd_killed_and_restarted(false);
+}
+
+TEST_CASE("checkd killed mid-pass, restarted after the product was announced: the same anomalies",
+          "[dds][multiprocess][sigkill][checkd]") {
+  checkd_killed_and_restarted(true);
 }
