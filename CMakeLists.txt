@@ -9,6 +9,10 @@ set(CMAKE_EXPORT_COMPILE_COMMANDS ON)
 if(NOT CMAKE_BUILD_TYPE)
   set(CMAKE_BUILD_TYPE RelWithDebInfo)
 endif()
+# Where a station has it (deploy/systemd/*.service name /opt/aosat/bin; docs/deploy.md).
+if(CMAKE_INSTALL_PREFIX_INITIALIZED_TO_DEFAULT)
+  set(CMAKE_INSTALL_PREFIX "/opt/aosat" CACHE PATH "Install prefix" FORCE)
+endif()
 
 option(AOSAT_SANITIZE "Build everything with AddressSanitizer and UndefinedBehaviorSanitizer" OFF)
 option(AOSAT_FUZZ "Build the libFuzzer targets (needs clang)" OFF)
@@ -54,6 +58,9 @@ foreach(module common geometry ingest emulator reconstruct twin products fit che
     add_subdirectory(${module})
   endif()
 endforeach()
+
+# Install rules and the Debian package (docs/deploy.md).
+add_subdirectory(deploy)
 
 if(AOSAT_BUILD_TESTS)
   find_package(Catch2 REQUIRED)

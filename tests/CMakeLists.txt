@@ -13,7 +13,7 @@ function(aosat_add_test name)
   catch_discover_tests(${name} TEST_PREFIX "${name}:" PROPERTIES TIMEOUT 600)
 endfunction()
 
-foreach(module geometry ingest emulator reconstruct twin products fit checks plots report services)
+foreach(module geometry ingest emulator reconstruct twin products fit checks plots report services deploy)
   if(EXISTS "${CMAKE_CURRENT_SOURCE_DIR}/${module}/CMakeLists.txt")
     add_subdirectory(${module})
   endif()
