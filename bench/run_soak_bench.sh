@@ -20,13 +20,16 @@ for d in aosat/aosat ingestd/aosat-ingestd archiverd/aosat-archiverd reconstruct
 done
 prio="${AOSAT_BENCH_NICE:--15}"
 [ "$(id -u)" = 0 ] || prio=0
+# The harness (the paced sender) and the daemons it starts at the same raised priority, as
+# bench/run_dds_bench.sh does: on a shared machine the other jobs' compilers otherwise decide.
+run() { if [ "$prio" != 0 ]; then nice -n "$prio" "$@"; else "$@"; fi; }
 tmp=$(mktemp -d)
 if [ "${AOSAT_KEEP_BENCH_FILES:-0}" = 1 ]; then echo "run_soak_bench.sh: keeping $tmp" >&2; else trap 'rm -rf "$tmp"' EXIT; fi
 load_start="$(cut -d' ' -f1-3 /proc/loadavg)"
-python3 bench/services/pipeline_bench.py soak --build "$build" --work "$tmp" \
+run python3 bench/services/pipeline_bench.py soak --build "$build" --work "$tmp" \
   --cyclone deploy/cyclonedds-loopback.xml --pass-s "${AOSAT_SOAK_PASS_S:-600}" \
   --rate-x "${AOSAT_SOAK_RATE_X:-10}" --passes "$passes" --twin "${AOSAT_SOAK_TWIN:-1}" \
-  --domain $(( 1 + $$ % 200 )) --nice "$prio" --json-out "$tmp/soak.json"
+  --domain $(( 1 + $$ % 200 )) --nice 0 --json-out "$tmp/soak.json"
 mkdir -p bench/results
 python3 - "$tmp/soak.json" "$load_start" "$prio" <<'PY' | tee bench/results/soak_bench.txt
 import json, os, statistics, subprocess, sys
@@ -39,7 +42,7 @@ n = len(rows)
 print(f"# Soak benchmark: {n} passes back to back at {rows[0]['rate_x']:g}x the link rate (loopback)")
 print(f"# {subprocess.run(['date', '-u', '+%Y-%m-%dT%H:%M:%SZ'], capture_output=True, text=True).stdout.strip()}"
       f"  {os.uname().nodename}  {os.cpu_count()} cores  load average at start: {sys.argv[2]}"
-      f"  (other jobs share these cores; nice {sys.argv[3]} for the daemons)")
+      f"  (other jobs share these cores; nice {sys.argv[3]} for the sender and daemons)")
 print(f"# pass: {r['pass_s']:.0f} s of pass time, {ref['bytes']} bytes, {ref['samples']} samples, {ref['images']} images")
 print("# RSS in MB: ingestd/archiverd/reconstructd/checkd run one pass each (peak RSS of that pass);")
 print("#   twind and consoled stay up (RSS after the pass); wall_s: first byte -> product announced")

@@ -33,6 +33,11 @@ install(TARGETS ${installed_programs} RUNTIME DESTINATION ${CMAKE_INSTALL_BINDIR
 if(TARGET aosat_console_web)
   install(DIRECTORY "${AOSAT_CONSOLE_WEB_DIR}/" DESTINATION ${CMAKE_INSTALL_DATADIR}/aosat/web
           PATTERN ".build.*" EXCLUDE)
+  # web/build.sh writes a placeholder uPlot when `npm ci` was not run: say so where it ships.
+  install(CODE "file(SIZE \"${AOSAT_CONSOLE_WEB_DIR}/uPlot.iife.min.js\" uplot_bytes)
+    if(uplot_bytes LESS 1024)
+      message(WARNING \"the console front end was built without uPlot (npm ci not run in services/consoled/web): its charts will not draw\")
+    endif()")
 endif()
 install(DIRECTORY "${PROJECT_SOURCE_DIR}/configs/" DESTINATION ${CMAKE_INSTALL_DATADIR}/aosat/configs)
 install(DIRECTORY "${PROJECT_SOURCE_DIR}/docs/" DESTINATION ${CMAKE_INSTALL_DOCDIR})
@@ -105,10 +110,10 @@ set(CPACK_DEBIAN_PACKAGE_PRIORITY "optional")
 # The shared libraries the binaries link (HDF5, OpenCV, Cyclone, SQLite, libfec, OpenMP, ...):
 # dpkg-shlibdeps reads them off the binaries, so the list cannot drift from the link lines.
 set(CPACK_DEBIAN_PACKAGE_SHLIBDEPS ON)
-# What the binaries need that no link line shows: adduser for the postinst; Cyclone's DDS
-# Security plugins, dlopen()ed when [dds.security] is enabled (libddsc0debian ships them);
-# openssl for deploy/security/make_test_pki.sh.
-set(CPACK_DEBIAN_PACKAGE_DEPENDS "adduser, libddsc0debian, openssl")
+# What the binaries need that no link line shows: adduser for the postinst, openssl for
+# deploy/security/make_test_pki.sh. (Cyclone's DDS Security plugins, dlopen()ed when
+# [dds.security] is enabled, are in libddsc0debian, which dpkg-shlibdeps lists for libddsc.)
+set(CPACK_DEBIAN_PACKAGE_DEPENDS "adduser, openssl")
 set(CPACK_DEBIAN_PACKAGE_RECOMMENDS "systemd, hdf5-tools, sqlite3")
 # Package binaries without their debug info (the build tree keeps it): a tenth of the size.
 set(CPACK_STRIP_FILES ON)

@@ -51,6 +51,7 @@ class PacedSender(threading.Thread):
         self.sock.listen(1)
         self.port = self.sock.getsockname()[1]
         self.sent = 0
+        self.blocked_s = 0.0
         self.t_start = self.t_end = None
         self.error = None
 
@@ -65,7 +66,9 @@ class PacedSender(threading.Thread):
                 if delay > 0:
                     time.sleep(delay)
                 part = self.data[self.sent:self.sent + chunk]
+                t = time.monotonic()
                 conn.sendall(part)
+                self.blocked_s += time.monotonic() - t  # a full socket buffer: the station pushes back
                 self.sent += len(part)
             self.t_end = time.monotonic()
             conn.shutdown(socket.SHUT_WR)
@@ -225,6 +228,7 @@ class Station:
         row["pass_wall_s"] = t_archived - t0
         row["archived_after_s"] = t_archived - (sender.t_end or t_archived)
         row["sent"] = sender.sent
+        row["blocked_s"] = sender.blocked_s
         row["sender_error"] = sender.error
         raw = f"{d}/pass.cadu"
         row["raw_bytes"] = os.path.getsize(raw) if os.path.exists(raw) else 0

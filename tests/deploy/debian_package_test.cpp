@@ -46,8 +46,8 @@ std::string read_text(const fs::path& p) {
   return s.str();
 }
 
-const std::vector<std::string> kDaemons = {"aosat-ingestd",  "aosat-archiverd", "aosat-reconstructd",
-                                           "aosat-checkd",   "aosat-twind",     "aosat-consoled"};
+const std::vector<std::string> kDaemons = {"aosat-ingestd", "aosat-archiverd", "aosat-reconstructd",
+                                           "aosat-checkd",  "aosat-twind",     "aosat-consoled"};
 const std::vector<std::string> kConfigs = {"ingestd", "archiverd", "reconstructd",
                                            "checkd",  "twind",     "consoled"};
 
@@ -73,7 +73,8 @@ const Package& package() {
 
 }  // namespace
 
-TEST_CASE("the .deb holds every program, unit, station config and the console, with its dependencies") {
+TEST_CASE(
+    "the .deb holds every program, unit, station config and the console, with its dependencies") {
   const Package& pkg = package();
   INFO(pkg.cpack_log);
   REQUIRE(!pkg.deb.empty());
@@ -85,8 +86,8 @@ TEST_CASE("the .deb holds every program, unit, station config and the console, w
   CHECK(fields.out.find("Package: aosat\n") != std::string::npos);
   CHECK(fields.out.find(std::string("Version: ") + AOSAT_VERSION) != std::string::npos);
   // dpkg-shlibdeps's share (the link lines) and the declared ones (dlopen, postinst).
-  for (const char* dep : {"libhdf5", "libddsc0debian", "libopencv-core", "libsqlite3", "libfec",
-                          "libgomp1", "adduser", "openssl"})
+  for (const char* dep : {"libhdf5-103", "libhdf5-hl", "libddsc0debian", "libopencv-core",
+                          "libsqlite3-0", "libfec0", "libgomp1", "adduser", "openssl"})
     CHECK(fields.out.find(dep) != std::string::npos);
 
   const Result listing = run("dpkg-deb -c '" + deb + "'");
@@ -95,7 +96,7 @@ TEST_CASE("the .deb holds every program, unit, station config and the console, w
   std::istringstream lines(listing.out);
   for (std::string line; std::getline(lines, line);) {
     const auto at = line.find(" ./");
-    if (at != std::string::npos) paths.insert(line.substr(at + 2));
+    if (at != std::string::npos) paths.insert(line.substr(at + 1));
   }
   std::vector<std::string> expected = {"./opt/aosat/bin/aosat",
                                        "./etc/aosat/cyclonedds.xml",
@@ -116,7 +117,8 @@ TEST_CASE("the .deb holds every program, unit, station config and the console, w
   aosat::testing::TempDir work("deb-contents");
   REQUIRE(run("dpkg-deb -e '" + deb + "' '" + (work / "DEBIAN").string() + "'").rc == 0);
   const std::string conffiles = read_text(work / "DEBIAN" / "conffiles");
-  for (const auto& c : kConfigs) CHECK(conffiles.find("/etc/aosat/" + c + ".toml\n") != std::string::npos);
+  for (const auto& c : kConfigs)
+    CHECK(conffiles.find("/etc/aosat/" + c + ".toml\n") != std::string::npos);
   const std::string postinst = read_text(work / "DEBIAN" / "postinst");
   CHECK(postinst.find("adduser --system") != std::string::npos);
   CHECK(run("sh -n '" + (work / "DEBIAN" / "postinst").string() + "'").rc == 0);
@@ -129,8 +131,8 @@ TEST_CASE("the .deb holds every program, unit, station config and the console, w
   for (std::size_t i = 0; i < kDaemons.size(); ++i) {
     const std::string unit = read_text(root / "lib/systemd/system" / (kDaemons[i] + ".service"));
     INFO(kDaemons[i]);
-    CHECK(unit.find("ExecStart=/opt/aosat/bin/" + kDaemons[i] + " /etc/aosat/" + kConfigs[i] + ".toml") !=
-          std::string::npos);
+    CHECK(unit.find("ExecStart=/opt/aosat/bin/" + kDaemons[i] + " /etc/aosat/" + kConfigs[i] +
+                    ".toml") != std::string::npos);
     CHECK(unit.find("User=aosat\n") != std::string::npos);
     CHECK(fs::is_regular_file(root / "opt/aosat/bin" / kDaemons[i]));
     const std::string config = read_text(root / "etc/aosat" / (kConfigs[i] + ".toml"));
@@ -146,20 +148,29 @@ TEST_CASE("the .deb holds every program, unit, station config and the console, w
   CHECK(version.rc == 0);
   CHECK(version.out.find(AOSAT_VERSION) != std::string::npos);
 
-  // systemd's own reading of the units, against the unpacked tree (ExecStart paths resolved in it).
-  if (run("command -v systemd-analyze").rc != 0) {
-    WARN("systemd-analyze not found: the units' systemd check is skipped");
+  // systemd's own reading of the units, against the unpacked tree: ExecStart resolved in it, and
+  // the targets they name from this machine's units (copied beside ours, never over them).
+  if (run("command -v systemd-analyze").rc != 0 || !fs::is_directory("/lib/systemd/system")) {
+    WARN("systemd-analyze or /lib/systemd/system not here: the units' systemd check is skipped");
   } else {
+    REQUIRE(
+        run("cp -an /lib/systemd/system/. '" + (root / "lib/systemd/system").string() + "/'").rc ==
+        0);
     std::string units;
-    for (const auto& d : kDaemons) units += " '" + (root / "lib/systemd/system" / (d + ".service")).string() + "'";
+    for (const auto& d : kDaemons)
+      units += " '" + (root / "lib/systemd/system" / (d + ".service")).string() + "'";
     const Result verify = run("SYSTEMD_LOG_LEVEL=warning systemd-analyze verify --man=no --root='" +
                               root.string() + "'" + units);
     INFO(verify.out);
     CHECK(verify.rc == 0);
+    // Unknown keys and bad values are warnings (exit 0): any line about our units fails too.
+    CHECK(verify.out.find("aosat-") == std::string::npos);
   }
 }
 
-TEST_CASE("the postinst creates the aosat user and its state directories, and a second run changes nothing") {
+TEST_CASE(
+    "the postinst creates the aosat user and its state directories, and a second run changes "
+    "nothing") {
   if (::geteuid() != 0 || run("unshare -m true").rc != 0) {
     WARN("no private mount namespace here (needs root and unshare -m): the postinst is not run");
     return;
@@ -167,25 +178,27 @@ TEST_CASE("the postinst creates the aosat user and its state directories, and a 
   const Package& pkg = package();
   REQUIRE(!pkg.deb.empty());
   aosat::testing::TempDir work("deb-postinst");
-  REQUIRE(run("dpkg-deb -e '" + pkg.deb.string() + "' '" + (work / "DEBIAN").string() + "'").rc == 0);
+  REQUIRE(run("dpkg-deb -e '" + pkg.deb.string() + "' '" + (work / "DEBIAN").string() + "'").rc ==
+          0);
   // In the namespace /etc and /var/lib are copies (bind mounts, gone with the namespace): the
   // postinst's adduser, addgroup and install -d act on them, never on this machine. Any mount
   // that fails stops the script before the postinst runs (set -e).
   const std::string w = work.path().string();
   const bool host_had_user = run("getent passwd aosat").rc == 0;
-  std::ofstream(work / "inside.sh") << "set -e\n"
-                                    << "cp -a /etc '" << w << "/etc'\n"
-                                    << "mkdir '" << w << "/varlib'\n"
-                                    << "mount --bind '" << w << "/etc' /etc\n"
-                                    << "mount --bind '" << w << "/varlib' /var/lib\n"
-                                    << "sh '" << w << "/DEBIAN/postinst' configure\n"
-                                    << "first=$(getent passwd aosat; getent group aosat; "
-                                       "stat -c '%U:%G:%a %n' /var/lib/aosat /var/lib/aosat/beds /etc/aosat/pki)\n"
-                                    << "sh '" << w << "/DEBIAN/postinst' configure 0.0.9\n"
-                                    << "second=$(getent passwd aosat; getent group aosat; "
-                                       "stat -c '%U:%G:%a %n' /var/lib/aosat /var/lib/aosat/beds /etc/aosat/pki)\n"
-                                    << "echo \"$first\"\n"
-                                    << "[ \"$first\" = \"$second\" ] || { echo CHANGED; echo \"$second\"; exit 3; }\n";
+  std::ofstream(work / "inside.sh")
+      << "set -e\n"
+      << "cp -a /etc '" << w << "/etc'\n"
+      << "mkdir '" << w << "/varlib'\n"
+      << "mount --bind '" << w << "/etc' /etc\n"
+      << "mount --bind '" << w << "/varlib' /var/lib\n"
+      << "sh '" << w << "/DEBIAN/postinst' configure\n"
+      << "first=$(getent passwd aosat; getent group aosat; "
+         "stat -c '%U:%G:%a %n' /var/lib/aosat /var/lib/aosat/beds /etc/aosat/pki)\n"
+      << "sh '" << w << "/DEBIAN/postinst' configure 0.0.9\n"
+      << "second=$(getent passwd aosat; getent group aosat; "
+         "stat -c '%U:%G:%a %n' /var/lib/aosat /var/lib/aosat/beds /etc/aosat/pki)\n"
+      << "echo \"$first\"\n"
+      << "[ \"$first\" = \"$second\" ] || { echo CHANGED; echo \"$second\"; exit 3; }\n";
   const Result r = run("unshare -m --propagation private sh '" + w + "/inside.sh'");
   INFO(r.out);
   REQUIRE(r.rc == 0);
