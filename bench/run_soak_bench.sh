@@ -46,13 +46,16 @@ print(f"# {subprocess.run(['date', '-u', '+%Y-%m-%dT%H:%M:%SZ'], capture_output=
 print(f"# pass: {r['pass_s']:.0f} s of pass time, {ref['bytes']} bytes, {ref['samples']} samples, {ref['images']} images")
 print("# RSS in MB: ingestd/archiverd/reconstructd/checkd run one pass each (peak RSS of that pass);")
 print("#   twind and consoled stay up (RSS after the pass); wall_s: first byte -> product announced")
-print(f"{'pass':>4} {'wall_s':>7} {'lossless':>8}  " + " ".join(f"{x:>12}" for x in names))
+print("#   twind's RSS is read once it has replayed the pass's experiment (twin: job state, seconds waited):")
+print("#   a station's next pass comes an orbit later")
+print(f"{'pass':>4} {'wall_s':>7} {'lossless':>8}  " + " ".join(f"{x:>12}" for x in names) + "  twin")
 for row in rows:
     cells = []
     for x in names:
         d = row["daemons"].get(x)
         cells.append(f"{d['rss_mb']:12.1f}" if d and d.get("rss_mb") is not None else f"{'-':>12}")
-    print(f"{row['pass']:4d} {row['pass_wall_s']:7.1f} {str(row['lossless']):>8}  " + " ".join(cells))
+    tj = f"  {row['twin_job']} {row['twin_wait_s']:.0f} s" if "twin_job" in row else ""
+    print(f"{row['pass']:4d} {row['pass_wall_s']:7.1f} {str(row['lossless']):>8}  " + " ".join(cells) + tj)
     if row["why"]:
         print(f"#   pass {row['pass']}: {row['why']}")
 print("# RSS growth after the first pass (last pass vs pass 1; max of passes 2..N vs pass 1); goal < 5 %")

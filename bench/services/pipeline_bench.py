@@ -24,6 +24,7 @@ import resource
 import shutil
 import signal
 import socket
+import sqlite3
 import subprocess
 import sys
 import threading
@@ -178,6 +179,25 @@ class Station:
         self.persistent["consoled"] = Daemon("consoled", [self.bin("consoled"), f"{w}/consoled.toml"],
                                              f"{w}/consoled.log", a.nice)
 
+    def wait_twin_job(self, dds_pass_id):
+        """A station's next pass comes an orbit later: the running twind has replayed this pass's
+        experiment by then. Waits for its job (the queue, products/twin_queue) to end, so that
+        twind's RSS is read at the same point of every pass; (state, seconds waited)."""
+        t0 = time.monotonic()
+        path = f"{self.work}/twin_queue.sqlite"
+        state = "none"
+        while time.monotonic() - t0 < self.a.pass_timeout_s:
+            try:
+                with sqlite3.connect(f"file:{path}?mode=ro", uri=True, timeout=5) as db:
+                    r = db.execute("SELECT state FROM twin_jobs WHERE dds_pass_id = ?", (dds_pass_id,)).fetchone()
+                state = r[0] if r else "none"
+            except sqlite3.Error:
+                state = "none"
+            if state in ("done", "failed") or (state == "none" and time.monotonic() - t0 > 15):
+                break
+            time.sleep(0.5)
+        return state, time.monotonic() - t0
+
     def stop_persistent(self):
         for d in self.persistent.values():
             d.stop(timeout_s=120)
@@ -212,6 +232,8 @@ class Station:
         for x in ds.values():
             x.stop(signal.SIGKILL, 5)
         sender.join(5)
+        if "twind" in self.persistent:
+            row_twin = self.wait_twin_job(index)
         twin = None
         if twin_after:
             with open(f"{d}/twind.toml", "w") as f:
@@ -222,6 +244,8 @@ class Station:
             twin.wait(a.pass_timeout_s)
             twin.stop(signal.SIGKILL, 5)
         row = {"pass": index, "rate_x": rate_x, "ok_exit": ok}
+        if "twind" in self.persistent:
+            row["twin_job"], row["twin_wait_s"] = row_twin
         wall = (sender.t_end or time.monotonic()) - (sender.t_start or t0)
         row["stream_s"] = wall
         row["achieved_x"] = sender.sent * 8.0 / link_bps / wall if wall > 0 else 0.0

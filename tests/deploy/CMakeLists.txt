@@ -1,5 +1,5 @@
 # The Debian package of this build (deploy/CMakeLists.txt): cpack into a TempDir, its contents read
-# with dpkg-deb (debian_package_test.cpp). Needs cpack and dpkg-deb (Debian); about 30 s, mostly
+# with dpkg-deb (debian_package_test.cpp). Needs cpack and dpkg-deb (Debian); 75 s on 2 busy cores, mostly
 # stripping and compressing the binaries; skipped under ASan (it would package ASan builds).
 find_program(AOSAT_DPKG_DEB dpkg-deb)
 if(NOT AOSAT_DPKG_DEB)
@@ -21,4 +21,4 @@ foreach(t aosat aosat-ingestd aosat-archiverd aosat-reconstructd aosat-checkd ao
 endforeach()
 # One process for both cases: they share one cpack run (the slow part).
 add_test(NAME debian_package_test COMMAND debian_package_tests)
-set_tests_properties(debian_package_test PROPERTIES TIMEOUT 180 LABELS "no_sanitizer;deploy")
+set_tests_properties(debian_package_test PROPERTIES TIMEOUT 300 LABELS "no_sanitizer;deploy")
