@@ -9,6 +9,7 @@
 # slowed down. Writes bench/results/soak_bench.txt.
 # Usage: bash bench/run_soak_bench.sh [BUILD_DIR] [N]   (default build/, 50)
 #   env: AOSAT_SOAK_PASS_S (600: a whole pass), AOSAT_SOAK_RATE_X (10), AOSAT_SOAK_TWIN (1),
+#        AOSAT_SOAK_QOS (a QoS file for every daemon; default the embedded configs/qos.toml),
 #        AOSAT_BENCH_NICE (-15 when root, 0 = off), AOSAT_KEEP_BENCH_FILES=1
 set -euo pipefail
 cd "$(dirname "$0")/.."
@@ -29,7 +30,7 @@ load_start="$(cut -d' ' -f1-3 /proc/loadavg)"
 run python3 bench/services/pipeline_bench.py soak --build "$build" --work "$tmp" \
   --cyclone deploy/cyclonedds-loopback.xml --pass-s "${AOSAT_SOAK_PASS_S:-600}" \
   --rate-x "${AOSAT_SOAK_RATE_X:-10}" --passes "$passes" --twin "${AOSAT_SOAK_TWIN:-1}" \
-  --domain $(( 1 + $$ % 200 )) --nice 0 --json-out "$tmp/soak.json"
+  --domain $(( 1 + $$ % 200 )) --nice 0 --qos "${AOSAT_SOAK_QOS:-}" --json-out "$tmp/soak.json"
 mkdir -p bench/results
 python3 - "$tmp/soak.json" "$load_start" "$prio" <<'PY' | tee bench/results/soak_bench.txt
 import json, os, statistics, subprocess, sys
@@ -43,6 +44,7 @@ print(f"# Soak benchmark: {n} passes back to back at {rows[0]['rate_x']:g}x the 
 print(f"# {subprocess.run(['date', '-u', '+%Y-%m-%dT%H:%M:%SZ'], capture_output=True, text=True).stdout.strip()}"
       f"  {os.uname().nodename}  {os.cpu_count()} cores  load average at start: {sys.argv[2]}"
       f"  (other jobs share these cores; nice {sys.argv[3]} for the sender and daemons)")
+print(f"# QoS: {r.get('qos') or 'embedded configs/qos.toml'}")
 print(f"# pass: {r['pass_s']:.0f} s of pass time, {ref['bytes']} bytes, {ref['samples']} samples, {ref['images']} images")
 print("# RSS in MB: ingestd/archiverd/reconstructd/checkd run one pass each (peak RSS of that pass);")
 print("#   twind and consoled stay up (RSS after the pass); wall_s: first byte -> product announced")

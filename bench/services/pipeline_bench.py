@@ -144,8 +144,12 @@ class Daemon:
         return cpu, rss
 
 
+QOS_FILE = ""  # --qos: one QoS file for every daemon (readers and writers must agree)
+
+
 def dds_section(domain, cyclone):
-    return f'[dds]\ndomain_id = {domain}\ncyclone_config = "{cyclone}"\n'
+    qos = f'qos_file = "{QOS_FILE}"\n' if QOS_FILE else ""
+    return f'[dds]\ndomain_id = {domain}\ncyclone_config = "{cyclone}"\n' + qos
 
 
 def info(aosat, product):
@@ -331,9 +335,12 @@ def main():
     p.add_argument("--beds", default="")
     p.add_argument("--pass-timeout-s", type=float, default=600.0)
     p.add_argument("--keep", action="store_true")
+    p.add_argument("--qos", default="", help="QoS file for every daemon (default: the embedded one)")
     p.add_argument("--json-out", required=True)
     a = p.parse_args()
     a.beds = a.beds or os.path.join(a.work, "beds")
+    global QOS_FILE
+    QOS_FILE = os.path.abspath(a.qos) if a.qos else ""
     aosat = os.path.join(a.build, "services", "aosat", "aosat")
     with open(os.path.join(os.path.dirname(__file__), "..", "..", "configs", "emulator.toml"), "rb") as f:
         link_bps = tomllib.load(f)["pass"]["bit_rate_bps"]
@@ -370,7 +377,7 @@ def main():
         # twind replays each announced pass's experiment: let it finish the last before stopping.
         st.stop_persistent()
     with open(a.json_out, "w") as f:
-        json.dump({"link_bps": link_bps, "pass_s": a.pass_s, "reference": ref, "rows": rows,
+        json.dump({"qos": QOS_FILE, "link_bps": link_bps, "pass_s": a.pass_s, "reference": ref, "rows": rows,
                    "persistent_exit": {k: x.rc for k, x in st.persistent.items()}}, f, indent=1)
 
 

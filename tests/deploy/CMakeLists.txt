@@ -1,5 +1,5 @@
 # The Debian package of this build (deploy/CMakeLists.txt): cpack into a TempDir, its contents read
-# with dpkg-deb (debian_package_test.cpp). Needs cpack and dpkg-deb (Debian); 75 s on 2 busy cores, mostly
+# with dpkg-deb (debian_package_test.cpp). Needs cpack and dpkg-deb (Debian); 26-75 s on 2 busy cores, mostly
 # stripping and compressing the binaries; skipped under ASan (it would package ASan builds).
 find_program(AOSAT_DPKG_DEB dpkg-deb)
 if(NOT AOSAT_DPKG_DEB)
