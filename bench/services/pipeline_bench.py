@@ -164,7 +164,16 @@ class Station:
         self.a = args
         self.bin = lambda d: os.path.join(args.build, "services", d, f"aosat-{d}")
         self.aosat = os.path.join(args.build, "services", "aosat", "aosat")
-        self.cyclone = os.path.abspath(args.cyclone)
+        # The loopback configuration with a discovery tag of this run: participants of other
+        # jobs on the same domain id (tests, other benches on this machine) are ignored, never
+        # archived or replayed here, and ours never reach them (Cyclone's Discovery/Tag).
+        with open(args.cyclone) as f:
+            xml = f.read()
+        if "<Discovery>" not in xml:
+            raise SystemExit(f"pipeline_bench: {args.cyclone} has no <Discovery> section to tag")
+        self.cyclone = os.path.join(args.work, "cyclonedds.xml")
+        with open(self.cyclone, "w") as f:
+            f.write(xml.replace("<Discovery>", f"<Discovery>\n      <Tag>aosat-bench-{os.getpid()}</Tag>", 1))
         self.work = args.work
         self.persistent = {}
 
@@ -218,9 +227,9 @@ class Station:
             "ingestd": f'[ingestd]\nsource = "tcp://127.0.0.1:{sender.port}"\npass_id = {index}\n'
                        f'pass_name = "{name}"\nraw_archive = "pass.cadu"\nexit_after_pass = false\n',
             "archiverd": f'[archiverd]\nproduct = "pass.h5"\ncatalogue = "{self.work}/catalogue.sqlite"\n'
-                         f'pass_name = "{name}"\nreconstruct_wait_s = 300\nanomalies_wait_s = 120\n',
-            "reconstructd": '[reconstructd]\nproduct = "pass.h5"\n',
-            "checkd": f'[checkd]\npass_name = "{name}"\nproduct_wait_s = 120\n',
+                         f'pass_name = "{name}"\npass_id = {index}\nreconstruct_wait_s = 300\nanomalies_wait_s = 120\n',
+            "reconstructd": f'[reconstructd]\nproduct = "pass.h5"\npass_id = {index}\n',
+            "checkd": f'[checkd]\npass_name = "{name}"\npass_id = {index}\nproduct_wait_s = 120\n',
         }
         for k, v in cfgs.items():
             with open(f"{d}/{k}.toml", "w") as f:
