@@ -92,12 +92,24 @@ class Daemon:
         self.pid = self.proc.pid
         self.rc = None
         self.cpu_s = None
-        self.maxrss_kb = None
+        self.maxrss_kb = 0
         self.t_exit = None
+
+    def sample_peak_rss(self):
+        # The peak RSS is the daemon's own VmHWM, sampled: wait4's ru_maxrss would not do, Linux
+        # carries the forking parent's high-water mark (this harness's) across exec into it.
+        try:
+            with open(f"/proc/{self.pid}/status") as f:
+                for line in f:
+                    if line.startswith("VmHWM:"):
+                        self.maxrss_kb = max(self.maxrss_kb, int(line.split()[1]))
+        except OSError:
+            pass
 
     def poll(self):
         if self.rc is not None:
             return True
+        self.sample_peak_rss()
         pid, status, ru = os.wait4(self.pid, os.WNOHANG)
         if pid == 0:
             return False
@@ -107,14 +119,15 @@ class Daemon:
     def _reaped(self, status, ru):
         self.rc = os.waitstatus_to_exitcode(status)
         self.cpu_s = ru.ru_utime + ru.ru_stime
-        self.maxrss_kb = ru.ru_maxrss
         self.t_exit = time.monotonic()
         self.proc.returncode = self.rc  # reaped here: Popen must not wait for it again
         self.log.close()
 
-    def wait(self, timeout_s):
+    def wait(self, timeout_s, others=()):
         until = time.monotonic() + timeout_s
         while not self.poll():
+            for o in others:
+                o.poll()
             if time.monotonic() > until:
                 return False
             time.sleep(0.05)
@@ -131,7 +144,7 @@ class Daemon:
                 self.wait(10)
 
     def live_usage(self):
-        """(cpu_s, rss_kb) of a running daemon from /proc."""
+        """(cpu_s, rss_kb) of a running daemon from /proc (its current RSS, not its peak)."""
         with open(f"/proc/{self.pid}/stat") as f:
             fields = f.read().rsplit(")", 1)[1].split()
         tick = os.sysconf("SC_CLK_TCK")
@@ -238,10 +251,11 @@ class Station:
         ds = {k: Daemon(k, [self.bin(k), f"{d}/{k}.toml"], f"{d}/{k}.log", a.nice) for k in order}
         sender.start()
         t0 = time.monotonic()
-        ok = ds["archiverd"].wait(a.pass_timeout_s) and ds["reconstructd"].wait(60)
+        every = list(ds.values()) + list(self.persistent.values())
+        ok = ds["archiverd"].wait(a.pass_timeout_s, every) and ds["reconstructd"].wait(60, every)
         t_archived = time.monotonic()
         ds["ingestd"].stop()
-        ds["checkd"].wait(60)
+        ds["checkd"].wait(60, every)
         for x in ds.values():
             x.stop(signal.SIGKILL, 5)
         sender.join(5)
