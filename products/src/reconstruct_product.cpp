@@ -1,5 +1,9 @@
 #include "aosat/products/reconstruct_product.hpp"
 
+#include <algorithm>
+#include <regex>
+#include <tuple>
+
 #include "aosat/products/pass_product.hpp"
 #include "h5util.hpp"
 
@@ -94,7 +98,126 @@ void write_camera(const Writer& w, hid_t root, const CameraTables& c) {
   w.f64(g, at, "bed_image_no", c.bed_image_no, 1, "1", "image number");
 }
 
+// Reads what Writer wrote: a dataset of `cols` values a row (rank 1 when cols is 1).
+struct Reader {
+  std::string file;
+
+  h5::Handle dataset(hid_t g, const std::string& where, const char* name, std::size_t cols) const {
+    const std::string at = file + ": " + where + "/" + name;
+    if (!h5::link_exists(g, name)) throw ProductError(at + ": missing");
+    h5::Handle d = h5::dataset_handle(H5Dopen2(g, name, H5P_DEFAULT), at);
+    if (h5::column_count(d) != cols)
+      throw ProductError(at + ": " + std::to_string(h5::column_count(d)) + " columns, expected " +
+                         std::to_string(cols));
+    return d;
+  }
+  std::vector<double> f64(hid_t g, const std::string& where, const char* name,
+                          std::size_t cols) const {
+    return h5::read_column<double>(dataset(g, where, name, cols), H5T_NATIVE_DOUBLE);
+  }
+  std::vector<std::int64_t> i64(hid_t g, const std::string& where, const char* name) const {
+    return h5::read_column<std::int64_t>(dataset(g, where, name, 1), H5T_NATIVE_INT64);
+  }
+};
+
+SpinTable read_spin(const Reader& r, hid_t root) {
+  const std::string at = "/reconstruct/spin";
+  h5::Handle g = h5::group_handle(H5Gopen2(root, "spin", H5P_DEFAULT), r.file + ": " + at);
+  SpinTable s;
+  s.time_tai_ns = r.i64(g, at, "time_tai_ns");
+  s.omega_BN_B = r.f64(g, at, "omega_BN_B", 3);
+  s.omega_BN_B_sigma = r.f64(g, at, "omega_BN_B_sigma", 3);
+  s.omega_dot_BN_B = r.f64(g, at, "omega_dot_BN_B", 3);
+  s.omega_dot_BN_B_sigma = r.f64(g, at, "omega_dot_BN_B_sigma", 3);
+  s.q_BN = r.f64(g, at, "q_BN", 4);
+  s.attitude_sigma = r.f64(g, at, "attitude_sigma", 3);
+  s.gyro_bias[0] = r.f64(g, at, "gyro_bias_IMU_A", 3);
+  s.gyro_bias_sigma[0] = r.f64(g, at, "gyro_bias_IMU_A_sigma", 3);
+  s.gyro_bias[1] = r.f64(g, at, "gyro_bias_IMU_B", 3);
+  s.gyro_bias_sigma[1] = r.f64(g, at, "gyro_bias_IMU_B_sigma", 3);
+  s.floor_acceleration_B = r.f64(g, at, "floor_acceleration_B", 3);
+  s.floor_acceleration_sigma = r.f64(g, at, "floor_acceleration_sigma", 1);
+  s.model = h5::read_attr_string(g, "model");
+  const char* counts =
+      "imu_a_used_imu_b_used_imu_a_rejected_imu_b_rejected_adcs_used_adcs_rejected";
+  h5::Handle a = h5::attr_handle(H5Aopen(g, counts, H5P_DEFAULT),
+                                 r.file + ": " + at + ": no sample counts attribute");
+  h5::Handle space = h5::space_handle(H5Aget_space(a), r.file + ": spin counts dataspace");
+  if (H5Sget_simple_extent_npoints(space) != static_cast<hssize_t>(s.sample_counts.size()))
+    throw ProductError(r.file + ": " + at + ": sample counts attribute is not 6 values");
+  h5::check_status(H5Aread(a, H5T_NATIVE_UINT64, s.sample_counts.data()),
+                   r.file + ": cannot read the spin sample counts");
+  const std::size_t n = s.time_tai_ns.size();
+  for (const auto* v : {&s.omega_BN_B, &s.omega_BN_B_sigma, &s.omega_dot_BN_B,
+                        &s.omega_dot_BN_B_sigma, &s.floor_acceleration_B})
+    if (v->size() != 3 * n) throw ProductError(r.file + ": " + at + ": tables of unequal rows");
+  if (s.q_BN.size() != 4 * n)
+    throw ProductError(r.file + ": " + at + ": q_BN rows differ from time_tai_ns");
+  return s;
+}
+
+CameraTables read_camera(const Reader& r, hid_t root, const std::string& name, int camera) {
+  const std::string at = std::string(kGroup) + "/" + name;
+  h5::Handle g = h5::group_handle(H5Gopen2(root, name.c_str(), H5P_DEFAULT), r.file + ": " + at);
+  CameraTables c;
+  c.camera = camera;
+  c.track_time_tai_ns = r.i64(g, at, "track_time_tai_ns");
+  c.track_id = r.f64(g, at, "track_id", 1);
+  c.track_pixel = r.f64(g, at, "track_pixel", 2);
+  c.track_radius = r.f64(g, at, "track_radius", 1);
+  c.track_r_B = r.f64(g, at, "track_r_B", 3);
+  const std::size_t n = c.track_time_tai_ns.size();
+  if (c.track_id.size() != n || c.track_pixel.size() != 2 * n || c.track_radius.size() != n ||
+      c.track_r_B.size() != 3 * n)
+    throw ProductError(r.file + ": " + at + ": track tables of unequal rows");
+  c.bed_time_tai_ns = r.i64(g, at, "bed_time_tai_ns");
+  c.bed_height_z_B = r.f64(g, at, "bed_height_z_B", 1);
+  c.bed_laser = r.f64(g, at, "bed_laser", 1);
+  c.bed_image_no = r.f64(g, at, "bed_image_no", 1);
+  static const std::regex kProfile(R"(profile_([0-9]+)_laser([0-9]+))");
+  for (const auto& child : h5::child_names(g)) {
+    std::smatch m;
+    if (!std::regex_match(child, m, kProfile)) continue;
+    ProfilePoints p;
+    p.image_no = static_cast<std::uint32_t>(std::stoul(m[1].str()));
+    p.laser = std::stoi(m[2].str());
+    h5::Handle d = r.dataset(g, at, child.c_str(), 3);
+    p.time_tai_ns = h5::read_attr_i64(d, "time_tai_ns");
+    p.points_B_m = h5::read_column<double>(d, H5T_NATIVE_DOUBLE);
+    c.profiles.push_back(std::move(p));
+  }
+  std::sort(c.profiles.begin(), c.profiles.end(), [](const auto& a, const auto& b) {
+    return std::tie(a.time_tai_ns, a.laser, a.image_no) <
+           std::tie(b.time_tai_ns, b.laser, b.image_no);
+  });
+  return c;
+}
+
 }  // namespace
+
+std::optional<ReconstructTables> read_reconstruct(const std::filesystem::path& pass_h5) {
+  const Reader r{pass_h5.string()};
+  H5Eset_auto2(H5E_DEFAULT, nullptr, nullptr);
+  h5::Handle f = h5::file_handle(H5Fopen(r.file.c_str(), H5F_ACC_RDONLY, H5P_DEFAULT),
+                                 "cannot open product '" + r.file + "'");
+  if (!h5::link_exists(f, kGroup)) return std::nullopt;
+  h5::Handle root = h5::group_handle(H5Gopen2(f, kGroup, H5P_DEFAULT), r.file + ": " + kGroup);
+  ReconstructTables t;
+  t.software = h5::read_attr_string(root, "software");
+  t.spin_state = h5::read_attr_string(root, "spin_state");
+  static const std::regex kCamera(R"(cam([0-9]+))");
+  for (const auto& name : h5::child_names(root)) {
+    std::smatch m;
+    if (name == "spin") {
+      t.spin = read_spin(r, root);
+    } else if (std::regex_match(name, m, kCamera)) {
+      t.cameras.push_back(read_camera(r, root, name, std::stoi(m[1].str())));
+    }
+  }
+  std::sort(t.cameras.begin(), t.cameras.end(),
+            [](const auto& a, const auto& b) { return a.camera < b.camera; });
+  return t;
+}
 
 void write_reconstruct(const std::filesystem::path& pass_h5, const ReconstructTables& t) {
   const Writer w{pass_h5.string()};

@@ -21,15 +21,18 @@ constexpr const char* kCmd = "replay";
 const char* kUsage =
     R"(usage: aosat replay PASS.h5 [--from T] [--to T] [--speed X | --max] [--step] [--loop]
                     [--order generation|arrival] [--pass-id N] [--config FILE]
-       aosat replay --send pause|resume|step|stop|seek T|speed X --pass-id N [--config FILE]
+       aosat replay --send pause|resume|step|stop|seek T|speed X|range T1 T2 --pass-id N
+                    [--config FILE]
 
 Republishes a stored pass product on DDS as aosat-ingestd published it live: the same topics and
 QoS classes, every sample and image, the time correlation and the decode statistics (with
 pass_complete at the end of the range), flagged replay and under a pass id of its own, so an
 archiver configured for a live pass never takes it (configs/archiverd.toml: pass_id, replay).
 Paced at X times the pass's own clock: generation time (TAI) or arrival time (ERT). Pause,
-resume, seek, step and speed come in on aosat_gs_REPLAY_CONTROL, the cursor goes out on
-aosat_gs_REPLAY_STATUS (docs/dds.md). Ctrl-C or SIGTERM stops it cleanly.
+resume, seek, step, speed and range come in on aosat_gs_REPLAY_CONTROL, the cursor goes out on
+aosat_gs_REPLAY_STATUS (docs/dds.md). The results later stages stored in the product (the
+reconstruction, twin runs, anomalies) go out with it on their own topics at their TAI times
+(docs/console.md "Replay"). Ctrl-C or SIGTERM stops it cleanly.
 
 options:
   --from T, --to T   range on the chosen clock, inclusive: TAI ns since J2000 (an integer) or
@@ -44,7 +47,7 @@ options:
   --config FILE      [playback] dictionary, ack_timeout_s, status_period_ms and a [dds] table
                      as the daemons have (configs/playback.toml); default: embedded dictionary,
                      Cyclone's own default domain
-  --send CMD [ARG]   send one command to the replay with --pass-id and print its status
+  --send CMD [ARG..] send one command to the replay with --pass-id and print its status
   -h, --help         this text
 
 exit status: 0 ok, 1 failure (unreadable product, DDS error, data a reader never took),
@@ -117,9 +120,10 @@ int send_command(const std::vector<std::string>& send, std::optional<std::uint32
   std::int64_t t_ns = 0;
   double speed = 0.0;
   const std::string& what = send[0];
-  const bool needs_arg = what == "seek" || what == "speed";
-  if (needs_arg != (send.size() == 2))
-    return usage_error(kCmd, "--send " + what + (needs_arg ? " needs a value" : " takes none"));
+  const std::size_t args = what == "range" ? 2 : what == "seek" || what == "speed" ? 1 : 0;
+  if (send.size() != args + 1)
+    return usage_error(kCmd, "--send " + what + " takes " + std::to_string(args) + " value(s)");
+  std::int64_t to_ns = 0;
   if (what == "pause") {
     command = aosat_topics_PLAYBACK_PAUSE;
   } else if (what == "resume") {
@@ -133,6 +137,14 @@ int send_command(const std::vector<std::string>& send, std::optional<std::uint32
     const auto t = parse_time(send[1], tai_minus_utc_s);
     if (!t) return usage_error(kCmd, "seek: '" + send[1] + "' is neither TAI ns nor UTC ISO");
     t_ns = *t;
+  } else if (what == "range") {
+    command = aosat_topics_PLAYBACK_RANGE;
+    const auto from = parse_time(send[1], tai_minus_utc_s);
+    const auto to = parse_time(send[2], tai_minus_utc_s);
+    if (!from || !to) return usage_error(kCmd, "range: times are TAI ns or UTC ISO");
+    if (*from > *to) return usage_error(kCmd, "range: the start is after the end");
+    t_ns = *from;
+    to_ns = *to;
   } else if (what == "speed") {
     command = aosat_topics_PLAYBACK_SPEED;
     const auto x = parse_double(send[1]);
@@ -149,7 +161,7 @@ int send_command(const std::vector<std::string>& send, std::optional<std::uint32
     std::this_thread::sleep_for(std::chrono::milliseconds(20));
   if (!remote.playback_matched())
     return failure(kCmd, "no replay with a control reader found on the DDS domain");
-  const std::uint64_t id = remote.send(command, t_ns, speed);
+  const std::uint64_t id = remote.send(command, t_ns, speed, to_ns);
   const auto st =
       remote.wait_for([&](const aosat_topics_ReplayStatus& s) { return s.last_command_id >= id; },
                       std::chrono::seconds(5));
@@ -222,7 +234,9 @@ int cmd_replay(int argc, char** argv) {
       const auto v = need(a);
       if (!v) return kExitUsage;
       send.push_back(*v);
-      if ((*v == "seek" || *v == "speed") && args.more()) send.push_back(args.next());
+      if ((*v == "seek" || *v == "speed" || *v == "range") && args.more())
+        send.push_back(args.next());
+      if (*v == "range" && args.more()) send.push_back(args.next());
     } else if (!a.empty() && a[0] == '-') {
       return usage_error(kCmd, "unknown option '" + a + "'");
     } else if (!product) {

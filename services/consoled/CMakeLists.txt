@@ -14,7 +14,8 @@ target_link_libraries(aosat_console PUBLIC aosat_ingest aosat_products aosat_com
 
 add_library(aosat_consoled console_daemon.cpp)
 target_include_directories(aosat_consoled PUBLIC .)
-target_link_libraries(aosat_consoled PUBLIC aosat_console aosat_dds_telemetry aosat_products)
+target_link_libraries(aosat_consoled PUBLIC aosat_console aosat_dds_telemetry aosat_products
+                      PRIVATE aosat_geometry)
 add_executable(aosat-consoled main.cpp)
 target_link_libraries(aosat-consoled PRIVATE aosat_consoled)
 

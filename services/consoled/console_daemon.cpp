@@ -9,6 +9,7 @@
 #include "aosat/console/server.hpp"
 #include "aosat/dds/health.hpp"
 #include "aosat/dds/telemetry_bridge.hpp"
+#include "aosat/geometry/geometry.hpp"
 #include "aosat/products/time_format.hpp"
 
 namespace aosat::consoled {
@@ -61,6 +62,7 @@ class DaemonActions final : public console::Actions {
     id = (static_cast<std::uint64_t>(::getpid()) << 32) | ++commands_;
     c.command_id = id;
     c.t_ns = r.t_ns;
+    c.to_ns = r.to_ns;
     c.speed = r.speed;
     if (r.command == "pause")
       c.command = aosat_topics_PLAYBACK_PAUSE;
@@ -72,6 +74,8 @@ class DaemonActions final : public console::Actions {
       c.command = aosat_topics_PLAYBACK_STOP;
     else if (r.command == "seek")
       c.command = aosat_topics_PLAYBACK_SEEK;
+    else if (r.command == "range")
+      c.command = aosat_topics_PLAYBACK_RANGE;
     else
       c.command = aosat_topics_PLAYBACK_SPEED;
     if (writer_.matched_readers() == 0)
@@ -105,6 +109,28 @@ class DaemonActions final : public console::Actions {
   std::vector<std::string> pending_log_;
 };
 
+// The skin's taxels as the model draws them: centre in B and the surface named by its normal
+// (into the chamber: +Z on the floor, +Y on the -Y wall, ...), ICD section 5.
+std::vector<console::TaxelSite> taxel_sites(const geometry::Laboratory& lab) {
+  std::vector<console::TaxelSite> out;
+  for (const auto& t : lab.taxels) {
+    const Eigen::Vector3d& n = t.normal_B;
+    int axis = 0;
+    for (int k = 1; k < 3; ++k)
+      if (std::abs(n[k]) > std::abs(n[axis])) axis = k;
+    const char* names[3][2] = {
+        {"+X wall", "-X wall"}, {"+Y wall", "-Y wall"}, {"ceiling", "floor"}};
+    console::TaxelSite s;
+    s.index = t.index;
+    s.surface = names[axis][n[axis] > 0 ? 1 : 0];  // a wall's inward normal points away from it
+    s.x_m = t.centre_B.x();
+    s.y_m = t.centre_B.y();
+    s.z_m = t.centre_B.z();
+    out.push_back(s);
+  }
+  return out;
+}
+
 }  // namespace
 
 Config Config::load(const std::filesystem::path& file) {
@@ -131,6 +157,7 @@ int run(const Config& cfg, const std::atomic<bool>& stop) {
   dds::Node node(cfg.dds);
   dds::HealthPublisher health(node, kName, cfg.health_period);
   console::ConsoleModel model(dictionary.streams(), s.capacity);
+  model.set_taxel_layout(taxel_sites(geometry::nominal_laboratory()));
   dds::TelemetrySubscriber sub(node, dictionary, s.qos_class);
 
   auto status_topic = node.topic<aosat_topics_ReplayStatus>(dds::topic::kReplayStatus);
@@ -142,6 +169,16 @@ int run(const Config& cfg, const std::atomic<bool>& stop) {
       s.qos_class.empty() ? node.reader(track_topic) : node.reader(track_topic, s.qos_class);
   auto anomaly_topic = node.topic<aosat_topics_Anomaly>(dds::topic::kAnomaly);
   auto anomaly_reader = node.reader(anomaly_topic);
+  // The twin and the laser profiles: display QoS like the telemetry (never slows a writer).
+  const auto display = [&](auto& topic) {
+    return s.qos_class.empty() ? node.reader(topic) : node.reader(topic, s.qos_class);
+  };
+  auto twin_topic = node.topic<aosat_topics_TwinObservable>(dds::topic::kTwinObservable);
+  auto twin_reader = display(twin_topic);
+  auto twin_run_topic = node.topic<aosat_topics_TwinRunStatus>(dds::topic::kTwinRunStatus);
+  auto twin_run_reader = node.reader(twin_run_topic);
+  auto bed_topic = node.topic<aosat_topics_BedProfile>(dds::topic::kBedProfile);
+  auto bed_reader = display(bed_topic);
 
   const console::CatalogueLink catalogue(s.catalogue);
   DaemonActions actions(catalogue, control_writer, health);
@@ -203,6 +240,25 @@ int run(const Config& cfg, const std::atomic<bool>& stop) {
         t.v_px.push_back(in.points._buffer[i].v_px);
       }
       model.add_track(t);
+    });
+    twin_reader.take_each([&](const aosat_topics_TwinObservable& in, const dds_sample_info_t&) {
+      model.add_twin_sample({in.name, in.t_tai_ns, in.observed, in.twin, in.sigma, in.unit},
+                            in.pass_id);
+    });
+    twin_run_reader.take_each([&](const aosat_topics_TwinRunStatus& in, const dds_sample_info_t&) {
+      model.add_twin_run({in.experiment_id, in.run_name, in.preset, in.message, in.ok,
+                          in.observables, in.chi2_per_dof, in.rms_residual},
+                         in.pass_id);
+    });
+    bed_reader.take_each([&](const aosat_topics_BedProfile& in, const dds_sample_info_t&) {
+      console::BedProfileView p;
+      p.laser = in.laser;
+      p.t_tai_ns = in.t_tai_ns;
+      p.image_no = in.image_no;
+      p.s0_m = in.s0_m;
+      p.ds_m = in.ds_m;
+      p.height_m.assign(in.height_m._buffer, in.height_m._buffer + in.height_m._length);
+      model.add_bed_profile(p, in.pass_id);
     });
     anomaly_reader.take_each([&](const aosat_topics_Anomaly& in, const dds_sample_info_t&) {
       products::Anomaly a;

@@ -1,6 +1,10 @@
 #include "aosat/console/model.hpp"
 
 #include <algorithm>
+#include <cmath>
+#include <cstdlib>
+#include <deque>
+#include <limits>
 #include <opencv2/imgcodecs.hpp>
 #include <set>
 
@@ -91,6 +95,15 @@ struct StatsPoint {
   ingest::DecodeStats stats;
 };
 
+struct TwinPoint {
+  std::int64_t t_tai_ns = 0;
+  double observed = 0, twin = 0, sigma = 0;
+};
+struct TwinSeries {
+  std::string unit;
+  std::deque<TwinPoint> points;  // in arrival order (the twin publishes them in time order)
+};
+
 // A bounded FIFO: push_back, and the oldest goes when over capacity.
 template <class T>
 void push_bounded(std::vector<T>& v, T x, std::size_t capacity) {
@@ -167,6 +180,11 @@ struct ConsoleModel::Impl {
   std::string catalogue_error;
   std::uint64_t anomalies_version = 1;
   std::int64_t newest_tai_ns = 0;
+  std::map<std::string, TwinSeries> twin;
+  std::vector<TwinRunView> twin_runs;
+  std::vector<BedProfileView> profiles;
+  std::vector<TaxelSite> taxel_sites;
+  std::uint64_t twin_version = 1, profiles_version = 1;
 
   double unix_s(std::int64_t t_tai_ns) const {
     return kJ2000UnixS + static_cast<double>(t_tai_ns - tai_minus_utc_ns) * 1e-9;
@@ -180,6 +198,12 @@ struct ConsoleModel::Impl {
     coverage.clear();
     tracks.clear();
     newest_tai_ns = 0;
+    // A replay republishes the twin's and the profiles' samples with the telemetry.
+    twin.clear();
+    twin_runs.clear();
+    profiles.clear();
+    ++twin_version;
+    ++profiles_version;
   }
   void enter_pass(std::uint32_t id) {
     if (pass_id && *pass_id == id) return;
@@ -386,6 +410,226 @@ void ConsoleModel::mark_acknowledged(const std::string& id, const std::string& b
 void ConsoleModel::set_samples_lost(std::uint64_t lost) {
   std::lock_guard lock(mutex_);
   impl_->samples_lost = lost;
+}
+
+void ConsoleModel::add_twin_sample(const TwinSample& s, std::uint32_t pass_id) {
+  std::lock_guard lock(mutex_);
+  Impl& m = *impl_;
+  if (m.pass_id && *m.pass_id != pass_id) return;
+  auto it = m.twin.find(s.name);
+  if (it == m.twin.end()) {
+    if (m.twin.size() >= m.cap.twin_series) return;  // bounded: names beyond it are not shown
+    it = m.twin.emplace(s.name, TwinSeries{s.unit, {}}).first;
+  }
+  auto& pts = it->second.points;
+  pts.push_back({s.t_tai_ns, s.observed, s.twin, s.sigma});
+  while (pts.size() > m.cap.points_per_twin_series) pts.pop_front();
+  ++m.twin_version;
+}
+
+void ConsoleModel::add_twin_run(const TwinRunView& run, std::uint32_t pass_id) {
+  std::lock_guard lock(mutex_);
+  Impl& m = *impl_;
+  if (m.pass_id && *m.pass_id != pass_id) return;
+  for (auto& r : m.twin_runs)
+    if (r.experiment_id == run.experiment_id && r.run_name == run.run_name) {
+      r = run;
+      ++m.twin_version;
+      return;
+    }
+  push_bounded(m.twin_runs, run, m.cap.twin_runs);
+  ++m.twin_version;
+}
+
+void ConsoleModel::add_bed_profile(const BedProfileView& p, std::uint32_t pass_id) {
+  std::lock_guard lock(mutex_);
+  Impl& m = *impl_;
+  if (m.pass_id && *m.pass_id != pass_id) return;
+  push_bounded(m.profiles, p, m.cap.bed_profiles);
+  ++m.profiles_version;
+}
+
+void ConsoleModel::set_taxel_layout(std::vector<TaxelSite> sites) {
+  std::lock_guard lock(mutex_);
+  impl_->taxel_sites = std::move(sites);
+}
+
+json ConsoleModel::twin(std::optional<std::uint32_t> experiment) const {
+  std::lock_guard lock(mutex_);
+  const Impl& m = *impl_;
+  std::int64_t lo = std::numeric_limits<std::int64_t>::min();
+  std::int64_t hi = std::numeric_limits<std::int64_t>::max();
+  json experiment_json = nullptr;
+  if (experiment) {
+    const Experiment* e = nullptr;
+    for (const auto& x : m.experiments)
+      if (x.id == *experiment) e = &x;
+    if (!e)
+      throw ViewError{404, "experiment " + std::to_string(*experiment) +
+                               " has not been seen in this pass (no EVENT_EXPERIMENT start)"};
+    lo = e->start_tai_ns;
+    if (e->stop_tai_ns) hi = *e->stop_tai_ns;
+    experiment_json = {{"id", e->id},
+                       {"kind", e->kind},
+                       {"kind_name", kind_name(e->kind)},
+                       {"start", m.unix_s(e->start_tai_ns)},
+                       {"stop", e->stop_tai_ns ? json(m.unix_s(*e->stop_tai_ns)) : json(nullptr)}};
+  }
+  const auto in = [&](std::int64_t t) { return t >= lo && t <= hi; };
+  json series = json::array();
+  for (const auto& [name, s] : m.twin) {
+    json t = json::array(), obs = json::array(), tw = json::array(), sig = json::array(),
+         res = json::array();
+    double sum2 = 0;
+    std::size_t n = 0;
+    for (const auto& p : s.points) {
+      if (!in(p.t_tai_ns)) continue;
+      t.push_back(m.unix_s(p.t_tai_ns));
+      obs.push_back(p.observed);
+      tw.push_back(p.twin);
+      sig.push_back(p.sigma);
+      const double r = p.observed - p.twin;
+      res.push_back(r);  // NaN (a time the twin did not reach) goes out as null
+      if (std::isfinite(r)) {
+        sum2 += r * r;
+        ++n;
+      }
+    }
+    if (t.empty()) continue;
+    series.push_back(
+        {{"name", name},
+         {"unit", s.unit},
+         {"points", t.size()},
+         {"t", t},
+         {"observed", obs},
+         {"twin", tw},
+         {"sigma", sig},
+         {"residual", res},
+         {"rms_residual", n ? json(std::sqrt(sum2 / static_cast<double>(n))) : json(nullptr)}});
+  }
+  // Force against depth: the penetrometer's force and rod extension share their sample times
+  // (both series are made from the same PEN rows, services/replay).
+  json fd = {{"depth_m", json::array()},
+             {"twin_depth_m", json::array()},
+             {"observed_n", json::array()},
+             {"twin_n", json::array()},
+             {"residual_n", json::array()}};
+  const auto f = m.twin.find("pen_force"), x = m.twin.find("pen_extension");
+  if (f != m.twin.end() && x != m.twin.end()) {
+    std::map<std::int64_t, const TwinPoint*> depth;
+    for (const auto& p : x->second.points) depth[p.t_tai_ns] = &p;
+    for (const auto& p : f->second.points) {
+      if (!in(p.t_tai_ns)) continue;
+      const auto d = depth.find(p.t_tai_ns);
+      if (d == depth.end()) continue;
+      fd["depth_m"].push_back(d->second->observed);
+      fd["twin_depth_m"].push_back(d->second->twin);
+      fd["observed_n"].push_back(p.observed);
+      fd["twin_n"].push_back(p.twin);
+      fd["residual_n"].push_back(p.observed - p.twin);
+    }
+  }
+  json runs = json::array();
+  for (const auto& r : m.twin_runs) {
+    if (experiment && r.experiment_id != *experiment) continue;
+    runs.push_back({{"experiment_id", r.experiment_id},
+                    {"run_name", r.run_name},
+                    {"preset", r.preset},
+                    {"ok", r.ok},
+                    {"observables", r.observables},
+                    {"chi2_per_dof", r.chi2_per_dof},
+                    {"rms_residual", r.rms_residual},
+                    {"message", r.message}});
+  }
+  json exps = json::array();
+  for (const auto& e : m.experiments)
+    exps.push_back({{"id", e.id}, {"kind_name", kind_name(e.kind)}});
+  return {{"experiment", experiment_json},
+          {"experiments", exps},
+          {"series", series},
+          {"force_depth", fd},
+          {"runs", runs}};
+}
+
+json ConsoleModel::taxels(std::optional<std::int64_t> at_tai_ns) const {
+  std::lock_guard lock(mutex_);
+  const Impl& m = *impl_;
+  json out = {{"t", nullptr}, {"taxels", json::array()}};
+  const auto it = m.streams.find("SKIN");
+  if (it == m.streams.end()) throw ViewError{404, "the dictionary has no SKIN stream"};
+  const StreamRing& r = it->second;
+  // The scan: the newest, or the one nearest the time asked for.
+  std::optional<std::size_t> row;
+  for (std::size_t i = 0; i < r.n; ++i) {
+    const std::size_t k = r.index(i);
+    if (!row) {
+      row = k;
+    } else if (!at_tai_ns) {
+      if (r.t_tai_ns[k] >= r.t_tai_ns[*row]) row = k;
+    } else if (std::llabs(r.t_tai_ns[k] - *at_tai_ns) < std::llabs(r.t_tai_ns[*row] - *at_tai_ns)) {
+      row = k;
+    }
+  }
+  const auto col = [&](const std::string& name) -> std::optional<std::size_t> {
+    const auto c = std::find(r.columns.begin(), r.columns.end(), name);
+    if (c == r.columns.end()) return std::nullopt;
+    return static_cast<std::size_t>(c - r.columns.begin());
+  };
+  const auto scale = col("scale_un");
+  // The twin's taxels at its time nearest the scan.
+  const auto twin_at = [&](int index, std::int64_t t) -> json {
+    const auto s = m.twin.find("taxel_normal_force[" + std::to_string(index) + "]");
+    if (s == m.twin.end() || s->second.points.empty()) return nullptr;
+    const TwinPoint* best = nullptr;
+    for (const auto& p : s->second.points)
+      if (!best || std::llabs(p.t_tai_ns - t) < std::llabs(best->t_tai_ns - t)) best = &p;
+    return best->twin;
+  };
+  bool any_twin = false;
+  if (row) out["t"] = m.unix_s(r.t_tai_ns[*row]);
+  for (const auto& site : m.taxel_sites) {
+    json obs = nullptr;
+    const auto c = col("fn[" + std::to_string(site.index) + "]");
+    if (row && c && scale)
+      obs = static_cast<double>(r.values[*row * r.ncols() + *c]) *
+            static_cast<double>(r.values[*row * r.ncols() + *scale]) * 1e-6;  // uN -> N (ICD 4)
+    json tw = row ? twin_at(site.index, r.t_tai_ns[*row]) : json(nullptr);
+    any_twin = any_twin || !tw.is_null();
+    json res = obs.is_number() && tw.is_number() ? json(obs.get<double>() - tw.get<double>())
+                                                 : json(nullptr);
+    out["taxels"].push_back({{"index", site.index},
+                             {"surface", site.surface},
+                             {"x_m", site.x_m},
+                             {"y_m", site.y_m},
+                             {"z_m", site.z_m},
+                             {"observed_n", obs},
+                             {"twin_n", tw},
+                             {"residual_n", res}});
+  }
+  out["twin_available"] = any_twin;
+  return out;
+}
+
+json ConsoleModel::bed_profiles(std::optional<int> laser) const {
+  std::lock_guard lock(mutex_);
+  const Impl& m = *impl_;
+  json out = json::array();
+  for (const auto& p : m.profiles) {
+    if (laser && p.laser != *laser) continue;
+    json s = json::array(), h = json::array();
+    for (std::size_t i = 0; i < p.height_m.size(); ++i) {
+      s.push_back(p.s0_m + p.ds_m * static_cast<double>(i));
+      const double z = p.height_m[i];
+      h.push_back(std::isfinite(z) ? json(z) : json(nullptr));  // not seen
+    }
+    out.push_back({{"laser", p.laser},
+                   {"t", m.unix_s(p.t_tai_ns)},
+                   {"image_no", p.image_no},
+                   {"along", p.laser == 1 ? "y_m" : "x_m"},
+                   {"s_m", s},
+                   {"height_m", h}});
+  }
+  return out;
 }
 
 bool ConsoleModel::knows_stream(const std::string& name) const {
@@ -755,6 +999,10 @@ json ConsoleModel::live_update(const std::vector<std::string>& subscribed, Curso
   out["events"] = evs;
   out["anomalies_changed"] = m.anomalies_version != cursor.anomalies_version;
   cursor.anomalies_version = m.anomalies_version;
+  out["twin_changed"] = m.twin_version != cursor.twin_version;
+  cursor.twin_version = m.twin_version;
+  out["profiles_changed"] = m.profiles_version != cursor.profiles_version;
+  cursor.profiles_version = m.profiles_version;
   json reps = json::array();
   for (const auto& [id, r] : m.replays)
     reps.push_back({{"pass_id", id},
@@ -785,6 +1033,8 @@ std::size_t ConsoleModel::bytes_held() const {
     for (const auto& im : ring) n += im.image.bytes.capacity();
   n += m.events.size() * sizeof(EventRow) + m.coverage.size() * 48 +
        m.stats.size() * sizeof(StatsPoint);
+  for (const auto& [name, s] : m.twin) n += s.points.size() * sizeof(TwinPoint) + name.size();
+  for (const auto& p : m.profiles) n += bytes_of(p.height_m) + sizeof(p);
   return n;
 }
 

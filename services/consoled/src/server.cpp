@@ -250,6 +250,30 @@ void ConsoleServer::Impl::routes() {
             if (req.has_param("camera")) cam = static_cast<int>(query_number(req, "camera"));
             send_json(res, model.tracks(cam));
           }));
+  svr.Get("/api/twin", guarded([this](const httplib::Request& req, auto& res) {
+            std::optional<std::uint32_t> experiment;
+            if (req.has_param("experiment")) {
+              const double e = query_number(req, "experiment");
+              if (e < 0 || e > 65535 || e != std::floor(e))
+                throw ViewError{400, "experiment must be an id 0..65535"};
+              experiment = static_cast<std::uint32_t>(e);
+            }
+            send_json(res, model.twin(experiment));
+          }));
+  svr.Get("/api/taxels", guarded([this](const httplib::Request& req, auto& res) {
+            std::optional<std::int64_t> at;
+            if (req.has_param("t")) at = to_clock_ns(query_number(req, "t"));
+            send_json(res, model.taxels(at));
+          }));
+  svr.Get("/api/bed_profiles", guarded([this](const httplib::Request& req, auto& res) {
+            std::optional<int> laser;
+            if (req.has_param("laser")) {
+              const double l = query_number(req, "laser");
+              if (l != 1 && l != 2) throw ViewError{400, "laser must be 1 or 2"};
+              laser = static_cast<int>(l);
+            }
+            send_json(res, model.bed_profiles(laser));
+          }));
   svr.Get("/api/anomalies",
           guarded([this](const auto&, auto& res) { send_json(res, model.anomalies()); }));
   svr.Post(
@@ -279,11 +303,11 @@ void ConsoleServer::Impl::routes() {
                throw ViewError{400, "a playback command needs {\"command\": string}"};
              ReplayRequest r;
              r.command = j["command"];
-             static const std::vector<std::string> kCommands = {"pause", "resume", "step",
-                                                                "stop",  "seek",   "speed"};
+             static const std::vector<std::string> kCommands = {"pause", "resume", "step", "stop",
+                                                                "seek",  "speed",  "range"};
              if (std::find(kCommands.begin(), kCommands.end(), r.command) == kCommands.end())
                throw ViewError{400, "unknown playback command '" + r.command +
-                                        "' (pause, resume, step, stop, seek, speed)"};
+                                        "' (pause, resume, step, stop, seek, speed, range)"};
              std::optional<ReplayState> target;
              if (j.contains("pass_id")) {
                if (!j["pass_id"].is_number_unsigned())
@@ -301,6 +325,17 @@ void ConsoleServer::Impl::routes() {
                if (!j.contains("t") || !j["t"].is_number() || !std::isfinite(j["t"].get<double>()))
                  throw ViewError{400, "seek needs {\"t\": Unix seconds (UTC)}"};
                r.t_ns = to_clock_ns(j["t"].get<double>());
+             }
+             if (r.command == "range") {
+               const auto finite = [&](const char* k) {
+                 return j.contains(k) && j[k].is_number() && std::isfinite(j[k].get<double>());
+               };
+               if (!finite("from") || !finite("to"))
+                 throw ViewError{400, "range needs {\"from\": Unix s, \"to\": Unix s} (UTC)"};
+               if (j["from"].get<double>() > j["to"].get<double>())
+                 throw ViewError{400, "range: 'from' is after 'to'"};
+               r.t_ns = to_clock_ns(j["from"].get<double>());
+               r.to_ns = to_clock_ns(j["to"].get<double>());
              }
              if (r.command == "speed") {
                if (!j.contains("speed") || !j["speed"].is_number())

@@ -57,7 +57,8 @@ Settings Settings::from_table(const config::Table& t, const std::filesystem::pat
   if (auto k = t.sub_if("capacity")) {
     k->allow_only({"values_per_stream", "min_samples_per_stream", "images_per_camera", "events",
                    "anomalies", "tracks_per_camera", "points_per_track", "stats_history",
-                   "coverage_bins"});
+                   "coverage_bins", "twin_series", "points_per_twin_series", "twin_runs",
+                   "bed_profiles"});
     auto& cap = c.capacity;
     const auto n = [&](const char* key, std::size_t& v, double lo, double hi) {
       v = static_cast<std::size_t>(k->number_in_or(key, lo, hi, static_cast<double>(v)));
@@ -71,6 +72,10 @@ Settings Settings::from_table(const config::Table& t, const std::filesystem::pat
     n("points_per_track", cap.points_per_track, 2, 1e5);
     n("stats_history", cap.stats_history, 10, 1e6);
     n("coverage_bins", cap.coverage_bins, 10, 1e6);
+    n("twin_series", cap.twin_series, 1, 1e5);
+    n("points_per_twin_series", cap.points_per_twin_series, 2, 1e6);
+    n("twin_runs", cap.twin_runs, 1, 1e4);
+    n("bed_profiles", cap.bed_profiles, 1, 1e5);
   }
   return c;
 }

@@ -3,10 +3,14 @@
 #include <algorithm>
 #include <cmath>
 #include <cstring>
+#include <iterator>
 #include <vector>
 
+#include "aosat/dds/anomaly_bridge.hpp"
 #include "aosat/dds/health.hpp"
+#include "aosat/dds/reconstruct_bridge.hpp"
 #include "aosat/dds/telemetry_bridge.hpp"
+#include "stored_results.hpp"
 
 namespace aosat::playback {
 
@@ -70,6 +74,24 @@ void copy_bounded(char (&dst)[N], const std::string& src) {
   dst[n] = '\0';
 }
 
+// One entry of the playback's timeline: a stored sample (stream >= 0), an image or a stored
+// result of a later stage, at t_ns on the playback's clock.
+constexpr int kImage = -1;
+constexpr int kResult = -2;
+struct Record {
+  std::int64_t t_ns = 0;
+  int stream = kImage;
+  std::size_t index = 0;  // row in the stream's samples, images, or StoredResults::events
+};
+
+// An IDL sequence pointing into vec (the writer copies it; nothing is freed).
+template <class Seq, class Vec>
+void borrow(Seq& seq, Vec& vec) {
+  seq._buffer = vec.data();
+  seq._length = seq._maximum = static_cast<std::uint32_t>(vec.size());
+  seq._release = false;
+}
+
 }  // namespace
 
 // ---- PassPlayback --------------------------------------------------------------------------
@@ -83,8 +105,10 @@ struct PassPlayback::Impl {
   std::vector<ingest::DecodedImage> images;
   ingest::TimeCorrelation fit;
   ingest::DecodeStats stats;
-  std::vector<products::PassRecord> timeline;  // the range only, in order
-  std::int64_t range_from = 0, range_to = 0;   // clock of the range's first and last record
+  StoredResults results;
+  std::vector<Record> all;                    // the whole pass, in order
+  std::vector<Record> timeline;               // the range only, in order
+  std::int64_t range_from = 0, range_to = 0;  // clock of the range's first and last record
 
   dds::TelemetryPublisher publisher;
   dds::Topic<aosat_topics_ReplayControl> control_topic;
@@ -92,6 +116,20 @@ struct PassPlayback::Impl {
   dds::Topic<aosat_topics_ReplayStatus> status_topic;
   dds::Writer<aosat_topics_ReplayStatus> status_writer;
   dds::WaitSet waitset;
+  // The later stages' topics, as their daemons publish them (docs/dds.md).
+  dds::Topic<aosat_topics_SpinState> spin_topic;
+  dds::Writer<aosat_topics_SpinState> spin_writer;
+  dds::Topic<aosat_topics_GrainTrack> track_topic;
+  dds::Writer<aosat_topics_GrainTrack> track_writer;
+  dds::Topic<aosat_topics_BedProfile> bed_topic;
+  dds::Writer<aosat_topics_BedProfile> bed_writer;
+  dds::Topic<aosat_topics_TwinObservable> observable_topic;
+  dds::Writer<aosat_topics_TwinObservable> observable_writer;
+  dds::Topic<aosat_topics_TwinRunStatus> twin_status_topic;
+  dds::Writer<aosat_topics_TwinRunStatus> twin_status_writer;
+  dds::Topic<aosat_topics_Anomaly> anomaly_topic;
+  dds::Writer<aosat_topics_Anomaly> anomaly_writer;
+  dds::ReconstructPublisher reconstruction;
 
   // Run state.
   std::size_t cursor = 0;  // next record to publish
@@ -110,7 +148,20 @@ struct PassPlayback::Impl {
         control(n.reader(control_topic)),
         status_topic(n.topic<aosat_topics_ReplayStatus>(dds::topic::kReplayStatus)),
         status_writer(n.writer(status_topic)),
-        waitset(n.participant()) {
+        waitset(n.participant()),
+        spin_topic(n.topic<aosat_topics_SpinState>(dds::topic::kSpinState)),
+        spin_writer(n.writer(spin_topic)),
+        track_topic(n.topic<aosat_topics_GrainTrack>(dds::topic::kGrainTrack)),
+        track_writer(n.writer(track_topic)),
+        bed_topic(n.topic<aosat_topics_BedProfile>(dds::topic::kBedProfile)),
+        bed_writer(n.writer(bed_topic)),
+        observable_topic(n.topic<aosat_topics_TwinObservable>(dds::topic::kTwinObservable)),
+        observable_writer(n.writer(observable_topic)),
+        twin_status_topic(n.topic<aosat_topics_TwinRunStatus>(dds::topic::kTwinRunStatus)),
+        twin_status_writer(n.writer(twin_status_topic)),
+        anomaly_topic(n.topic<aosat_topics_Anomaly>(dds::topic::kAnomaly)),
+        anomaly_writer(n.writer(anomaly_topic)),
+        reconstruction(n) {
     products::PassReader reader(product, dictionary.streams());
     source_pass = reader.info().pass_id;
     streams = reader.streams();
@@ -118,22 +169,144 @@ struct PassPlayback::Impl {
     images = reader.images();
     fit = reader.time_correlation();
     stats = reader.stats();
-    auto all = products::PassReader::timeline(samples, images, opt.order);
-    for (const auto& r : all) {
-      if (opt.from_ns && r.t_ns < *opt.from_ns) continue;
-      if (opt.to_ns && r.t_ns > *opt.to_ns) continue;
-      timeline.push_back(r);
-    }
-    if (!timeline.empty()) {
-      range_from = timeline.front().t_ns;
-      range_to = timeline.back().t_ns;
-    }
-    cursor_ns = range_from;
+    std::vector<Record> telemetry;
+    for (const auto& r : products::PassReader::timeline(samples, images, opt.order))
+      telemetry.push_back({r.t_ns, r.stream, r.index});
+    // The later stages' results at the TAI instants they describe; in arrival order too (their
+    // daemons computed them from what had arrived, so no ERT of their own exists).
+    if (opt.results) results = read_stored_results(product);
+    std::vector<Record> derived;
+    for (std::size_t i = 0; i < results.events.size(); ++i)
+      derived.push_back({results.events[i].t_tai_ns, kResult, i});
+    all.reserve(telemetry.size() + derived.size());
+    // Telemetry first at equal times: a result never precedes the sample it was made from.
+    std::merge(telemetry.begin(), telemetry.end(), derived.begin(), derived.end(),
+               std::back_inserter(all),
+               [](const Record& a, const Record& b) { return a.t_ns < b.t_ns; });
+    select(opt.from_ns, opt.to_ns);
     waitset.attach_data(control, 1);
   }
 
-  void publish(const products::PassRecord& r) {
-    if (r.is_image()) {
+  // The records of [from, to] (open ends: the whole pass) become the range played.
+  void select(std::optional<std::int64_t> from, std::optional<std::int64_t> to) {
+    timeline.clear();
+    for (const auto& r : all) {
+      if (from && r.t_ns < *from) continue;
+      if (to && r.t_ns > *to) continue;
+      timeline.push_back(r);
+    }
+    range_from = timeline.empty() ? 0 : timeline.front().t_ns;
+    range_to = timeline.empty() ? 0 : timeline.back().t_ns;
+    cursor = 0;
+    delivered_round = 0;
+    cursor_ns = range_from;
+  }
+
+  void publish_result(const ResultEvent& e) {
+    switch (e.kind) {
+      case ResultKind::kSpin: {
+        const products::SpinTable& s = *results.reconstruct->spin;
+        const std::size_t i = e.index;
+        aosat_topics_SpinState o{};
+        o.pass_id = opt.pass_id;
+        o.replay = true;
+        o.t_tai_ns = s.time_tai_ns[i];
+        for (int k = 0; k < 4; ++k) o.q_BN[k] = s.q_BN[4 * i + k];
+        for (int k = 0; k < 3; ++k) {
+          o.omega_BN_B_rad_s[k] = s.omega_BN_B[3 * i + k];
+          o.omega_dot_BN_B_rad_s2[k] = s.omega_dot_BN_B[3 * i + k];
+          o.sigma_omega_rad_s[k] = s.omega_BN_B_sigma[3 * i + k];
+        }
+        const double* a = &s.floor_acceleration_B[3 * i];
+        o.g_floor_m_s2 = std::sqrt(a[0] * a[0] + a[1] * a[1] + a[2] * a[2]);
+        spin_writer.write(o);
+        break;
+      }
+      case ResultKind::kTrack: {
+        TrackSample& t = results.tracks[e.index];
+        aosat_topics_GrainTrack o{};
+        o.camera = t.camera;
+        o.track_id = t.track_id;
+        o.pass_id = opt.pass_id;
+        o.replay = true;
+        o.diameter_m = NAN;  // as aosat-reconstructd: the tracker measures radii in pixels only
+        borrow(o.points, t.points);
+        track_writer.write(o);
+        break;
+      }
+      case ResultKind::kBed: {
+        BedSample& b = results.beds[e.index];
+        aosat_topics_BedProfile o{};
+        o.laser = b.laser;
+        o.pass_id = opt.pass_id;
+        o.replay = true;
+        o.t_tai_ns = b.t_tai_ns;
+        o.image_no = b.image_no;
+        o.s0_m = b.s0_m;
+        o.ds_m = b.ds_m;
+        borrow(o.height_m, b.height_m);
+        bed_writer.write(o);
+        break;
+      }
+      case ResultKind::kObservable: {
+        const ObservableSample& s = results.observables[e.index];
+        aosat_topics_TwinObservable o{};
+        dds::copy_bounded(o.name, s.name);
+        o.pass_id = opt.pass_id;
+        o.replay = true;
+        o.t_tai_ns = s.t_tai_ns;
+        o.observed = s.observed;
+        o.twin = s.twin;
+        o.sigma = s.sigma;
+        dds::copy_bounded(o.unit, s.unit);
+        observable_writer.write(o);
+        break;
+      }
+      case ResultKind::kTwinRunEnd: {
+        const TwinRunEnd& r = results.twin_runs[e.index];
+        aosat_topics_TwinRunStatus o{};
+        o.pass_id = opt.pass_id;
+        o.experiment_id = r.experiment_id;
+        dds::copy_bounded(o.pass_name, source_pass);
+        dds::copy_bounded(o.run_name, r.run_name);
+        dds::copy_bounded(o.preset, r.preset);
+        o.ok = true;  // only finished runs are stored
+        o.attempts = 1;
+        o.observables = r.observables;
+        o.chi2_per_dof = r.chi2_per_dof;
+        o.rms_residual = r.rms_residual;
+        o.wall_time_s = r.wall_time_s;
+        dds::copy_bounded(o.message, r.message);
+        o.t_utc_ns = dds::utc_now_ns();
+        o.replay = true;
+        twin_status_writer.write(o);
+        break;
+      }
+      case ResultKind::kAnomaly: {
+        aosat_topics_Anomaly o{};
+        dds::to_dds(results.anomalies[e.index], opt.pass_id, source_pass, "aosat replay", false, o);
+        o.replay = true;
+        anomaly_writer.write(o);
+        break;
+      }
+    }
+  }
+
+  // The whole reconstruction, as aosat-reconstructd publishes it at the pass end.
+  void publish_reconstruction() {
+    if (!results.reconstruct) return;
+    dds::PassResult r;
+    r.pass_id = opt.pass_id;
+    r.replay = true;
+    r.product_pass = source_pass;
+    r.tables = *results.reconstruct;
+    reconstruction.publish(r);
+  }
+
+  void publish(const Record& r) {
+    if (r.stream == kResult) {
+      publish_result(results.events[r.index]);
+    } else if (r.stream == kImage) {
       publisher.on_image(images[r.index]);
     } else {
       publisher.on_sample(streams[static_cast<std::size_t>(r.stream)],
@@ -159,11 +332,19 @@ struct PassPlayback::Impl {
     status_writer.write(s);
   }
 
+  // First record of the whole pass at or after t.
+  std::size_t lower_bound_all(std::int64_t t) const {
+    return static_cast<std::size_t>(
+        std::lower_bound(all.begin(), all.end(), t,
+                         [](const Record& r, std::int64_t v) { return r.t_ns < v; }) -
+        all.begin());
+  }
+
   // First record at or after t (the range's end when none).
   std::size_t lower_bound(std::int64_t t) const {
     return static_cast<std::size_t>(
         std::lower_bound(timeline.begin(), timeline.end(), t,
-                         [](const products::PassRecord& r, std::int64_t v) { return r.t_ns < v; }) -
+                         [](const Record& r, std::int64_t v) { return r.t_ns < v; }) -
         timeline.begin());
   }
 };
@@ -247,6 +428,21 @@ Result PassPlayback::run(const std::atomic<bool>& stop) {
       case aosat_topics_PLAYBACK_STOP:
         stop_requested = true;
         break;
+      case aosat_topics_PLAYBACK_RANGE: {
+        // Clamped to the pass; a range holding no record (or from > to) is refused: the status
+        // keeps the range in force, so the sender sees it was not applied.
+        if (c.t_ns > c.to_ns || m.all.empty()) break;
+        const std::int64_t from = std::max(c.t_ns, m.all.front().t_ns);
+        const std::int64_t to = std::min(c.to_ns, m.all.back().t_ns);
+        if (from > to || m.lower_bound_all(from) == m.lower_bound_all(to + 1)) break;
+        m.select(from, to);
+        pacer.seek(m.range_from, now);
+        if (m.state == aosat_topics_PLAYBACK_FINISHED) {
+          m.state = aosat_topics_PLAYBACK_PAUSED;
+          pacer.pause(now);
+        }
+        break;
+      }
     }
     m.last_command_id = c.command_id;
     status_dirty = true;
@@ -267,6 +463,7 @@ Result PassPlayback::run(const std::atomic<bool>& stop) {
     if (m.cursor >= m.timeline.size()) {
       if (m.state != aosat_topics_PLAYBACK_FINISHED && m.state != aosat_topics_PLAYBACK_PAUSED) {
         // End of the range: the pass is complete for its readers (the archiver finishes on it).
+        m.publish_reconstruction();
         m.publisher.publish_stats(m.stats, true, 0);
         ++m.rounds;
         ++result.rounds;
@@ -327,6 +524,12 @@ Result PassPlayback::run(const std::atomic<bool>& stop) {
                                                 m.opt.ack_timeout, std::chrono::seconds(2))
                                           : m.opt.ack_timeout;
   result.acknowledged = m.publisher.wait_for_acks(ack_timeout);
+  const auto rest = std::chrono::milliseconds(500);
+  result.acknowledged =
+      result.acknowledged && m.spin_writer.wait_for_acks(rest) &&
+      m.track_writer.wait_for_acks(rest) && m.bed_writer.wait_for_acks(rest) &&
+      m.observable_writer.wait_for_acks(rest) && m.twin_status_writer.wait_for_acks(rest) &&
+      m.anomaly_writer.wait_for_acks(rest) && m.reconstruction.wait_for_acks(rest);
   m.status_writer.wait_for_acks(std::chrono::milliseconds(500));
   return result;
 }
@@ -358,13 +561,14 @@ PlaybackRemote::PlaybackRemote(const dds::Node& node, std::uint32_t pass_id)
 PlaybackRemote::~PlaybackRemote() = default;
 
 std::uint64_t PlaybackRemote::send(aosat_topics_PlaybackCommand command, std::int64_t t_ns,
-                                   double speed) {
+                                   double speed, std::int64_t to_ns) {
   aosat_topics_ReplayControl c{};
   c.pass_id = impl_->pass_id;
   c.command_id = impl_->next_id++;
   c.command = command;
   c.t_ns = t_ns;
   c.speed = speed;
+  c.to_ns = to_ns;
   impl_->control.write(c);
   return c.command_id;
 }

@@ -1,11 +1,15 @@
 // Browser test of the web console (docs/console.md): a small emulated pass (aosat emulate,
-// ingest, check: one injected temperature anomaly in the catalogue) replayed on loopback DDS by
-// `aosat replay --loop` into aosat-consoled, the page driven in Debian's chromium (headless) by
-// puppeteer-core. Checks: the page loads with its plots; samples are on screen within 1 s of
-// their publication (DDS source timestamp to the frame that drew them); pause, seek, resume and
-// speed move the playback cursor as asked; an anomaly acknowledged on the page reaches the
-// catalogue (SQLite, read back with `aosat anomalies --json`); frame times in the browser and the
-// daemon's RSS at 10x with images. Screenshots and a metrics JSON go to the artefact folder.
+// ingest, check: one injected temperature anomaly in the catalogue; reconstruct: grain tracks;
+// twin: the penetrometer experiment in the DEM twin) replayed on loopback DDS by `aosat replay
+// --loop` into aosat-consoled, with the stored results, the page driven in Debian's chromium
+// (headless) by puppeteer-core. Checks: the page loads with its plots; samples are on screen
+// within 1 s of their publication (DDS source timestamp to the frame that drew them); the
+// reconstructed tracks are drawn over a camera frame (pixels of the overlay at the tracks' own
+// image coordinates); the twin view draws the residual curve and force against depth; pause,
+// seek, resume, speed and range move the playback as asked; an anomaly acknowledged on the page
+// reaches the catalogue (SQLite, read back with `aosat anomalies --json`); frame times in the
+// browser and the daemon's RSS over 30 s at 10x with images (growth < 5 %). Screenshots and a
+// metrics JSON go to the artefact folder.
 // Skips (exit 77) only when chromium or puppeteer-core is missing and CI is not "true".
 // Usage: node console_browser_test.mjs BUILD_DIR SOURCE_DIR ARTEFACT_DIR
 //   (env: AOSAT_EXE another build's aosat, AOSAT_CHROMIUM, AOSAT_KEEP_TEST_FILES=1 keeps the pass)
@@ -68,7 +72,19 @@ async function main() {
   run([aosat, 'ingest', 'pass.cadu', '--out', 'pass.h5', '--catalogue', 'cat.sqlite', '--quiet'], 'aosat ingest');
   const checked = JSON.parse(run([aosat, 'check', 'pass.h5', '--catalogue', 'cat.sqlite', '--json'], 'aosat check'));
   check(checked.anomalies.length >= 1, 'the emulated pass has an anomaly to acknowledge', checked.anomalies.length + ' anomalies');
-  console.log('pass made in ' + elapsed());
+  // The stored results the replay republishes: tracks and bed profiles, and one twin run of the
+  // penetrometer experiment (preview preset, one bed of the shared library, made on first use).
+  let tr = Date.now();
+  run([aosat, 'reconstruct', 'pass.h5'], 'aosat reconstruct');
+  results.reconstruct_s = (Date.now() - tr) / 1000;
+  const experiments = JSON.parse(run([aosat, 'experiments', 'pass.h5', '--json'], 'aosat experiments'));
+  const pen = (experiments.experiments || experiments).find((e) => e.kind === 2 || e.kind_name === 'penetrometer');
+  check(pen, 'the emulated pass has a penetrometer experiment for the twin', JSON.stringify(experiments).slice(0, 200));
+  tr = Date.now();
+  run([aosat, 'twin', '--pass', 'pass.h5', '--experiment', String(pen.experiment_id), '--preset', 'preview',
+       '--ensemble', '1', '--region-half-width', '0.015', '--threads', '1', '--quiet'], 'aosat twin');
+  results.twin_s = (Date.now() - tr) / 1000;
+  console.log('pass made, reconstructed (' + results.reconstruct_s + ' s) and twinned (' + results.twin_s + ' s) in ' + elapsed());
 
   // ---- consoled and replay on a private loopback domain ----
   const domain = 1 + (process.pid % 200);
@@ -121,6 +137,76 @@ async function main() {
         JSON.stringify(results.latency_ms));
   await page.screenshot({ path: path.join(artefacts, 'console_02_live_1x.png') });
 
+  // ---- the reconstructed tracks drawn over a camera frame: overlay pixels at the track points ----
+  // For every frame on the page whose camera has tracks: the overlay canvas covers the image
+  // (same box, same pixel size), and the overlay is green at the first point of each track
+  // (/api/tracks, image coordinates) and clear far from every track.
+  const overlay = () => page.evaluate(async () => {
+    const out = [];
+    for (const el of document.querySelectorAll('.frame')) {
+      const img = el.querySelector('img'), cv = el.querySelector('canvas');
+      if (!img.complete || !img.naturalWidth) continue;
+      const tracks = await fetch('/api/tracks?camera=' + el.dataset.camera).then((r) => r.json());
+      if (!tracks.length) continue;
+      const ctx = cv.getContext('2d');
+      const px = ctx.getImageData(0, 0, cv.width, cv.height).data;
+      const green = (x, y) => { let n = 0; for (let dy = -2; dy <= 2; dy++) for (let dx = -2; dx <= 2; dx++) {
+        const i = 4 * (Math.round(y + dy) * cv.width + Math.round(x + dx));
+        if (px[i + 3] > 0 && px[i + 1] > 200 && px[i] < 80) n++; } return n; };
+      let total = 0; for (let i = 3; i < px.length; i += 4) if (px[i] > 0) total++;
+      const a = img.getBoundingClientRect(), b = cv.getBoundingClientRect();
+      const hits = tracks.filter((t) => t.u_px.length > 1 && green(t.u_px[0], t.v_px[0]) > 0).length;
+      const drawable = tracks.filter((t) => t.u_px.length > 1).length;
+      out.push({ camera: Number(el.dataset.camera), tracks: tracks.length, drawable, hits, painted: total,
+                 same_box: Math.abs(a.left - b.left) < 1 && Math.abs(a.top - b.top) < 1 &&
+                           Math.abs(a.width - b.width) < 1 && Math.abs(a.height - b.height) < 1,
+                 same_size: cv.width === img.naturalWidth && cv.height === img.naturalHeight,
+                 corner_clear: green(2, 2) === 0 || tracks.some((t) => t.u_px.some((u, i) => u < 6 && t.v_px[i] < 6)) });
+    }
+    return out;
+  });
+  let frames = [];
+  for (let i = 0; i < 30 && !frames.some((f) => f.hits > 0); i++) { frames = await overlay(); if (!frames.some((f) => f.hits > 0)) await sleep(300); }
+  results.track_overlay = frames;
+  const drawn = frames.find((f) => f.hits > 0);
+  check(drawn && drawn.hits === drawn.drawable && drawn.same_box && drawn.same_size && drawn.corner_clear,
+        'reconstructed tracks are drawn over the camera frame (overlay green at every track start, clear elsewhere)',
+        JSON.stringify(frames));
+  if (drawn) {
+    const el = await page.$('.frame[data-camera="' + drawn.camera + '"]');
+    await el.screenshot({ path: path.join(artefacts, 'console_05_tracks_cam' + drawn.camera + '.png') });
+  }
+
+  // ---- the twin view: residual curve and force against depth ----
+  await page.waitForFunction(() => Number(document.getElementById('twin-residual').dataset.points) > 0 &&
+                                   Number(document.getElementById('force-depth').dataset.points) > 0,
+                             { timeout: 15000 }).catch(() => {});
+  const twin = await page.evaluate(async () => {
+    const v = await fetch('/api/twin').then((r) => r.json());
+    const el = document.getElementById('twin-residual');
+    const shown = v.series.find((s) => s.name === document.getElementById('twin-series').value);
+    // The residual's stroke (#2ca02c) on the uPlot canvas, and both curves on the force-depth one.
+    const count = (cv, rgb) => { if (!cv) return 0; const d = cv.getContext('2d').getImageData(0, 0, cv.width, cv.height).data;
+      let n = 0; for (let i = 0; i < d.length; i += 4) if (Math.abs(d[i] - rgb[0]) < 30 && Math.abs(d[i + 1] - rgb[1]) < 30 && Math.abs(d[i + 2] - rgb[2]) < 30 && d[i + 3] > 0) n++;
+      return n; };
+    const fd = document.getElementById('force-depth');
+    return { series: v.series.map((s) => s.name + ':' + s.points), runs: v.runs.length,
+             shown: shown && shown.name, shown_points: shown && shown.points, page_points: Number(el.dataset.points),
+             residual_px: count(el.querySelector('canvas'), [0x2c, 0xa0, 0x2c]),
+             fd_points: Number(fd.dataset.points), fd_server: v.force_depth.depth_m.length,
+             fd_observed_px: count(fd, [0x1f, 0x77, 0xb4]), fd_twin_px: count(fd, [0xd6, 0x27, 0x28]),
+             taxels: Number(document.getElementById('taxel-map').dataset.drawn),
+             profiles: Number(document.getElementById('bed-profiles').dataset.drawn) };
+  });
+  results.twin_view = twin;
+  check(twin.shown === 'pen_force' && twin.page_points > 0 && twin.page_points === twin.shown_points && twin.residual_px > 50,
+        'the twin view draws the pen_force residual curve (observed - twin) from the replayed TwinObservable', JSON.stringify(twin));
+  check(twin.fd_points > 0 && twin.fd_points === twin.fd_server && twin.fd_observed_px > 20 && twin.fd_twin_px > 20,
+        'force against depth is drawn, observed and twin', JSON.stringify({ n: twin.fd_points, obs: twin.fd_observed_px, twin: twin.fd_twin_px }));
+  check(twin.taxels === 142, 'the taxel map draws all 142 taxels of the SKIN scan', String(twin.taxels));
+  const twinPanel = await page.$('#twin-panel');
+  await twinPanel.screenshot({ path: path.join(artefacts, 'console_06_twin.png') });
+
   // ---- pause holds the cursor; seek moves it; resume moves on ----
   const cursor = () => page.evaluate(() => Number(document.getElementById('cursor-time').dataset.cursor));
   await page.click('#btn-pause');
@@ -146,15 +232,18 @@ async function main() {
   await page.evaluate(() => { window.aosatMetrics.frame_ms.length = 0; window.aosatMetrics.latency_ms.length = 0;
                               window.aosatMetrics.image_latency_ms.length = 0; });
   // The cursor's rate between two playback statuses (their own wall-clock stamps) 1 s apart that
-  // did not wrap (a 50 s range loops every 5 s at 10x).
+  // did not wrap (the range loops every few seconds at 10x). RSS once a second for RSS_WINDOW_S,
+  // the pass looping at 10x with its images, tracks, profiles and twin samples the whole time.
+  const RSS_WINDOW_S = 30;
   const stamp = () => page.evaluate(() => [window.aosatMetrics.cursor, window.aosatMetrics.cursor_utc_ms]);
   const rss = [];
   let rate = NaN;
-  for (let i = 0; i < 4; i++) {
+  for (let i = 0; i < RSS_WINDOW_S; i++) {
     const [c5, w5] = await stamp();
     await sleep(1000); rss.push(rssKb(daemon.pid));
     const [c6, w6] = await stamp();
     if (c6 > c5 && w6 > w5 && Number.isNaN(rate)) rate = (c6 - c5) / ((w6 - w5) / 1000);
+    if (i === 15) await page.screenshot({ path: path.join(artefacts, 'console_07_10x_mid_rss_window.png') });
   }
   const m10 = await page.evaluate(() => ({ frames: window.aosatMetrics.frame_ms.slice(),
                                             lat: window.aosatMetrics.latency_ms.slice(),
@@ -172,7 +261,12 @@ async function main() {
         JSON.stringify(results.frame_ms));
   check(m10.lat.length > 0 && results.latency_10x_ms.max < 1000, 'samples within 1 s of publication at 10x', JSON.stringify(results.latency_10x_ms));
   check(m10.img.length > 0, 'camera frames arrive on the page', JSON.stringify(results.image_latency_ms));
-  check(rss[rss.length - 1] - rss[0] < 16 * 1024, 'daemon memory flat at 10x with images (RSS kB)', rss.join(' '));
+  // Flat: after a 5 s warm-up (rings filling, first round of every view), the largest RSS of the
+  // window exceeds the one at 5 s by less than 5 %.
+  const base = rss[4], peak = Math.max(...rss.slice(4));
+  results.rss_growth_pct = 100 * (peak - base) / base;
+  check(results.rss_growth_pct < 5, 'daemon memory flat over ' + RSS_WINDOW_S + ' s at 10x with images (RSS growth < 5 % after 5 s)',
+        results.rss_growth_pct.toFixed(2) + ' %; kB: ' + rss.join(' '));
   await page.screenshot({ path: path.join(artefacts, 'console_03_10x.png') });
 
   // ---- acknowledge an anomaly on the page: it reaches the catalogue ----
@@ -187,6 +281,25 @@ async function main() {
   check(row && row.acknowledged && row.acknowledged_by === 'browser-test',
         'the acknowledgement reaches the SQLite catalogue', id + ' ' + JSON.stringify(row && { a: row.acknowledged, by: row.acknowledged_by }));
   await page.screenshot({ path: path.join(artefacts, 'console_04_acknowledged.png'), fullPage: true });
+
+  // ---- a range command from the page: the playback plays that span only ----
+  const before = await page.evaluate(() => fetch('/api/replay').then((r) => r.json()));
+  const whole = before[0];
+  const from = whole.from + 0.25 * (whole.to - whole.from), to = whole.from + 0.5 * (whole.to - whole.from);
+  await page.evaluate((f, t) => fetch('/api/replay', { method: 'POST', headers: { 'Content-Type': 'application/json' },
+                                                     body: JSON.stringify({ command: 'range', from: f, to: t }) }), from, to);
+  await page.waitForFunction((f, t) => { const r = window.aosatMetrics; return r.cursor >= f - 0.05 && r.cursor <= t + 0.05 &&
+                                                                            /\//.test(document.getElementById('range').textContent); },
+                             { timeout: 5000 }, from, to).catch(() => {});
+  const ranged = (await page.evaluate(() => fetch('/api/replay').then((r) => r.json())))[0];
+  check(ranged.from >= from - 0.001 && ranged.to <= to + 0.001 && ranged.total < whole.total && ranged.total > 0,
+        'a range command from the page narrows the playback to that span',
+        JSON.stringify({ asked: [from, to], got: [ranged.from, ranged.to], total: [whole.total, ranged.total] }));
+  await page.click('#btn-full-range');
+  await page.waitForFunction((n) => fetch('/api/replay').then((r) => r.json()).then((s) => s[0].total === n),
+                             { timeout: 5000, polling: 200 }, whole.total).catch(() => {});
+  const back = (await page.evaluate(() => fetch('/api/replay').then((r) => r.json())))[0];
+  check(back.total === whole.total, '"Whole pass" restores the full range', back.total + ' of ' + whole.total);
 
   // ---- stop the playback from the page; SIGTERM the daemon ----
   await page.click('#btn-stop');
@@ -206,7 +319,9 @@ main().catch((e) => { check(false, 'browser test ran to the end', String(e && e.
     fs.writeFileSync(path.join(artefacts, 'console_browser_metrics.json'), JSON.stringify(results, null, 2));
     console.log('metrics: ' + JSON.stringify({ latency_ms: results.latency_ms, latency_10x_ms: results.latency_10x_ms,
                                               frame_ms: results.frame_ms, image_latency_ms: results.image_latency_ms,
-                                              rss_kb: results.rss_kb, elapsed_s: results.elapsed_s }));
+                                              rss_kb: results.rss_kb, rss_growth_pct: results.rss_growth_pct,
+                                              reconstruct_s: results.reconstruct_s, twin_s: results.twin_s,
+                                              elapsed_s: results.elapsed_s }));
     console.log('artefacts: ' + artefacts);
     if (!process.env.AOSAT_KEEP_TEST_FILES) fs.rmSync(tmp, { recursive: true, force: true });
     else console.log('kept test files: ' + tmp);

@@ -240,3 +240,142 @@ TEST_CASE("images are served as PNG; corrupt ones are a clear 422", "[console][m
   REQUIRE(none);
   CHECK(none->status == 404);
 }
+
+TEST_CASE("the twin view gives telemetry against twin with residuals, force against depth",
+          "[console][model][twin]") {
+  console::ConsoleModel m(dict().streams(), {});
+  const auto& exp = stream("EVENT_EXPERIMENT");
+  ingest::Sample start, stop;
+  start.t_tai_ns = kT0 + 10'000'000'000;
+  start.values = {std::uint64_t{1}, std::uint64_t{4}, std::uint64_t{2}};
+  stop.t_tai_ns = kT0 + 20'000'000'000;
+  stop.values = {std::uint64_t{0}, std::uint64_t{4}, std::uint64_t{2}};
+  m.add_sample(exp, start, 9, 0, 0);
+  m.add_sample(exp, stop, 9, 0, 0);
+  // 30 PEN rows 0.5 s apart from 5 s: 10 of them (10 .. 14.5 s) and 11 .. inside the experiment.
+  for (int i = 0; i < 30; ++i) {
+    const std::int64_t t = kT0 + 5'000'000'000LL + i * 500'000'000LL;
+    const double depth = 0.001 * i, force = 0.2 * i;
+    m.add_twin_sample({"pen_force", t, force, force - 0.01 * (i % 3), 0.02, "N"}, 9);
+    m.add_twin_sample({"pen_extension", t, depth, depth, 1e-4, "m"}, 9);
+  }
+  m.add_twin_sample({"bed_height", kT0 + 12'000'000'000LL, -0.100, -0.102, 0.001, "m"}, 9);
+  m.add_twin_sample({"pen_force", kT0, 99.0, 0.0, 0.0, "N"}, 10);  // another pass: dropped
+  m.add_twin_run({4, "default", "fast", "pen_force rms 0.008 N", true, 61, 0.4, 0.008}, 9);
+
+  const json all = m.twin(std::nullopt);
+  REQUIRE(all["series"].size() == 3);
+  const auto series = [&](const json& v, const std::string& name) {
+    for (const auto& s : v["series"])
+      if (s["name"] == name) return s;
+    FAIL("no series " << name);
+    return json();
+  };
+  const json force = series(all, "pen_force");
+  REQUIRE(force["points"] == 30);
+  CHECK(force["unit"] == "N");
+  for (int i = 0; i < 30; ++i) {
+    CHECK(force["residual"][i].get<double>() == Approx(0.01 * (i % 3)).margin(1e-12));
+    CHECK(force["t"][i].get<double>() == Approx(unix_s(kT0 + 5'000'000'000LL + i * 500'000'000LL)));
+  }
+  // rms of 0, 0.01, 0.02 repeated: sqrt(0.0005 / 3).
+  CHECK(force["rms_residual"].get<double>() == Approx(std::sqrt(0.0005 / 3.0)));
+  CHECK(series(all, "bed_height")["residual"][0].get<double>() == Approx(0.002));
+  const json& fd = all["force_depth"];
+  REQUIRE(fd["depth_m"].size() == 30);
+  CHECK(fd["depth_m"][7].get<double>() == Approx(0.007));
+  CHECK(fd["observed_n"][7].get<double>() == Approx(1.4));
+  CHECK(fd["twin_n"][7].get<double>() == Approx(1.39));
+  CHECK(fd["residual_n"][7].get<double>() == Approx(0.01));
+  REQUIRE(all["runs"].size() == 1);
+  CHECK(all["runs"][0]["chi2_per_dof"] == 0.4);
+
+  // One experiment: its span only (10 .. 20 s: rows 10 .. 29), its runs.
+  const json e = m.twin(4u);
+  CHECK(e["experiment"]["kind_name"] == "penetrometer");
+  CHECK(series(e, "pen_force")["points"] == 20);
+  CHECK(e["force_depth"]["depth_m"].size() == 20);
+  CHECK(e["force_depth"]["depth_m"][0].get<double>() == Approx(0.010));
+  REQUIRE(e["runs"].size() == 1);
+  const auto err = view_error([&] { m.twin(5u); });
+  REQUIRE(err);
+  CHECK(err->status == 404);
+
+  // A seek back in a replay clears the twin with the telemetry (the replay sends it again).
+  console::ReplayState r;
+  r.pass_id = 9;
+  r.cursor_ns = kT0 + 20'000'000'000LL;
+  m.set_replay(r);
+  r.cursor_ns = kT0;
+  m.set_replay(r);
+  CHECK(m.twin(std::nullopt)["series"].empty());
+}
+
+TEST_CASE("the taxel map puts each SKIN taxel's force on the layout, twin where published",
+          "[console][model][twin]") {
+  console::ConsoleModel m(dict().streams(), {});
+  m.set_taxel_layout({{0, "floor", -0.055, -0.05, -0.16},
+                      {131, "floor", 0.055, 0.05, -0.16},
+                      {132, "-Y wall", 0.0, -0.10, -0.155}});
+  const auto& skin = stream("SKIN");
+  // Scans at 1 s and 2 s: scale_un = 50 uN per LSB, fn[i] = 10 + i (+100 in the second).
+  for (int k = 1; k <= 2; ++k) {
+    ingest::Sample s;
+    s.t_tai_ns = kT0 + k * 1'000'000'000LL;
+    for (const auto& f : skin.fields)  // in the dictionary's order: n_taxels, scale_un, fn, ...
+      for (std::uint32_t i = 0; i < f.count; ++i) {
+        if (f.name == "scale_un")
+          s.values.emplace_back(50.0);
+        else if (f.name == "fn")
+          s.values.emplace_back(std::int64_t{10 + static_cast<int>(i) + 100 * (k - 1)});
+        else if (f.name == "n_taxels")
+          s.values.emplace_back(std::uint64_t{142});
+        else
+          s.values.emplace_back(std::int64_t{0});
+      }
+    m.add_sample(skin, s, 3, 0, 0);
+  }
+  m.add_twin_sample({"taxel_normal_force[131]", kT0 + 2'000'000'000LL, 0.0, 0.0100, 0.001, "N"}, 3);
+  const json newest = m.taxels(std::nullopt);
+  CHECK(newest["t"].get<double>() == Approx(unix_s(kT0 + 2'000'000'000LL)));
+  REQUIRE(newest["taxels"].size() == 3);
+  CHECK(newest["taxels"][0]["observed_n"].get<double>() == Approx(110 * 50e-6));
+  CHECK(newest["taxels"][0]["twin_n"].is_null());
+  CHECK(newest["taxels"][1]["observed_n"].get<double>() == Approx(241 * 50e-6));
+  CHECK(newest["taxels"][1]["twin_n"].get<double>() == Approx(0.0100));
+  CHECK(newest["taxels"][1]["residual_n"].get<double>() == Approx(241 * 50e-6 - 0.0100));
+  CHECK(newest["taxels"][2]["surface"] == "-Y wall");
+  CHECK(newest["twin_available"] == true);
+  // The scan nearest a time (the replay cursor).
+  const json first = m.taxels(kT0 + 1'200'000'000LL);
+  CHECK(first["taxels"][2]["observed_n"].get<double>() == Approx(142 * 50e-6));
+}
+
+TEST_CASE("bed profiles come back on their grid along the sheet, newest kept",
+          "[console][model][twin]") {
+  console::Capacities cap;
+  cap.bed_profiles = 3;
+  console::ConsoleModel m(dict().streams(), cap);
+  for (std::uint32_t k = 0; k < 5; ++k)
+    m.add_bed_profile({1 + static_cast<int>(k % 2),
+                       kT0 + k * 1'000'000'000LL,
+                       100 + k,
+                       -0.04,
+                       0.02,
+                       {-0.1f, -0.11f, std::nanf(""), -0.12f}},
+                      1);
+  const json all = m.bed_profiles(std::nullopt);
+  REQUIRE(all.size() == 3);
+  CHECK(all[0]["image_no"] == 102);
+  CHECK(all[2]["image_no"] == 104);
+  CHECK(all[0]["s_m"][3].get<double>() == Approx(0.02));
+  CHECK(all[0]["height_m"][1].get<double>() == Approx(-0.11));
+  CHECK(all[0]["height_m"][2].is_null());  // not seen
+  const json laser2 = m.bed_profiles(2);
+  REQUIRE(laser2.size() == 1);
+  CHECK(laser2[0]["image_no"] == 103);
+  CHECK(laser2[0]["along"] == "x_m");
+  console::ConsoleModel::Cursor c;
+  CHECK(m.live_update({}, c, 10)["profiles_changed"] == true);
+  CHECK(m.live_update({}, c, 10)["profiles_changed"] == false);
+}

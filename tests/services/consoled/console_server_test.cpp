@@ -138,7 +138,29 @@ TEST_CASE("bad requests get a clear JSON error and change nothing", "[console][s
     r = c.Post("/api/replay", R"({"command": "seek"})", "application/json");
     REQUIRE(r);
     CHECK(r->status == 400);
+    r = c.Post("/api/replay", R"({"command": "range", "from": 10})", "application/json");
+    REQUIRE(r);
+    CHECK(r->status == 400);
+    r = c.Post("/api/replay", R"({"command": "range", "from": 20, "to": 10})", "application/json");
+    REQUIRE(r);
+    CHECK(r->status == 400);
+    CHECK(body(r)["error"] == "range: 'from' is after 'to'");
     CHECK(f.actions.commands.empty());
+  }
+  SECTION("twin, taxel and profile views: bad parameters 400, an unseen experiment 404") {
+    auto r = c.Get("/api/twin?experiment=abc");
+    REQUIRE(r);
+    CHECK(r->status == 400);
+    r = c.Get("/api/twin?experiment=5");
+    REQUIRE(r);
+    CHECK(r->status == 404);
+    CHECK(body(r)["error"].get<std::string>().find("experiment 5") != std::string::npos);
+    r = c.Get("/api/bed_profiles?laser=3");
+    REQUIRE(r);
+    CHECK(r->status == 400);
+    r = c.Get("/api/taxels?t=soon");
+    REQUIRE(r);
+    CHECK(r->status == 400);
   }
 }
 
@@ -164,6 +186,36 @@ TEST_CASE("good requests reach the actions with what the operator asked", "[cons
   CHECK(f.actions.commands[0].pass_id == 77);
   CHECK(f.actions.commands[0].command == "seek");
   CHECK(std::llabs(f.actions.commands[0].t_ns - (kT0 + 12'500'000'000LL)) < 1000);  // < 1 us
+  // A range: both ends on the playback's clock.
+  r = c.Post("/api/replay",
+             json{{"command", "range"}, {"from", unix_s}, {"to", unix_s + 5.0}}.dump(),
+             "application/json");
+  REQUIRE(r);
+  CHECK(r->status == 200);
+  REQUIRE(f.actions.commands.size() == 2);
+  CHECK(f.actions.commands[1].command == "range");
+  CHECK(std::llabs(f.actions.commands[1].t_ns - (kT0 + 12'500'000'000LL)) < 1000);
+  CHECK(std::llabs(f.actions.commands[1].to_ns - (kT0 + 17'500'000'000LL)) < 1000);
+}
+
+TEST_CASE("the twin, taxel and bed profile views are served as JSON", "[console][server][twin]") {
+  Fixture f;
+  auto c = f.client();
+  f.model.add_twin_sample({"pen_force", kT0, 1.5, 1.25, 0.1, "N"}, 1);
+  f.model.add_twin_sample({"pen_extension", kT0, 0.02, 0.02, 1e-4, "m"}, 1);
+  f.model.add_bed_profile({2, kT0, 11, -0.05, 0.01, {-0.1f, -0.1f}}, 1);
+  const json t = body(c.Get("/api/twin"));
+  REQUIRE(t["series"].size() == 2);
+  CHECK(t["force_depth"]["residual_n"][0].get<double>() == Approx(0.25));
+  CHECK(t["force_depth"]["depth_m"][0].get<double>() == Approx(0.02));
+  const json p = body(c.Get("/api/bed_profiles?laser=2"));
+  REQUIRE(p.size() == 1);
+  CHECK(p[0]["image_no"] == 11);
+  CHECK(body(c.Get("/api/bed_profiles?laser=1")).empty());
+  const auto r = c.Get("/api/taxels");
+  REQUIRE(r);
+  CHECK(r->status == 200);
+  CHECK(body(r)["t"].is_null());  // no SKIN scan yet
 }
 
 TEST_CASE("only allowed peers and loopback Host names are answered", "[console][server]") {
@@ -241,8 +293,8 @@ TEST_CASE("a non-loopback bind is refused by the config unless allow_remote", "[
   // The shipped config reads, with its loopback defaults.
   const std::string shipped = std::string(AOSAT_CONFIG_DIR) + "/consoled.toml";
   const toml::table root = config::parse_file(shipped);
-  const auto d = console::Settings::from_table(config::Table(root, shipped).sub("console"),
-                                               AOSAT_CONFIG_DIR);
+  const auto d =
+      console::Settings::from_table(config::Table(root, shipped).sub("console"), AOSAT_CONFIG_DIR);
   CHECK(d.server.bind == "127.0.0.1");
   CHECK(d.server.port == 8642);
   CHECK(d.capacity.values_per_stream == 250000);

@@ -16,10 +16,14 @@
 
 #include "../dds/dds_test_util.hpp"
 #include "../dds/process_util.hpp"
+#include "aosat/dds/reconstruct_bridge.hpp"
 #include "aosat/dds/telemetry_bridge.hpp"
 #include "aosat/playback/pass_playback.hpp"
+#include "aosat/products/anomalies.hpp"
 #include "aosat/products/pass_product.hpp"
 #include "aosat/products/pass_reader.hpp"
+#include "aosat/products/reconstruct_product.hpp"
+#include "aosat/products/twin_match.hpp"
 #include "temp_dir.hpp"
 
 namespace fs = std::filesystem;
@@ -493,4 +497,456 @@ TEST_CASE("aosat replay: bad input is a clear error naming it, exit 1 (data) or 
       run({pass.path.string(), "--from", "2030-01-01T00:00:00Z", "--to", "2029-01-01T00:00:00Z"});
   REQUIRE(rc == 2);
   REQUIRE_THAT(err, Catch::Contains("--from is after --to"));
+}
+
+// ---- stored results of the later stages (reconstruct, twin, checks) ----
+
+namespace {
+
+constexpr std::int64_t kSecond = 1'000'000'000LL;
+
+// Reconstruct, twin and check results of the test pass, stored as the stages store them.
+struct StoredResultsFixture {
+  products::ReconstructTables tables;
+  products::TwinRun twin;
+  std::vector<products::Anomaly> anomalies;
+};
+
+StoredResultsFixture add_results(const fs::path& path) {
+  StoredResultsFixture f;
+  f.tables.software = "test";
+  f.tables.spin_state = "smoothed";
+  products::SpinTable s;
+  for (int i = 0; i < 60; ++i) {  // 2 Hz over the 30 s pass
+    s.time_tai_ns.push_back(kT0 + kSecond / 4 + i * kSecond / 2);
+    const double w = 0.5 + 0.001 * i;
+    for (double v : {0.001 * i, -0.002 * i, w}) s.omega_BN_B.push_back(v);
+    for (double v : {1e-4, 2e-4, 3e-4 + 1e-6 * i}) s.omega_BN_B_sigma.push_back(v);
+    for (double v : {0.0, 0.0, 0.001}) s.omega_dot_BN_B.push_back(v);
+    for (double v : {1e-5, 1e-5, 1e-5}) s.omega_dot_BN_B_sigma.push_back(v);
+    const double half = 0.5 * w * 0.5 * i;
+    for (double v : {0.0, 0.0, std::sin(half), std::cos(half)}) s.q_BN.push_back(v);
+    for (double v : {1e-3, 1e-3, 1e-3}) s.attitude_sigma.push_back(v);
+    for (double v : {0.0, 0.0, -0.16 * w * w}) s.floor_acceleration_B.push_back(v);
+    s.floor_acceleration_sigma.push_back(1e-4);
+  }
+  for (int k = 0; k < 2; ++k) {
+    s.gyro_bias[k].assign(3 * s.time_tai_ns.size(), 1e-5 * (k + 1));
+    s.gyro_bias_sigma[k].assign(3 * s.time_tai_ns.size(), 1e-6);
+  }
+  s.sample_counts = {3000, 3000, 0, 1, 300, 0};
+  s.model = "test spin model";
+  f.tables.spin = s;
+  products::CameraTables cam;
+  cam.camera = 2;
+  // Three tracks of four points each (one point per image, 1 s apart), rows interleaved.
+  for (int frame = 0; frame < 4; ++frame)
+    for (int id = 0; id < 3; ++id) {
+      cam.track_time_tai_ns.push_back(kT0 + (3 + 5 * id + frame) * kSecond);
+      cam.track_id.push_back(id + 1);
+      cam.track_pixel.push_back(100.0 + 10 * frame + id);
+      cam.track_pixel.push_back(200.0 - 5 * frame - id);
+      cam.track_radius.push_back(3.0);
+      for (double v : {0.01 * id, 0.002 * frame, -0.1}) cam.track_r_B.push_back(v);
+    }
+  // Laser 1 (s = y) evenly sampled; laser 2 (s = x) unevenly, so it is resampled.
+  products::ProfilePoints p1{7, 1, kT0 + 14 * kSecond, {}};
+  for (int i = 0; i < 5; ++i)
+    for (double v : {0.0, -0.04 + 0.02 * i, -0.12 + 0.001 * i * i}) p1.points_B_m.push_back(v);
+  products::ProfilePoints p2{9, 2, kT0 + 18 * kSecond, {}};
+  for (double x : {-0.03, -0.02, 0.01, 0.03})
+    for (double v : {x, 0.0, -0.11 + 0.1 * x}) p2.points_B_m.push_back(v);
+  cam.profiles = {p1, p2};
+  for (const auto& p : cam.profiles) {
+    cam.bed_time_tai_ns.push_back(p.time_tai_ns);
+    cam.bed_height_z_B.push_back(-0.12);
+    cam.bed_laser.push_back(p.laser);
+    cam.bed_image_no.push_back(p.image_no);
+  }
+  f.tables.cameras.push_back(cam);
+  products::write_reconstruct(path, f.tables);
+
+  f.twin.experiment_id = 3;
+  f.twin.experiment_kind = 2;
+  f.twin.run_name = "default";
+  f.twin.start_tai_ns = kT0 + 10 * kSecond;
+  f.twin.stop_tai_ns = kT0 + 20 * kSecond;
+  f.twin.preset = "fast";
+  f.twin.wall_time_s = 12.5;
+  products::MatchedSeries force;
+  force.name = "pen_force";
+  force.unit = "N";
+  for (int i = 0; i < 10; ++i) {
+    force.t_tai_ns.push_back(kT0 + 10 * kSecond + i * kSecond);
+    force.observed.push_back(0.1 * i);
+    force.observed_sigma.push_back(0.03);
+    force.twin.push_back(0.1 * i + 0.02);
+    force.twin_scatter.push_back(0.04);
+  }
+  products::MatchedSeries taxels;
+  taxels.name = "taxel_normal_force";
+  taxels.unit = "N";
+  taxels.channels = 2;
+  taxels.channel_names = {"wall+X/0", "wall+X/1"};
+  for (int i = 0; i < 4; ++i) {
+    taxels.t_tai_ns.push_back(kT0 + 12 * kSecond + i * kSecond);
+    for (int ch = 0; ch < 2; ++ch) {
+      taxels.observed.push_back(0.01 * i + ch);
+      taxels.observed_sigma.push_back(0.001);
+      taxels.twin.push_back(0.01 * i + ch + 0.005);
+    }
+  }
+  f.twin.series = {force, taxels};
+  products::write_twin_run(path, f.twin);
+
+  products::Anomaly a;
+  a.id = "AOSAT-TEST-PLAYBACK-1";
+  a.rule = "hk_temp_limits";
+  a.kind = "limit";
+  a.severity = "critical";
+  a.stream = "HK";
+  a.field = "temp_c[4]";
+  a.start_tai_ns = kT0 + 4 * kSecond;
+  a.stop_tai_ns = kT0 + 6 * kSecond;
+  a.samples = 3;
+  a.value = 71.5;
+  a.limit = 60.0;
+  a.unit = "degC";
+  a.message = "avionics temperature above 60 degC";
+  f.anomalies.push_back(a);
+  a.id = "AOSAT-TEST-PLAYBACK-2";
+  a.severity = "warning";
+  a.start_tai_ns = a.stop_tai_ns = kT0 + 22 * kSecond;
+  a.samples = 1;
+  a.value = 61.0;
+  f.anomalies.push_back(a);
+  products::write_anomalies(path, f.anomalies, {"embedded", "test", {}});
+  return f;
+}
+
+// Every sample of the later stages' topics that a playback of one pass id published.
+struct ResultReaders {
+  std::uint32_t pass_id;
+  dds::Topic<aosat_topics_SpinState> spin_t;
+  dds::Reader<aosat_topics_SpinState> spin_r;
+  dds::Topic<aosat_topics_GrainTrack> track_t;
+  dds::Reader<aosat_topics_GrainTrack> track_r;
+  dds::Topic<aosat_topics_BedProfile> bed_t;
+  dds::Reader<aosat_topics_BedProfile> bed_r;
+  dds::Topic<aosat_topics_TwinObservable> obs_t;
+  dds::Reader<aosat_topics_TwinObservable> obs_r;
+  dds::Topic<aosat_topics_TwinRunStatus> run_t;
+  dds::Reader<aosat_topics_TwinRunStatus> run_r;
+  dds::Topic<aosat_topics_Anomaly> anomaly_t;
+  dds::Reader<aosat_topics_Anomaly> anomaly_r;
+  dds::ReconstructSubscriber reconstruction;
+
+  struct Got {
+    std::vector<aosat_topics_SpinState> spin;
+    std::vector<Clock::time_point> spin_at;
+    struct Track {
+      std::uint8_t camera;
+      std::uint32_t id;
+      std::vector<aosat_topics_TrackPoint> points;
+    };
+    std::vector<Track> tracks;
+    struct Bed {
+      aosat_topics_BedProfile head;
+      std::vector<float> h;
+    };
+    std::vector<Bed> beds;
+    std::vector<aosat_topics_TwinObservable> observables;
+    std::vector<aosat_topics_TwinRunStatus> runs;
+    std::vector<aosat_topics_Anomaly> anomalies;
+    std::vector<dds::PassResult> reconstructions;
+    std::size_t not_flagged_replay = 0;
+  } got;
+
+  ResultReaders(const dds::Node& n, std::uint32_t id)
+      : pass_id(id),
+        spin_t(n.topic<aosat_topics_SpinState>(dds::topic::kSpinState)),
+        spin_r(n.reader(spin_t)),
+        track_t(n.topic<aosat_topics_GrainTrack>(dds::topic::kGrainTrack)),
+        track_r(n.reader(track_t)),
+        bed_t(n.topic<aosat_topics_BedProfile>(dds::topic::kBedProfile)),
+        bed_r(n.reader(bed_t)),
+        obs_t(n.topic<aosat_topics_TwinObservable>(dds::topic::kTwinObservable)),
+        obs_r(n.reader(obs_t)),
+        run_t(n.topic<aosat_topics_TwinRunStatus>(dds::topic::kTwinRunStatus)),
+        run_r(n.reader(run_t)),
+        anomaly_t(n.topic<aosat_topics_Anomaly>(dds::topic::kAnomaly)),
+        anomaly_r(n.reader(anomaly_t)),
+        reconstruction(n) {}
+
+  // Samples of this playback's pass id; those without the replay flag are counted as wrong.
+  template <class T>
+  bool ours(const T& s) {
+    if (s.pass_id != pass_id) return false;
+    if (!s.replay) ++got.not_flagged_replay;
+    return s.replay;
+  }
+  void poll() {
+    spin_r.take_each([&](const aosat_topics_SpinState& s, const dds_sample_info_t&) {
+      if (!ours(s)) return;
+      got.spin.push_back(s);
+      got.spin_at.push_back(Clock::now());
+    });
+    track_r.take_each([&](const aosat_topics_GrainTrack& s, const dds_sample_info_t&) {
+      if (!ours(s)) return;
+      got.tracks.push_back(
+          {s.camera, s.track_id, {s.points._buffer, s.points._buffer + s.points._length}});
+    });
+    bed_r.take_each([&](const aosat_topics_BedProfile& s, const dds_sample_info_t&) {
+      if (!ours(s)) return;
+      got.beds.push_back({s, {s.height_m._buffer, s.height_m._buffer + s.height_m._length}});
+    });
+    obs_r.take_each([&](const aosat_topics_TwinObservable& s, const dds_sample_info_t&) {
+      if (ours(s)) got.observables.push_back(s);
+    });
+    run_r.take_each([&](const aosat_topics_TwinRunStatus& s, const dds_sample_info_t&) {
+      if (ours(s)) got.runs.push_back(s);
+    });
+    anomaly_r.take_each([&](const aosat_topics_Anomaly& s, const dds_sample_info_t&) {
+      if (ours(s)) got.anomalies.push_back(s);
+    });
+    for (auto& r : reconstruction.take(std::chrono::milliseconds(0)))
+      if (r.pass_id == pass_id && r.replay) got.reconstructions.push_back(std::move(r));
+  }
+};
+
+}  // namespace
+
+TEST_CASE("stored reconstruct, twin and check results are replayed on their topics, flagged replay",
+          "[playback][results]") {
+  aosat::testing::TempDir dir("playback");
+  const auto dict = ingest::TelemetryDictionary::embedded_default();
+  const StoredPass pass = make_pass(dir.path() / "pass.h5", dict);
+  const StoredResultsFixture stored = add_results(pass.path);
+  dds::Node node(dds::test::loopback_config());
+  playback::Options o;
+  o.speed = 0.0;
+  o.pass_id = 0x80000500;
+  ResultReaders readers(node, o.pass_id);
+  Running run(node, dict, pass.path, o);
+  std::size_t telemetry = pass.images;
+  for (const auto& [_, n] : pass.samples_per_stream) telemetry += n;
+  // 60 spin rows, 3 tracks, 2 profiles, 10 + 4 x 2 observables, 1 run end, 2 anomalies.
+  REQUIRE(run.pb.records() == telemetry + 60 + 3 + 2 + 18 + 1 + 2);
+  std::this_thread::sleep_for(300ms);  // discovery
+  run.start();
+  auto& got = readers.got;
+  const auto done = [&] {
+    return got.spin.size() >= 60 && got.tracks.size() >= 3 && got.beds.size() >= 2 &&
+           got.observables.size() >= 18 && got.runs.size() >= 1 && got.anomalies.size() >= 2 &&
+           !got.reconstructions.empty();
+  };
+  const auto end = Clock::now() + 20s;
+  while (!done() && Clock::now() < end) {
+    readers.poll();
+    std::this_thread::sleep_for(10ms);
+  }
+  run.join();
+  std::this_thread::sleep_for(200ms);
+  readers.poll();  // a duplicate would show now
+  REQUIRE(got.not_flagged_replay == 0);
+
+  // Spin: every smoothed row once, in TAI order, values as stored.
+  const auto& s = *stored.tables.spin;
+  REQUIRE(got.spin.size() == 60);
+  for (std::size_t i = 0; i < got.spin.size(); ++i) {
+    REQUIRE(got.spin[i].t_tai_ns == s.time_tai_ns[i]);
+    REQUIRE(got.spin[i].omega_BN_B_rad_s[2] == s.omega_BN_B[3 * i + 2]);
+    REQUIRE(got.spin[i].q_BN[3] == s.q_BN[4 * i + 3]);
+    REQUIRE(got.spin[i].sigma_omega_rad_s[2] == s.omega_BN_B_sigma[3 * i + 2]);
+    REQUIRE(got.spin[i].g_floor_m_s2 == Approx(0.16 * std::pow(0.5 + 0.001 * i, 2)));
+  }
+  // Tracks: one per id with its points in stored order.
+  REQUIRE(got.tracks.size() == 3);
+  const auto& cam = stored.tables.cameras[0];
+  for (const auto& t : got.tracks) {
+    REQUIRE(t.camera == 2);
+    REQUIRE(t.points.size() == 4);
+    for (std::size_t k = 0; k < 4; ++k) {
+      const std::size_t row = k * 3 + (t.id - 1);
+      REQUIRE(t.points[k].t_tai_ns == cam.track_time_tai_ns[row]);
+      REQUIRE(t.points[k].u_px == static_cast<float>(cam.track_pixel[2 * row]));
+      REQUIRE(t.points[k].v_px == static_cast<float>(cam.track_pixel[2 * row + 1]));
+      REQUIRE(t.points[k].r_B_m[1] == static_cast<float>(cam.track_r_B[3 * row + 1]));
+    }
+  }
+  // Bed profiles: uniform grid between the first and last point; heights equal at the points.
+  REQUIRE(got.beds.size() == 2);
+  const auto& b1 = got.beds[0];
+  REQUIRE(b1.head.laser == 1);
+  REQUIRE(b1.head.image_no == 7);
+  REQUIRE(b1.head.t_tai_ns == kT0 + 14 * kSecond);
+  REQUIRE(b1.head.s0_m == Approx(-0.04));
+  REQUIRE(b1.head.ds_m == Approx(0.02));
+  REQUIRE(b1.h.size() == 5);
+  for (int i = 0; i < 5; ++i) REQUIRE(b1.h[i] == Approx(-0.12 + 0.001 * i * i));
+  const auto& b2 = got.beds[1];
+  REQUIRE(b2.head.laser == 2);
+  REQUIRE(b2.head.s0_m == Approx(-0.03));
+  REQUIRE(b2.head.ds_m == Approx(0.02));  // (0.03 - -0.03) / 3
+  REQUIRE(b2.h.size() == 4);
+  for (int i = 0; i < 4; ++i) {
+    const double x = -0.03 + 0.02 * i;
+    REQUIRE(b2.h[i] == Approx(-0.11 + 0.1 * x).margin(1e-6));  // z linear in x: exact
+  }
+  // Twin: every (time, channel) as observed / twin / sigma, then the run's end.
+  REQUIRE(got.observables.size() == 18);
+  std::size_t forces = 0, taxel0 = 0;
+  for (const auto& ob : got.observables) {
+    const std::string name = ob.name;
+    if (name == "pen_force") {
+      const std::size_t i = forces++;
+      REQUIRE(ob.t_tai_ns == kT0 + (10 + static_cast<std::int64_t>(i)) * kSecond);
+      REQUIRE(ob.observed == Approx(0.1 * i));
+      REQUIRE(ob.twin == Approx(0.1 * i + 0.02));
+      REQUIRE(ob.sigma == Approx(0.05));  // 0.03 and 0.04 in quadrature
+      REQUIRE(std::string(ob.unit) == "N");
+    } else if (name == "taxel_normal_force[wall+X/0]") {
+      ++taxel0;
+      REQUIRE(ob.twin - ob.observed == Approx(0.005));
+    } else {
+      REQUIRE(name == "taxel_normal_force[wall+X/1]");
+      REQUIRE(ob.observed >= 1.0);
+    }
+  }
+  REQUIRE(forces == 10);
+  REQUIRE(taxel0 == 4);
+  REQUIRE(got.runs.size() == 1);
+  REQUIRE(got.runs[0].experiment_id == 3);
+  REQUIRE(got.runs[0].observables == 18);
+  REQUIRE(std::string(got.runs[0].pass_name) == "AOSAT-TEST-PLAYBACK");
+  REQUIRE(got.runs[0].rms_residual == Approx(0.02));
+  REQUIRE(got.runs[0].chi2_per_dof == Approx(0.16));  // (0.02 / 0.05)^2
+  // Anomalies: the final ones, ids as stored.
+  REQUIRE(got.anomalies.size() == 2);
+  REQUIRE(std::string(got.anomalies[0].id) == "AOSAT-TEST-PLAYBACK-1");
+  REQUIRE(got.anomalies[0].severity == aosat_topics_ALARM);
+  REQUIRE(got.anomalies[0].value == 71.5);
+  REQUIRE(got.anomalies[0].stop_tai_ns == kT0 + 6 * kSecond);
+  REQUIRE_FALSE(got.anomalies[0].provisional);
+  REQUIRE(std::string(got.anomalies[1].id) == "AOSAT-TEST-PLAYBACK-2");
+  // The whole reconstruction once, at the end of the range, tables exact.
+  REQUIRE(got.reconstructions.size() == 1);
+  const auto& rec = got.reconstructions[0];
+  REQUIRE(rec.product_pass == "AOSAT-TEST-PLAYBACK");
+  REQUIRE(rec.tables.spin);
+  REQUIRE(rec.tables.spin->time_tai_ns == s.time_tai_ns);
+  REQUIRE(rec.tables.spin->q_BN == s.q_BN);
+  REQUIRE(rec.tables.spin->sample_counts == s.sample_counts);
+  REQUIRE(rec.tables.cameras.size() == 1);
+  REQUIRE(rec.tables.cameras[0].track_pixel == cam.track_pixel);
+  REQUIRE(rec.tables.cameras[0].profiles.size() == 2);
+  REQUIRE(rec.tables.cameras[0].profiles[1].points_B_m == cam.profiles[1].points_B_m);
+}
+
+TEST_CASE("stored results are paced on the replay clock at their TAI times",
+          "[playback][results]") {
+  aosat::testing::TempDir dir("playback");
+  const auto dict = ingest::TelemetryDictionary::embedded_default();
+  const StoredPass pass = make_pass(dir.path() / "pass.h5", dict);
+  const StoredResultsFixture stored = add_results(pass.path);
+  dds::Node node(dds::test::loopback_config());
+  playback::Options o;
+  o.speed = 10.0;
+  o.from_ns = kT0 + 5 * kSecond;
+  o.to_ns = kT0 + 25 * kSecond;
+  o.pass_id = 0x80000600;
+  ResultReaders readers(node, o.pass_id);
+  Running run(node, dict, pass.path, o);
+  std::this_thread::sleep_for(300ms);
+  run.start();
+  const auto end = Clock::now() + 10s;
+  while (readers.got.spin.size() < 40 && Clock::now() < end) {
+    readers.poll();
+    std::this_thread::sleep_for(2ms);
+  }
+  run.join();
+  readers.poll();
+  const auto& got = readers.got;
+  // Rows at 5.25 .. 24.75 s: 40 of them; the anomaly over at 6 s and the one at 22 s.
+  REQUIRE(got.spin.size() == 40);
+  REQUIRE(got.spin.front().t_tai_ns == kT0 + 5 * kSecond + kSecond / 4);
+  REQUIRE(got.anomalies.size() == 2);
+  const double span_s =
+      static_cast<double>(got.spin.back().t_tai_ns - got.spin.front().t_tai_ns) * 1e-9;
+  const double wall_s =
+      std::chrono::duration<double>(got.spin_at.back() - got.spin_at.front()).count();
+  INFO("spin span " << span_s << " s on the pass clock, " << wall_s << " s wall at 10x");
+  if (!under_sanitizer()) REQUIRE(std::abs(wall_s - span_s / 10.0) <= 0.05 * span_s / 10.0);
+}
+
+TEST_CASE("a range command re-selects what is played; a range holding nothing is refused",
+          "[playback][results]") {
+  aosat::testing::TempDir dir("playback");
+  const auto dict = ingest::TelemetryDictionary::embedded_default();
+  const StoredPass pass = make_pass(dir.path() / "pass.h5", dict);
+  add_results(pass.path);
+  dds::Node node(dds::test::loopback_config());
+  dds::TelemetrySubscriber sub(node, dict);
+  playback::Options o;
+  o.speed = 0.0;
+  o.step = true;  // paused: nothing goes out before the range is set
+  o.pass_id = 0x80000700;
+  o.status_period = 50ms;
+  Delivered d;
+  auto h = d.handlers(o.pass_id);
+  ResultReaders readers(node, o.pass_id);
+  playback::PlaybackRemote remote(node, o.pass_id);
+  Running run(node, dict, pass.path, o);
+  const std::size_t whole = run.pb.records();
+  const std::int64_t first = run.pb.first_ns();
+  run.start();
+  const auto until = Clock::now() + 5s;
+  while (!remote.playback_matched() && Clock::now() < until) std::this_thread::sleep_for(10ms);
+  REQUIRE(remote.playback_matched());
+  const auto applied = [&](std::uint64_t id) {
+    return remote.wait_for(
+        [id](const aosat_topics_ReplayStatus& s) { return s.last_command_id >= id; }, 5s);
+  };
+  // from > to, and a range after the pass's end: refused, the whole pass stays selected.
+  for (auto [from, to] : {std::pair{kT0 + 12 * kSecond, kT0 + 10 * kSecond},
+                          std::pair{kT0 + 100 * kSecond, kT0 + 200 * kSecond}}) {
+    const auto st = applied(remote.send(aosat_topics_PLAYBACK_RANGE, from, 0.0, to));
+    REQUIRE(st);
+    REQUIRE(st->total == whole);
+    REQUIRE(st->from_ns == first);
+  }
+  // [10 s, 12 s]: exactly the records of that range, from its start, then finished.
+  const std::int64_t from = kT0 + 10 * kSecond, to = kT0 + 12 * kSecond;
+  auto st = applied(remote.send(aosat_topics_PLAYBACK_RANGE, from, 0.0, to));
+  REQUIRE(st);
+  REQUIRE(st->state == aosat_topics_PLAYBACK_PAUSED);
+  REQUIRE(st->from_ns >= from);
+  REQUIRE(st->to_ns <= to);
+  REQUIRE(st->cursor_ns == st->from_ns);
+  const auto expected = expected_order(pass.path, dict, o.order, from, to);
+  std::size_t want = 0;
+  for (const auto& [_, v] : expected) want += v.size();
+  // Images at 1, 3, .. s: 11 s; spin rows at 10.25 .. 11.75 s: 4; observables: pen_force at 10,
+  // 11, 12 s and two taxels at 12 s; the track of id 2 ends at 11 s.
+  const std::size_t images = 1, spin = 4, observables = 5, tracks = 1;
+  REQUIRE(st->total == want + images + spin + observables + tracks);
+  REQUIRE(applied(remote.send(aosat_topics_PLAYBACK_RESUME)));
+  REQUIRE(remote.wait_for(
+      [](const aosat_topics_ReplayStatus& s) { return s.state == aosat_topics_PLAYBACK_FINISHED; },
+      10s));
+  const auto end = Clock::now() + 2s;
+  while (Clock::now() < end && !(d.samples() >= want && readers.got.spin.size() >= spin)) {
+    sub.poll(h, 10ms);
+    readers.poll();
+  }
+  sub.poll(h, 200ms);
+  readers.poll();
+  REQUIRE(got_order(d) == expected);
+  REQUIRE(d.images.size() == images);
+  REQUIRE(readers.got.spin.size() == spin);
+  REQUIRE(readers.got.observables.size() == observables);
+  REQUIRE(readers.got.tracks.size() == tracks);
+  REQUIRE(readers.got.anomalies.empty());
+  remote.send(aosat_topics_PLAYBACK_STOP);
+  run.join();
 }

@@ -64,4 +64,10 @@ struct ReconstructTables {
 // refused: it needs h5clear -s first).
 void write_reconstruct(const std::filesystem::path& pass_h5, const ReconstructTables& tables);
 
+// The /reconstruct tables of the product at pass_h5 exactly as write_reconstruct stored them
+// (cameras in camera order, profiles in time order), for the stages that republish a stored pass
+// (`aosat replay`). Empty when the product was never reconstructed; ProductError naming file and
+// dataset when a table is missing or of the wrong shape.
+std::optional<ReconstructTables> read_reconstruct(const std::filesystem::path& pass_h5);
+
 }  // namespace aosat::products

@@ -232,6 +232,165 @@ function drawTracks(cam) {
   }).catch(() => {});
 }
 
+// ---- twin against telemetry, taxels, bed profiles --------------------------------------------
+// Views of /api/twin, /api/taxels and /api/bed_profiles, fetched when the live stream says they
+// changed (at most every 500 ms; the taxel map follows the playback cursor once a second).
+let twinPlot = null, twinPlotSeries = null, twinView = null;
+metrics.twin = { residual_points: 0, force_depth_points: 0, taxels_drawn: 0, profiles_drawn: 0 };
+function throttled(fn, ms) {
+  let pending = false, last = 0;
+  return () => {
+    if (pending) return;
+    pending = true;
+    setTimeout(() => { pending = false; last = Date.now(); fn(); }, Math.max(0, last + ms - Date.now()));
+  };
+}
+// Axes and a mapping for a plain canvas chart; returns [xpx, ypx] or null without a range.
+function canvasAxes(cv, xr, yr, xlabel, ylabel) {
+  const c = cv.getContext('2d'); c.clearRect(0, 0, cv.width, cv.height);
+  const L = 56, R = 10, T = 10, B = 34, w = cv.width - L - R, h = cv.height - T - B;
+  c.strokeStyle = '#889'; c.strokeRect(L, T, w, h);
+  c.fillStyle = '#445'; c.font = '11px sans-serif';
+  if (!(xr[1] > xr[0]) || !(yr[1] > yr[0])) { c.fillText('no data yet', L + 8, T + 18); return null; }
+  const xpx = (x) => L + (x - xr[0]) / (xr[1] - xr[0]) * w;
+  const ypx = (y) => T + h - (y - yr[0]) / (yr[1] - yr[0]) * h;
+  for (let i = 0; i <= 4; i++) {
+    const xv = xr[0] + (xr[1] - xr[0]) * i / 4, yv = yr[0] + (yr[1] - yr[0]) * i / 4;
+    c.fillText(xv.toPrecision(3), xpx(xv) - 12, T + h + 14);
+    c.fillText(yv.toPrecision(3), 2, ypx(yv) + 4);
+  }
+  c.fillText(xlabel, L + w / 2 - 30, cv.height - 4);
+  c.save(); c.translate(10, T + h / 2 + 30); c.rotate(-Math.PI / 2); c.fillText(ylabel, 0, 0); c.restore();
+  return [xpx, ypx, c];
+}
+function extent(arrays) {
+  let lo = Infinity, hi = -Infinity;
+  for (const a of arrays) for (const v of a) if (v != null && Number.isFinite(v)) { lo = Math.min(lo, v); hi = Math.max(hi, v); }
+  if (lo === hi) { lo -= 1e-9 + Math.abs(lo) * 0.05; hi += 1e-9 + Math.abs(hi) * 0.05; }
+  return [lo, hi];
+}
+function polyline(c, xpx, ypx, xs, ys, color) {
+  c.strokeStyle = color; c.lineWidth = 1.5; c.beginPath();
+  let pen = false;
+  for (let i = 0; i < xs.length; i++) {
+    if (xs[i] == null || ys[i] == null) { pen = false; continue; }
+    if (pen) c.lineTo(xpx(xs[i]), ypx(ys[i])); else c.moveTo(xpx(xs[i]), ypx(ys[i]));
+    pen = true;
+  }
+  c.stroke();
+}
+function drawForceDepth(fd) {
+  const cv = $('force-depth');
+  const ax = canvasAxes(cv, extent([fd.depth_m, fd.twin_depth_m]), extent([fd.observed_n, fd.twin_n]),
+                        'depth (rod extension) [m]', 'force [N]');
+  metrics.twin.force_depth_points = ax ? fd.depth_m.length : 0;
+  cv.dataset.points = metrics.twin.force_depth_points;
+  if (!ax) return;
+  const [xpx, ypx, c] = ax;
+  polyline(c, xpx, ypx, fd.depth_m, fd.observed_n, '#1f77b4');
+  polyline(c, xpx, ypx, fd.twin_depth_m, fd.twin_n, '#d62728');
+}
+function drawTwinSeries() {
+  if (!twinView || !window.uPlot) return;
+  const name = $('twin-series').value;
+  const s = twinView.series.find((x) => x.name === name);
+  const el = $('twin-residual');
+  if (!s) { if (twinPlot) { twinPlot.destroy(); twinPlot = null; } el.dataset.points = 0; metrics.twin.residual_points = 0; return; }
+  const data = [s.t, s.observed, s.twin, s.residual];
+  if (!twinPlot || twinPlotSeries !== name) {
+    if (twinPlot) twinPlot.destroy();
+    twinPlotSeries = name;
+    twinPlot = new uPlot({
+      width: Math.max(300, $('twin-panel').clientWidth - 30), height: 200,
+      tzDate: (ts) => uPlot.tzDate(new Date(ts * 1e3), 'Etc/UTC'),
+      cursor: { sync: { key: 'aosat', setSeries: false } },
+      scales: { x: { time: true }, r: {} },
+      axes: [{}, { label: name + ' [' + s.unit + ']', size: 60 },
+             { scale: 'r', side: 1, label: 'residual [' + s.unit + ']', size: 60, grid: { show: false } }],
+      series: [{ label: 'UTC' },
+               { label: 'observed', stroke: '#1f77b4', width: 1, points: { show: false } },
+               { label: 'twin', stroke: '#d62728', width: 1, points: { show: false } },
+               { label: 'residual', stroke: '#2ca02c', width: 1.5, scale: 'r', points: { show: false } }],
+      plugins: [cursorPlugin()],
+    }, data, el);
+  } else {
+    twinPlot.setData(data);
+  }
+  el.dataset.points = s.t.length;
+  el.dataset.rms = s.rms_residual;
+  metrics.twin.residual_points = s.t.length;
+}
+function refreshTwinNow() {
+  const e = $('twin-experiment').value;
+  return api('/api/twin' + (e ? '?experiment=' + e : '')).then((v) => {
+    twinView = v;
+    const es = $('twin-experiment'), have = new Set([...es.options].map((o) => o.value));
+    for (const x of v.experiments) {
+      if (have.has(String(x.id))) continue;
+      const o = document.createElement('option'); o.value = x.id; o.textContent = x.id + ' ' + x.kind_name; es.appendChild(o);
+    }
+    const ss = $('twin-series'), names = v.series.map((s) => s.name);
+    if ([...ss.options].map((o) => o.value).join() !== names.join()) {
+      const keep = ss.value; ss.innerHTML = '';
+      for (const n of names) { const o = document.createElement('option'); o.value = o.textContent = n; ss.appendChild(o); }
+      ss.value = names.includes(keep) ? keep : names.includes('pen_force') ? 'pen_force' : names[0] || '';
+    }
+    $('twin-runs').textContent = v.runs.length
+      ? v.runs.map((r) => 'experiment ' + r.experiment_id + ' ' + r.run_name + ' (' + r.preset + '): ' +
+                          (r.ok ? r.message : 'failed: ' + r.message)).join('; ')
+      : 'no twin run heard yet';
+    drawTwinSeries();
+    drawForceDepth(v.force_depth);
+  }).catch((err) => { $('twin-runs').textContent = err.message; });
+}
+const refreshTwin = throttled(refreshTwinNow, 500);
+// Floor taxels as a 12 x 11 map seen from above (x right, y up), the -Y wall's column below it
+// (x right, z up); fill: observed normal force; an inner square: the twin's where published.
+function drawTaxels(v) {
+  const cv = $('taxel-map'), c = cv.getContext('2d'); c.clearRect(0, 0, cv.width, cv.height);
+  const floor = v.taxels.filter((t) => t.surface === 'floor'), wall = v.taxels.filter((t) => t.surface !== 'floor');
+  const vals = v.taxels.flatMap((t) => [t.observed_n, t.twin_n]).filter((x) => x != null);
+  const hi = Math.max(1e-6, ...vals.map(Math.abs));
+  const colour = (f) => { const k = Math.min(1, Math.abs(f) / hi); return 'rgb(' + Math.round(30 + 225 * k) + ',' + Math.round(60 + 160 * k) + ',' + Math.round(160 - 130 * k) + ')'; };
+  const px = 16, x0 = 30, y0 = 20;
+  const cell = (t, X, Y) => {
+    c.fillStyle = t.observed_n == null ? '#ddd' : colour(t.observed_n); c.fillRect(X, Y, px - 1, px - 1);
+    if (t.twin_n != null) { c.fillStyle = colour(t.twin_n); c.fillRect(X + 4, Y + 4, px - 9, px - 9); }
+  };
+  let drawn = 0;
+  for (const t of floor) { cell(t, x0 + Math.round((t.x_m + 0.055) / 0.01) * px, y0 + Math.round((0.05 - t.y_m) / 0.01) * px); drawn++; }
+  const wy = y0 + 11 * px + 12;
+  for (const t of wall) { cell(t, x0 + 12 * px + 16, wy - Math.round((t.z_m + 0.155) / 0.01) * px); drawn++; }
+  c.fillStyle = '#445'; c.font = '11px sans-serif';
+  c.fillText('floor (z = -0.16 m), +x right, +y up', x0, 12);
+  c.fillText('-Y wall', x0 + 12 * px + 8, wy + 28);
+  c.fillText('max |F| ' + hi.toPrecision(3) + ' N' + (v.t ? '  scan ' + fmtUtc(v.t) : ''), x0, cv.height - 6);
+  metrics.twin.taxels_drawn = v.t == null ? 0 : drawn;
+  cv.dataset.drawn = metrics.twin.taxels_drawn;
+  $('taxel-note').textContent = v.twin_available ? 'inner squares: the twin'
+    : 'the twin published no taxel forces (taxel_normal_force[i]) for this pass: observed only';
+}
+const refreshTaxels = throttled(() => api('/api/taxels' + (replay ? '?t=' + replay.cursor : ''))
+  .then(drawTaxels).catch(() => {}), 1000);
+function drawProfiles(list) {
+  const newest = {};
+  for (const p of list) newest[p.laser] = p;
+  const shown = Object.values(newest);
+  const cv = $('bed-profiles');
+  const ax = canvasAxes(cv, extent(shown.map((p) => p.s_m)), extent(shown.map((p) => p.height_m)),
+                        'along the sheet (laser 1: y, laser 2: x) [m]', 'z_B [m]');
+  metrics.twin.profiles_drawn = ax ? shown.length : 0;
+  cv.dataset.drawn = metrics.twin.profiles_drawn;
+  if (!ax) return;
+  const [xpx, ypx, c] = ax;
+  for (const p of shown) {
+    polyline(c, xpx, ypx, p.s_m, p.height_m, p.laser === 1 ? '#9467bd' : '#ff7f0e');
+    c.fillStyle = p.laser === 1 ? '#9467bd' : '#ff7f0e';
+    c.fillText('laser ' + p.laser + ' #' + p.image_no + ' ' + fmtUtc(p.t), 64 + (p.laser - 1) * 230, 24);
+  }
+}
+const refreshProfiles = throttled(() => api('/api/bed_profiles').then(drawProfiles).catch(() => {}), 500);
+
 // ---- anomalies ------------------------------------------------------------------------------
 function refreshAnomalies() {
   return api('/api/anomalies').then((r) => {
@@ -309,6 +468,9 @@ function reconnect() {
       while ($('events').children.length > 200) $('events').lastChild.remove();
     }
     if (u.anomalies_changed) refreshAnomalies();
+    if (u.twin_changed) refreshTwin();
+    if (u.profiles_changed) refreshProfiles();
+    if (u.counts && u.counts.SKIN) refreshTaxels();
     if (u.events.length) refreshTimeline();
     scheduleDraw();
   });
@@ -352,6 +514,11 @@ async function init() {
     command('seek', { t: replay.from + (replay.to - replay.from) * $('seek').value / 1000 });
   };
   $('btn-zoom-seek').onclick = () => { if (zoom) command('seek', { t: zoom[0] }); };
+  $('btn-zoom-range').onclick = () => { if (zoom) command('range', { from: zoom[0], to: zoom[1] }); };
+  // The whole pass: a range wider than any pass, which the playback clamps to its own.
+  $('btn-full-range').onclick = () => command('range', { from: 0, to: 4102444800 });
+  $('twin-experiment').onchange = refreshTwinNow;
+  $('twin-series').onchange = drawTwinSeries;
   $('timeline').onclick = (ev) => {
     const r = timeRange(); if (!r || !replay) return;
     const cv = $('timeline'); const px = ev.offsetX * cv.width / cv.clientWidth;
@@ -366,6 +533,7 @@ async function init() {
   if (!plots.length) reconnect();
   api('/api/images').then((list) => { for (const im of list) showImage(im); }).catch(() => {});
   refreshAnomalies();
+  refreshTwinNow(); refreshProfiles(); refreshTaxels();
   setInterval(refreshTimeline, 2000);
   window.addEventListener('resize', () => { for (const p of plots) p.u.setSize({ width: Math.max(300, $('plots').clientWidth - 20), height: 190 }); drawTimeline(); });
   frameLoop(0);

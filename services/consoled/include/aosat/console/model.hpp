@@ -33,6 +33,10 @@ struct Capacities {
   std::size_t points_per_track = 64;
   std::size_t stats_history = 3600;
   std::size_t coverage_bins = 7200;  // 1 s bins of TAI with a sample count each
+  std::size_t twin_series = 512;     // TwinObservable names (a taxel channel is one name)
+  std::size_t points_per_twin_series = 8192;
+  std::size_t twin_runs = 64;
+  std::size_t bed_profiles = 64;
 };
 
 // A view or request that cannot be served: the HTTP status and the message for the operator.
@@ -61,6 +65,43 @@ struct TrackView {
   float diameter_m = 0;
   std::vector<std::int64_t> t_tai_ns;
   std::vector<float> u_px, v_px;
+};
+
+// One TwinObservable (IDL): a quantity measured in flight and the DEM twin's value of it at the
+// same TAI time, as aosat-twind publishes them (docs/twin_replay.md): "pen_force" (N),
+// "pen_extension" (m), "bed_height" (m), and per taxel "taxel_normal_force[<index>]" (N) where a
+// twin publishes taxels.
+struct TwinSample {
+  std::string name;
+  std::int64_t t_tai_ns = 0;
+  double observed = 0, twin = 0, sigma = 0;  // sigma: observed noise and ensemble scatter
+  std::string unit;
+};
+
+// The end of one twin replay (IDL TwinRunStatus).
+struct TwinRunView {
+  std::uint32_t experiment_id = 0;
+  std::string run_name, preset, message;
+  bool ok = false;
+  std::uint64_t observables = 0;
+  double chi2_per_dof = 0, rms_residual = 0;
+};
+
+// One laser bed profile (IDL BedProfile): height z_B at s0_m + i ds_m along the sheet (laser 1:
+// plane x = 0, s = y; laser 2: plane y = 0, s = x); NaN where the line was not seen.
+struct BedProfileView {
+  int laser = 1;
+  std::int64_t t_tai_ns = 0;
+  std::uint32_t image_no = 0;
+  double s0_m = 0, ds_m = 0;
+  std::vector<float> height_m;
+};
+
+// Where one taxel of the tactile skin sits (geometry::Laboratory, ICD section 5), chamber frame B.
+struct TaxelSite {
+  int index = 0;
+  std::string surface;  // "floor", "-Y wall", ...
+  double x_m = 0, y_m = 0, z_m = 0;
 };
 
 // An anomaly as the console lists it: the checks' record (catalogue or DDS) with its
@@ -94,6 +135,12 @@ class ConsoleModel {
   void set_catalogue_anomalies(const std::vector<AnomalyView>& rows, const std::string& error);
   void mark_acknowledged(const std::string& id, const std::string& by);
   void set_samples_lost(std::uint64_t lost);
+  // Samples of another pass id than the one shown are dropped (the twin of a pass comes with
+  // its own pass id: live, the ingest daemon's; in a replay, the playback's).
+  void add_twin_sample(const TwinSample& sample, std::uint32_t pass_id);
+  void add_twin_run(const TwinRunView& run, std::uint32_t pass_id);
+  void add_bed_profile(const BedProfileView& profile, std::uint32_t pass_id);
+  void set_taxel_layout(std::vector<TaxelSite> sites);
 
   // ---- views (HTTP side) ----
   nlohmann::json summary() const;
@@ -107,6 +154,17 @@ class ConsoleModel {
   nlohmann::json images() const;
   nlohmann::json tracks(std::optional<int> camera) const;
   nlohmann::json anomalies() const;
+  // Telemetry against twin with residuals (observed - twin): every twin series held, the
+  // penetrometer's force against depth (pen_force joined with pen_extension at equal times),
+  // and the twin runs. experiment: only the span of that experiment (EVENT_EXPERIMENT start to
+  // stop); 404 when the console has not seen it.
+  nlohmann::json twin(std::optional<std::uint32_t> experiment) const;
+  // The SKIN scan nearest at_tai_ns (the newest when absent) over the taxel layout: each
+  // taxel's normal force fn x scale_un, and the twin's (taxel_normal_force[<index>]) at the
+  // nearest twin time where a twin published it.
+  nlohmann::json taxels(std::optional<std::int64_t> at_tai_ns) const;
+  // The newest bed profiles (laser 1 or 2, or both), oldest first.
+  nlohmann::json bed_profiles(std::optional<int> laser) const;
   bool has_anomaly(const std::string& id) const;
   std::optional<ReplayState> replay(std::optional<std::uint32_t> pass_id) const;
   // The stored bytes of an image as PNG (raw mono8 and JPEG re-encoded, PNG as downlinked);
@@ -118,6 +176,7 @@ class ConsoleModel {
   struct Cursor {
     std::map<std::string, std::uint64_t> last_seq;
     std::uint64_t images_seq = 0, events_seq = 0, anomalies_version = 0;
+    std::uint64_t twin_version = 0, profiles_version = 0;
   };
   nlohmann::json live_update(const std::vector<std::string>& subscribed, Cursor& cursor,
                              std::size_t max_rows_per_stream) const;

@@ -48,8 +48,9 @@ struct ActionResult {
 // A playback command as the page sends it (times on the Unix UTC scale of every view).
 struct ReplayRequest {
   std::uint32_t pass_id = 0;
-  std::string command;    // pause, resume, step, stop, seek, speed
-  std::int64_t t_ns = 0;  // seek target on the playback's clock (TAI or ERT ns since J2000)
+  std::string command;     // pause, resume, step, stop, seek, speed, range
+  std::int64_t t_ns = 0;   // seek target / range start on the playback's clock (TAI or ERT ns)
+  std::int64_t to_ns = 0;  // range end, inclusive, on the same clock
   double speed = 1.0;
 };
 

@@ -53,6 +53,10 @@ struct Options {
   bool step = false;  // start paused; each PLAYBACK_STEP delivers one record
   bool loop = false;  // play the range again until stopped
   std::uint32_t pass_id = 0;
+  // Replay the results later stages stored in the product too (/reconstruct, /twin, /anomalies)
+  // on SpinState, BedProfile, GrainTrack, PassReconstruction, TwinObservable, TwinRunStatus and
+  // Anomaly, each at the TAI instant it describes (docs/console.md "Replay").
+  bool results = true;
   std::chrono::milliseconds status_period{200};
   // At the end of the range: wait this long at most for readers to acknowledge everything.
   std::chrono::milliseconds ack_timeout{30000};
@@ -81,7 +85,7 @@ class PassPlayback {
   PassPlayback(const PassPlayback&) = delete;
   PassPlayback& operator=(const PassPlayback&) = delete;
 
-  std::size_t records() const;    // samples and images in the range
+  std::size_t records() const;    // samples, images and stored results in the range
   std::int64_t first_ns() const;  // clock of the first and last record in range (0 if none)
   std::int64_t last_ns() const;
   const std::string& source_pass() const;
@@ -103,8 +107,9 @@ class PlaybackRemote {
   PlaybackRemote(const dds::Node& node, std::uint32_t pass_id);
   ~PlaybackRemote();
   // Returns the command id sent (status().last_command_id equals it once applied).
+  // PLAYBACK_RANGE: t_ns is the range's start and to_ns its end.
   std::uint64_t send(aosat_topics_PlaybackCommand command, std::int64_t t_ns = 0,
-                     double speed = 0.0);
+                     double speed = 0.0, std::int64_t to_ns = 0);
   // Takes status updates for up to timeout; the latest one, if any has arrived.
   std::optional<aosat_topics_ReplayStatus> poll_status(std::chrono::milliseconds timeout);
   // Polls until pred(status) holds or timeout; the status that satisfied it.
