@@ -20,7 +20,7 @@ constexpr const char* kCmd = "replay";
 
 const char* kUsage =
     R"(usage: aosat replay PASS.h5 [--from T] [--to T] [--speed X | --max] [--step] [--loop]
-                    [--order generation|arrival] [--pass-id N] [--config FILE]
+                    [--order generation|arrival] [--pass-id N] [--no-results] [--config FILE]
        aosat replay --send pause|resume|step|stop|seek T|speed X|range T1 T2 --pass-id N
                     [--config FILE]
 
@@ -40,6 +40,8 @@ options:
   --speed X          X times the pass's clock (default 1)
   --max              as fast as the readers take it
   --step             start paused; each 'step' command delivers one record
+  --no-results       telemetry only: not the stored reconstruction, twin runs and anomalies
+                     (when live daemons recompute them from the replay)
   --loop             play the range again and again until stopped
   --order O          generation (TAI, default) or arrival (ERT)
   --pass-id N        DDS pass id of the replay (default: derived from the product's pass id,
@@ -211,6 +213,8 @@ int cmd_replay(int argc, char** argv) {
       opt.step = true;
     } else if (a == "--loop") {
       opt.loop = true;
+    } else if (a == "--no-results") {
+      opt.results = false;
     } else if (a == "--order") {
       const auto v = need(a);
       if (!v) return kExitUsage;
