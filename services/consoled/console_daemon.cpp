@@ -1,5 +1,6 @@
 #include "console_daemon.hpp"
 
+#include <malloc.h>
 #include <unistd.h>
 
 #include <cstdio>
@@ -208,6 +209,7 @@ int run(const Config& cfg, const std::atomic<bool>& stop) {
 
   std::string shown_source;  // the source pass of the playback shown (catalogue rows)
   auto last_catalogue = std::chrono::steady_clock::now() - s.catalogue_poll;
+  auto last_trim = std::chrono::steady_clock::now();
   health.set_state(aosat_topics_RUNNING);
   health.tick(true);
   while (!stop.load()) {
@@ -292,6 +294,13 @@ int run(const Config& cfg, const std::atomic<bool>& stop) {
       last_catalogue = now;
     }
     actions.flush_log();
+    // The HTTP threads build and free large JSON views and PNGs, each in its own glibc arena,
+    // whose free pages glibc keeps: handing them back every few seconds keeps RSS near the live
+    // heap, so RSS (the load test's measure) shows growth of what is held, not of freed memory.
+    if (now - last_trim >= std::chrono::seconds(2)) {
+      malloc_trim(0);
+      last_trim = now;
+    }
     model.set_samples_lost(sub.samples_lost());
     health.set_counter("samples_received", model.samples_received());
     health.set_counter("images_received", model.images_received());

@@ -184,7 +184,7 @@ struct ConsoleModel::Impl {
   std::vector<TwinRunView> twin_runs;
   std::vector<BedProfileView> profiles;
   std::vector<TaxelSite> taxel_sites;
-  std::uint64_t twin_version = 1, profiles_version = 1;
+  std::uint64_t twin_version = 1, profiles_version = 1, tracks_version = 1;
 
   double unix_s(std::int64_t t_tai_ns) const {
     return kJ2000UnixS + static_cast<double>(t_tai_ns - tai_minus_utc_ns) * 1e-9;
@@ -204,6 +204,7 @@ struct ConsoleModel::Impl {
     profiles.clear();
     ++twin_version;
     ++profiles_version;
+    ++tracks_version;
   }
   void enter_pass(std::uint32_t id) {
     if (pass_id && *pass_id == id) return;
@@ -216,6 +217,19 @@ struct ConsoleModel::Impl {
       ++anomalies_version;
     }
     pass_id = id;
+  }
+  // The catalogue's rows, then the DDS ones it does not hold: a stored anomaly that `aosat replay`
+  // republishes is the catalogue's row (with its acknowledgement), listed once.
+  std::vector<const AnomalyView*> listed_anomalies() const {
+    std::vector<const AnomalyView*> out;
+    std::set<std::string> ids;
+    for (const auto& a : catalogue_anomalies) {
+      out.push_back(&a);
+      ids.insert(a.anomaly.id);
+    }
+    for (const auto& a : dds_anomalies)
+      if (!ids.count(a.anomaly.id)) out.push_back(&a);
+    return out;
   }
   void count_coverage(std::int64_t t_tai_ns) {
     const std::int64_t bin = t_tai_ns / 1'000'000'000LL;
@@ -354,6 +368,7 @@ void ConsoleModel::add_track(const TrackView& track) {
     t.u_px.erase(t.u_px.begin(), t.u_px.begin() + drop);
     t.v_px.erase(t.v_px.begin(), t.v_px.begin() + drop);
   }
+  ++m.tracks_version;  // a track may come after its camera's newest frame: redraw the overlay
   auto& v = m.tracks[t.camera];
   for (auto& x : v)
     if (x.track_id == t.track_id) {
@@ -368,8 +383,14 @@ void ConsoleModel::add_dds_anomaly(const products::Anomaly& anomaly) {
   Impl& m = *impl_;
   for (auto& a : m.dds_anomalies)
     if (a.anomaly.id == anomaly.id) {
+      // The same anomaly again (a replay's next round): no change for the page to redraw.
+      const auto& o = a.anomaly;
+      const bool same = o.start_tai_ns == anomaly.start_tai_ns &&
+                        o.stop_tai_ns == anomaly.stop_tai_ns && o.samples == anomaly.samples &&
+                        o.value == anomaly.value && o.severity == anomaly.severity &&
+                        o.message == anomaly.message;
       a.anomaly = anomaly;
-      ++m.anomalies_version;
+      if (!same) ++m.anomalies_version;
       return;
     }
   push_bounded(m.dds_anomalies, AnomalyView{anomaly, false, "", "dds"}, m.cap.anomalies);
@@ -759,8 +780,8 @@ json ConsoleModel::timeline() const {
     totals["frames_lost_in_gaps"] = s.frames_lost_in_gaps;
   }
   json anomalies = json::array();
-  for (const auto* list : {&m.catalogue_anomalies, &m.dds_anomalies})
-    for (const auto& a : *list) anomalies.push_back(anomaly_json(a, m.tai_minus_utc_ns));
+  for (const auto* a : m.listed_anomalies())
+    anomalies.push_back(anomaly_json(*a, m.tai_minus_utc_ns));
   return {{"coverage", cov},       {"coverage_bin_s", 1}, {"events", events},
           {"experiments", exps},   {"losses", losses},    {"loss_totals", totals},
           {"anomalies", anomalies}};
@@ -810,8 +831,7 @@ json ConsoleModel::anomalies() const {
   std::lock_guard lock(mutex_);
   const Impl& m = *impl_;
   json list = json::array();
-  for (const auto* l : {&m.catalogue_anomalies, &m.dds_anomalies})
-    for (const auto& a : *l) list.push_back(anomaly_json(a, m.tai_minus_utc_ns));
+  for (const auto* a : m.listed_anomalies()) list.push_back(anomaly_json(*a, m.tai_minus_utc_ns));
   return {{"anomalies", list},
           {"version", m.anomalies_version},
           {"catalogue_error", m.catalogue_error}};
@@ -1003,6 +1023,8 @@ json ConsoleModel::live_update(const std::vector<std::string>& subscribed, Curso
   cursor.twin_version = m.twin_version;
   out["profiles_changed"] = m.profiles_version != cursor.profiles_version;
   cursor.profiles_version = m.profiles_version;
+  out["tracks_changed"] = m.tracks_version != cursor.tracks_version;
+  cursor.tracks_version = m.tracks_version;
   json reps = json::array();
   for (const auto& [id, r] : m.replays)
     reps.push_back({{"pass_id", id},

@@ -78,7 +78,7 @@ async function main() {
   run([aosat, 'reconstruct', 'pass.h5'], 'aosat reconstruct');
   results.reconstruct_s = (Date.now() - tr) / 1000;
   const experiments = JSON.parse(run([aosat, 'experiments', 'pass.h5', '--json'], 'aosat experiments'));
-  const pen = (experiments.experiments || experiments).find((e) => e.kind === 2 || e.kind_name === 'penetrometer');
+  const pen = experiments.passes.flatMap((p) => p.experiments).find((e) => e.kind === 2);
   check(pen, 'the emulated pass has a penetrometer experiment for the twin', JSON.stringify(experiments).slice(0, 200));
   tr = Date.now();
   run([aosat, 'twin', '--pass', 'pass.h5', '--experiment', String(pen.experiment_id), '--preset', 'preview',
@@ -165,12 +165,15 @@ async function main() {
     }
     return out;
   });
+  // Every frame with tracks (a track arriving after its frame is drawn on the next update).
   let frames = [];
-  for (let i = 0; i < 30 && !frames.some((f) => f.hits > 0); i++) { frames = await overlay(); if (!frames.some((f) => f.hits > 0)) await sleep(300); }
+  const allDrawn = (fs) => fs.some((f) => f.hits > 0) &&
+    fs.every((f) => f.hits === f.drawable && f.same_box && f.same_size && f.corner_clear);
+  for (let i = 0; i < 30 && !allDrawn(frames); i++) { frames = await overlay(); if (!allDrawn(frames)) await sleep(300); }
   results.track_overlay = frames;
   const drawn = frames.find((f) => f.hits > 0);
-  check(drawn && drawn.hits === drawn.drawable && drawn.same_box && drawn.same_size && drawn.corner_clear,
-        'reconstructed tracks are drawn over the camera frame (overlay green at every track start, clear elsewhere)',
+  check(allDrawn(frames),
+        'reconstructed tracks are drawn over the camera frames (overlay green at every track start, clear elsewhere)',
         JSON.stringify(frames));
   if (drawn) {
     const el = await page.$('.frame[data-camera="' + drawn.camera + '"]');
@@ -181,7 +184,13 @@ async function main() {
   await page.waitForFunction(() => Number(document.getElementById('twin-residual').dataset.points) > 0 &&
                                    Number(document.getElementById('force-depth').dataset.points) > 0,
                              { timeout: 15000 }).catch(() => {});
+  // Paused (and what was in flight drained), redrawn from a fresh /api/twin, then compared with
+  // the console's answer right after: the same points.
+  await page.click('#btn-pause');
+  await page.waitForFunction(() => document.getElementById('state').dataset.state === 'paused', { timeout: 3000 });
+  await sleep(500);
   const twin = await page.evaluate(async () => {
+    await window.aosatRefreshTwin();
     const v = await fetch('/api/twin').then((r) => r.json());
     const el = document.getElementById('twin-residual');
     const shown = v.series.find((s) => s.name === document.getElementById('twin-series').value);
@@ -199,13 +208,16 @@ async function main() {
              profiles: Number(document.getElementById('bed-profiles').dataset.drawn) };
   });
   results.twin_view = twin;
-  check(twin.shown === 'pen_force' && twin.page_points > 0 && twin.page_points === twin.shown_points && twin.residual_px > 50,
+  const close = (page_n, server_n) => page_n > 0 && page_n === server_n;
+  check(twin.shown === 'pen_force' && close(twin.page_points, twin.shown_points) && twin.residual_px > 50,
         'the twin view draws the pen_force residual curve (observed - twin) from the replayed TwinObservable', JSON.stringify(twin));
-  check(twin.fd_points > 0 && twin.fd_points === twin.fd_server && twin.fd_observed_px > 20 && twin.fd_twin_px > 20,
+  check(close(twin.fd_points, twin.fd_server) && twin.fd_observed_px > 20 && twin.fd_twin_px > 20,
         'force against depth is drawn, observed and twin', JSON.stringify({ n: twin.fd_points, obs: twin.fd_observed_px, twin: twin.fd_twin_px }));
   check(twin.taxels === 142, 'the taxel map draws all 142 taxels of the SKIN scan', String(twin.taxels));
   const twinPanel = await page.$('#twin-panel');
   await twinPanel.screenshot({ path: path.join(artefacts, 'console_06_twin.png') });
+  await page.click('#btn-resume');
+  await page.waitForFunction(() => document.getElementById('state').dataset.state === 'playing', { timeout: 3000 });
 
   // ---- pause holds the cursor; seek moves it; resume moves on ----
   const cursor = () => page.evaluate(() => Number(document.getElementById('cursor-time').dataset.cursor));
@@ -261,19 +273,24 @@ async function main() {
         JSON.stringify(results.frame_ms));
   check(m10.lat.length > 0 && results.latency_10x_ms.max < 1000, 'samples within 1 s of publication at 10x', JSON.stringify(results.latency_10x_ms));
   check(m10.img.length > 0, 'camera frames arrive on the page', JSON.stringify(results.image_latency_ms));
-  // Flat: after a 5 s warm-up (rings filling, first round of every view), the largest RSS of the
-  // window exceeds the one at 5 s by less than 5 %.
-  const base = rss[4], peak = Math.max(...rss.slice(4));
-  results.rss_growth_pct = 100 * (peak - base) / base;
-  check(results.rss_growth_pct < 5, 'daemon memory flat over ' + RSS_WINDOW_S + ' s at 10x with images (RSS growth < 5 % after 5 s)',
-        results.rss_growth_pct.toFixed(2) + ' %; kB: ' + rss.join(' '));
+  // Flat: the pass (about 50 s) loops every 5 s at 10x, and RSS swings by some 10 % within a
+  // round (JSON views built and freed, per-thread malloc arenas of the HTTP threads), so the
+  // peak is compared: the largest RSS of the second half of the window exceeds the largest of
+  // the first half (after a 5 s warm-up: one round filling every ring and view) by less than 5 %.
+  const half = Math.floor(RSS_WINDOW_S / 2);
+  const first = Math.max(...rss.slice(5, half)), second = Math.max(...rss.slice(half));
+  results.rss_growth_pct = 100 * (second - first) / first;
+  results.rss_swing_pct = 100 * (Math.max(...rss.slice(5)) - Math.min(...rss.slice(5))) / Math.min(...rss.slice(5));
+  check(results.rss_growth_pct < 5, 'daemon memory flat over ' + RSS_WINDOW_S + ' s at 10x with images (peak RSS growth < 5 %)',
+        results.rss_growth_pct.toFixed(2) + ' % (swing ' + results.rss_swing_pct.toFixed(1) + ' %); kB: ' + rss.join(' '));
   await page.screenshot({ path: path.join(artefacts, 'console_03_10x.png') });
 
   // ---- acknowledge an anomaly on the page: it reaches the catalogue ----
   await page.waitForSelector('#anomalies button.ack', { timeout: 5000 });
   const id = await page.$eval('#anomalies tbody tr', (tr) => tr.dataset.id);
   await page.type('#operator', 'browser-test');
-  await page.click('#anomalies button.ack');
+  // Clicked in the page in one step: the table is rebuilt whenever the list changes.
+  await page.evaluate((id) => document.querySelector('#anomalies tr[data-id="' + id + '"] button.ack').click(), id);
   await page.waitForFunction((id) => { const tr = document.querySelector('#anomalies tr[data-id="' + id + '"]');
                                        return tr && tr.textContent.includes('by browser-test'); }, { timeout: 5000 }, id);
   const listed = JSON.parse(run([aosat, 'anomalies', 'cat.sqlite', '--json'], 'aosat anomalies'));

@@ -378,4 +378,31 @@ TEST_CASE("bed profiles come back on their grid along the sheet, newest kept",
   console::ConsoleModel::Cursor c;
   CHECK(m.live_update({}, c, 10)["profiles_changed"] == true);
   CHECK(m.live_update({}, c, 10)["profiles_changed"] == false);
+  // A track arriving after its frame: the page is told to redraw the overlays.
+  CHECK(m.live_update({}, c, 10)["tracks_changed"] == false);
+  m.add_track({1, 5, 0.0f, {kT0}, {10.0f}, {20.0f}});
+  CHECK(m.live_update({}, c, 10)["tracks_changed"] == true);
+}
+
+TEST_CASE(
+    "a replayed stored anomaly is the catalogue's row, listed once, and no change when repeated",
+    "[console][model]") {
+  console::ConsoleModel m(dict().streams(), {});
+  products::Anomaly a;
+  a.id = "EMU-1";
+  a.severity = "critical";
+  a.start_tai_ns = kT0;
+  a.stop_tai_ns = kT0 + 1'000'000'000;
+  a.message = "hot";
+  m.set_catalogue_anomalies({{a, true, "ops", "catalogue"}}, "");
+  m.add_dds_anomaly(a);  // as `aosat replay` republishes it
+  const json first = m.anomalies();
+  REQUIRE(first["anomalies"].size() == 1);
+  CHECK(first["anomalies"][0]["acknowledged_by"] == "ops");
+  CHECK(m.timeline()["anomalies"].size() == 1);
+  m.add_dds_anomaly(a);  // the next round of a looping replay
+  CHECK(m.anomalies()["version"] == first["version"]);
+  a.value = 3.0;
+  m.add_dds_anomaly(a);  // changed: redrawn
+  CHECK(m.anomalies()["version"] != first["version"]);
 }

@@ -344,6 +344,7 @@ function refreshTwinNow() {
   }).catch((err) => { $('twin-runs').textContent = err.message; });
 }
 const refreshTwin = throttled(refreshTwinNow, 500);
+window.aosatRefreshTwin = refreshTwinNow;  // the browser test redraws before it compares
 // Floor taxels as a 12 x 11 map seen from above (x right, y up), the -Y wall's column below it
 // (x right, z up); fill: observed normal force; an inner square: the twin's where published.
 function drawTaxels(v) {
@@ -390,6 +391,9 @@ function drawProfiles(list) {
   }
 }
 const refreshProfiles = throttled(() => api('/api/bed_profiles').then(drawProfiles).catch(() => {}), 500);
+
+// A track can arrive after its camera's newest frame (the tracker publishes a track when it ends).
+const redrawTracks = throttled(() => { for (const cam in frames) if (frames[cam].cv.width) drawTracks(cam); }, 500);
 
 // ---- anomalies ------------------------------------------------------------------------------
 function refreshAnomalies() {
@@ -470,6 +474,7 @@ function reconnect() {
     if (u.anomalies_changed) refreshAnomalies();
     if (u.twin_changed) refreshTwin();
     if (u.profiles_changed) refreshProfiles();
+    if (u.tracks_changed) redrawTracks();
     if (u.counts && u.counts.SKIN) refreshTaxels();
     if (u.events.length) refreshTimeline();
     scheduleDraw();

@@ -176,7 +176,7 @@ class ConsoleModel {
   struct Cursor {
     std::map<std::string, std::uint64_t> last_seq;
     std::uint64_t images_seq = 0, events_seq = 0, anomalies_version = 0;
-    std::uint64_t twin_version = 0, profiles_version = 0;
+    std::uint64_t twin_version = 0, profiles_version = 0, tracks_version = 0;
   };
   nlohmann::json live_update(const std::vector<std::string>& subscribed, Cursor& cursor,
                              std::size_t max_rows_per_stream) const;
