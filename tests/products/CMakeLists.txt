@@ -17,6 +17,8 @@ aosat_add_test(products_pass_contents_tests SOURCES pass_contents_test.cpp produ
                LIBS aosat_products)
 aosat_add_test(products_experiment_science_tests SOURCES experiment_science_test.cpp
                LIBS aosat_products hdf5::hdf5 hdf5::hdf5_hl)
+aosat_add_test(products_reconstruct_product_tests SOURCES reconstruct_product_test.cpp
+               LIBS aosat_products hdf5::hdf5)
 aosat_add_test(products_pass_reader_tests SOURCES pass_reader_test.cpp product_fixtures.cpp
                LIBS aosat_products)
 aosat_add_test(products_pass_archiver_tests SOURCES pass_archiver_test.cpp product_fixtures.cpp
