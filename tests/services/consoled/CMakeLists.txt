@@ -16,6 +16,6 @@ if(AOSAT_NODE AND TARGET aosat AND TARGET aosat-consoled)
            COMMAND ${AOSAT_NODE} ${CMAKE_CURRENT_SOURCE_DIR}/console_browser_test.mjs
                    ${PROJECT_BINARY_DIR} ${PROJECT_SOURCE_DIR}
                    ${PROJECT_BINARY_DIR}/Testing/console_artefacts)
-  set_tests_properties(console_browser_test PROPERTIES TIMEOUT 120 SKIP_RETURN_CODE 77
+  set_tests_properties(console_browser_test PROPERTIES TIMEOUT 300 SKIP_RETURN_CODE 77
                        LABELS "no_sanitizer;browser")
 endif()

@@ -73,7 +73,8 @@ async function main() {
   const checked = JSON.parse(run([aosat, 'check', 'pass.h5', '--catalogue', 'cat.sqlite', '--json'], 'aosat check'));
   check(checked.anomalies.length >= 1, 'the emulated pass has an anomaly to acknowledge', checked.anomalies.length + ' anomalies');
   // The stored results the replay republishes: tracks and bed profiles, and one twin run of the
-  // penetrometer experiment (preview preset, one bed of the shared library, made on first use).
+  // penetrometer experiment (preview preset, one bed made in this test's folder: a test never
+  // writes outside it, and a fresh machine is what CI is).
   let tr = Date.now();
   run([aosat, 'reconstruct', 'pass.h5'], 'aosat reconstruct');
   results.reconstruct_s = (Date.now() - tr) / 1000;
@@ -82,7 +83,8 @@ async function main() {
   check(pen, 'the emulated pass has a penetrometer experiment for the twin', JSON.stringify(experiments).slice(0, 200));
   tr = Date.now();
   run([aosat, 'twin', '--pass', 'pass.h5', '--experiment', String(pen.experiment_id), '--preset', 'preview',
-       '--ensemble', '1', '--region-half-width', '0.015', '--threads', '1', '--quiet'], 'aosat twin');
+       '--ensemble', '1', '--region-half-width', '0.015', '--threads', '1', '--bed-library', 'beds',
+       '--quiet'], 'aosat twin');
   results.twin_s = (Date.now() - tr) / 1000;
   console.log('pass made, reconstructed (' + results.reconstruct_s + ' s) and twinned (' + results.twin_s + ' s) in ' + elapsed());
 
