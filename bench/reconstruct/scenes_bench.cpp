@@ -321,18 +321,31 @@ int main(int argc, char** argv) {
     dd.psf_sigma_px = s.psf_sigma_px;
     Tracker tr;
     std::vector<std::vector<Det>> ours;
-    const double c0 = cpu_s();
+    // Timed: decoding, detection and linking (what the baseline's time covers); the scoring
+    // against truth below is not.
+    double t_decode = 0, t_detect = 0, t_link = 0;
     for (std::size_t f = 0; f < s.bytes.size(); ++f) {
+      const double c0 = cpu_s();
       const auto dec = decode_image(s.encoding[f], s.frames[f].cols, s.frames[f].rows, s.bytes[f]);
+      const double c1 = cpu_s();
       const auto det = detect_grains(dec.image, dd);
+      const double c2 = cpu_s();
       tr.push(static_cast<int>(f), det);
+      t_decode += c1 - c0;
+      t_detect += c2 - c1;
+      t_link += cpu_s() - c2;
       std::vector<Det> dv;
       for (const auto& d : det) dv.push_back({d.x_px, d.y_px, d.radius_px});
       ours.push_back(std::move(dv));
     }
+    const double c3 = cpu_s();
     const auto tracks = tr.finish();
+    t_link += cpu_s() - c3;
     Result r_ours = score(s, ours, tracks);
-    r_ours.ms_per_frame = 1e3 * (cpu_s() - c0) / std::max<std::size_t>(s.frames.size(), 1);
+    const double nf = static_cast<double>(std::max<std::size_t>(s.frames.size(), 1));
+    r_ours.ms_per_frame = 1e3 * (t_decode + t_detect + t_link) / nf;
+    std::fprintf(stderr, "%s: ms/frame decode %.3f, detect %.3f, link %.3f\n", s.name.c_str(),
+                 1e3 * t_decode / nf, 1e3 * t_detect / nf, 1e3 * t_link / nf);
 
     // The baseline, on the same frames as PNG files.
     const fs::path dir = fs::path(tmp) / "scene";

@@ -114,7 +114,7 @@ void detect_resolved(const cv::Mat& f, const cv::Mat& s, float thr, double noise
   // (radius >= 4 px) survives the averaging, an isolated point spot mostly does not.
   constexpr int kBlock = 4;
   thread_local cv::Mat small, small_mask, labels, cstats, cents, sub_mask, sub_labels, sub_stats,
-      sub_cents, roi_mask, dt, markers, img3, grey;
+      sub_cents, roi_mask, dt, markers, img3, grey, residual, rdt, residual_labels;
   if (W < 4 * kBlock || H < 4 * kBlock) return;
   cv::resize(s, small, cv::Size(W / kBlock, H / kBlock), 0, 0, cv::INTER_AREA);
   cv::compare(small, thr, small_mask, cv::CMP_GT);
@@ -195,6 +195,7 @@ void detect_resolved(const cv::Mat& f, const cv::Mat& s, float thr, double noise
         int x, y;
         float r;
         bool resolved;
+        bool residual = false;  // from the residual of the larger grains' discs
       };
       std::vector<Marker> cand;
       for (int y = 1; y < dt.rows - 1; ++y) {
@@ -213,6 +214,7 @@ void detect_resolved(const cv::Mat& f, const cv::Mat& s, float thr, double noise
       std::sort(cand.begin(), cand.end(),
                 [](const Marker& a, const Marker& b) { return a.r > b.r; });
       std::vector<Marker> mk;
+      std::size_t n_primary = 0;  // markers before the residual ones (0: none of those)
       for (const auto& m : cand) {
         bool inside = false;
         for (const auto& k : mk) {
@@ -228,6 +230,56 @@ void detect_resolved(const cv::Mat& f, const cv::Mat& s, float thr, double noise
         mk.push_back(m2);
       }
       if (std::none_of(mk.begin(), mk.end(), [](const Marker& m) { return m.resolved; })) continue;
+      // A small grain touching or overlapping a much larger one has no maximum of its own in the
+      // distance transform (it rises monotonically into the large disc), so it would be
+      // swallowed: markers from the residual, the component less the inscribed disc of every
+      // marker (+1 px), where it is at least def.residual_min_px deep (a protrusion at least twice
+      // that wide; the ragged threshold edge of a single disc stays below).
+      if (def.residual_min_px > 0) {
+        residual.create(roi_mask.size(), CV_8U);
+        roi_mask.copyTo(residual);
+        for (const auto& k : mk)
+          cv::circle(residual, cv::Point(k.x, k.y), static_cast<int>(std::ceil(k.r)) + 1,
+                     cv::Scalar(0), cv::FILLED);
+        if (cv::countNonZero(residual) > 0) {
+          cv::distanceTransform(residual, rdt, cv::DIST_L2, cv::DIST_MASK_5);
+          const float rmin = static_cast<float>(def.residual_min_px);
+          std::vector<Marker> extra;
+          for (int y = 1; y < rdt.rows - 1; ++y) {
+            const float* r0 = rdt.ptr<float>(y - 1);
+            const float* r1 = rdt.ptr<float>(y);
+            const float* r2 = rdt.ptr<float>(y + 1);
+            for (int x = 1; x < rdt.cols - 1; ++x) {
+              const float v = r1[x];
+              if (v < rmin) continue;
+              if (v < r0[x - 1] || v < r0[x] || v < r0[x + 1] || v < r1[x - 1] || v < r1[x + 1] ||
+                  v < r2[x - 1] || v < r2[x] || v < r2[x + 1])
+                continue;
+              extra.push_back({x, y, v, true, true});
+            }
+          }
+          std::sort(extra.begin(), extra.end(),
+                    [](const Marker& a, const Marker& b) { return a.r > b.r; });
+          const std::size_t n_before = mk.size();
+          for (const auto& m : extra) {
+            bool inside = false;
+            for (std::size_t j = n_before; j < mk.size(); ++j) {
+              const auto& k = mk[j];
+              const double d2 = (m.x - k.x) * (m.x - k.x) + (m.y - k.y) * (m.y - k.y);
+              if (d2 < 4.0 * k.r * k.r) {
+                inside = true;
+                break;
+              }
+            }
+            if (!inside) mk.push_back(m);
+          }
+          if (stats) stats->residual += mk.size() - n_before;
+          if (mk.size() > n_before) {
+            cv::connectedComponents(residual, residual_labels, 8, CV_32S);
+            n_primary = n_before;
+          }
+        }
+      }
       const int bg_label = static_cast<int>(mk.size()) + 1;
       markers.create(roi.size(), CV_32S);
       markers.setTo(cv::Scalar(bg_label));
@@ -244,10 +296,36 @@ void detect_resolved(const cv::Mat& f, const cv::Mat& s, float thr, double noise
       } else {
         markers.setTo(cv::Scalar(1), roi_mask);
       }
+      if (n_primary > 0) {
+        // A residual marker's cell is its piece of the residual (the crescent outside the larger
+        // grains' discs), shared by distance where one piece holds several: the intensity
+        // watershed would let the larger grain's flood wrap around the small one.
+        std::vector<int> piece_of(mk.size(), 0);
+        for (std::size_t k = n_primary; k < mk.size(); ++k)
+          piece_of[k] = residual_labels.at<int>(mk[k].y, mk[k].x);
+        for (int y = 0; y < roi.height; ++y) {
+          const int* pl = residual_labels.ptr<int>(y);
+          int* lr = markers.ptr<int>(y);
+          for (int x = 0; x < roi.width; ++x) {
+            if (pl[x] == 0) continue;
+            int best = -1;
+            double best_d2 = 0;
+            for (std::size_t k = n_primary; k < mk.size(); ++k) {
+              if (piece_of[k] != pl[x]) continue;
+              const double d2 = (x - mk[k].x) * (x - mk[k].x) + (y - mk[k].y) * (y - mk[k].y);
+              if (best < 0 || d2 < best_d2) best = static_cast<int>(k), best_d2 = d2;
+            }
+            if (best >= 0) lr[x] = best + 1;
+          }
+        }
+      }
       // Accumulate each resolved cell's half-maximum region.
       struct Acc {
         double sum = 0, sx = 0, sy = 0;
         int half = 0;
+        // Outer edge of the cell (mask pixels next to the background), for the circle fit of a
+        // small grain on a larger one: sums of x, y, x^2, xy, y^2, z, xz, yz with z = x^2 + y^2.
+        double n = 0, ex = 0, ey = 0, exx = 0, exy = 0, eyy = 0, ez = 0, exz = 0, eyz = 0;
       };
       std::vector<Acc> acc(mk.size());
       std::vector<float> plateau(mk.size());
@@ -274,6 +352,17 @@ void detect_resolved(const cv::Mat& f, const cv::Mat& s, float thr, double noise
           const int k = l - 1;
           if (id_of[k] < 0) continue;
           owner[pidx] = id_of[k];
+          if (mk[k].residual) {
+            const bool edge = x == 0 || y == 0 || x == roi.width - 1 || y == roi.height - 1 ||
+                              !mr[x - 1] || !mr[x + 1] || !roi_mask.ptr<std::uint8_t>(y - 1)[x] ||
+                              !roi_mask.ptr<std::uint8_t>(y + 1)[x];
+            if (edge) {
+              const double ex = x, ey = y, ez = ex * ex + ey * ey;
+              Acc& a = acc[k];
+              a.n += 1, a.ex += ex, a.ey += ey, a.exx += ex * ex, a.exy += ex * ey;
+              a.eyy += ey * ey, a.ez += ez, a.exz += ex * ez, a.eyz += ey * ez;
+            }
+          }
           if (sr[x] < 0.5f * plateau[k]) continue;
           const double v = std::max(fr[x], 0.0f);
           acc[k].sum += v;
@@ -290,6 +379,28 @@ void detect_resolved(const cv::Mat& f, const cv::Mat& s, float thr, double noise
         d.flux = acc[k].sum;
         d.x_px = acc[k].sum > 0 ? acc[k].sx / acc[k].sum : x0 + mk[k].x;
         d.y_px = acc[k].sum > 0 ? acc[k].sy / acc[k].sum : y0 + mk[k].y;
+        if (mk[k].residual && acc[k].n >= 6) {
+          // The visible part of a grain on a larger one is a crescent whose centroid lies
+          // outward of the grain's centre; its outer edge is an arc of the grain's (blurred,
+          // thresholded) outline: algebraic circle fit (Kasa 1976, IEEE Trans. Instrum. Meas.
+          // 25:8) of x^2 + y^2 + D x + E y + F = 0, centre (-D/2, -E/2).
+          const Acc& a = acc[k];
+          Eigen::Matrix3d N;
+          N << a.exx, a.exy, a.ex, a.exy, a.eyy, a.ey, a.ex, a.ey, a.n;
+          const Eigen::Vector3d b(-a.exz, -a.eyz, -a.ez);
+          const Eigen::Vector3d p = N.ldlt().solve(b);
+          const double cx = -0.5 * p(0), cy = -0.5 * p(1);
+          const double rc2 = cx * cx + cy * cy - p(2);
+          const double rc = rc2 > 0 ? std::sqrt(rc2) : 0;
+          const double off = std::hypot(cx - mk[k].x, cy - mk[k].y);
+          // Trusted only where it describes a grain about the crescent's size around it.
+          if (std::isfinite(rc) && rc >= mk[k].r && rc <= 3.0 * mk[k].r + 3.0 && off <= rc) {
+            d.x_px = x0 + cx;
+            d.y_px = y0 + cy;
+            // The threshold outline lies about sigma_t outside the grain's edge.
+            d.radius_px = std::max(rc - sigma_t, 1.0);
+          }
+        }
         d.amplitude = plateau[k];
         d.snr = d.amplitude / noise;
         d.quality = d.amplitude / s_noise;
@@ -388,6 +499,11 @@ std::vector<Detection> detect_grains(const cv::Mat& image, const DetectorDef& de
     // which would otherwise split into several detections.
     const float half = 0.5f * pk.v;
     const float slack = std::max(static_cast<float>(3.0 * s_noise), 0.1f * pk.v);
+    // Climbing by the slack is allowed only on the plateau (within two slacks of the peak); on
+    // the flank the region only descends (within one filtered-noise sigma), so it stops at the
+    // saddle between two small grains a few px apart instead of crossing into the second one.
+    const float plateau = pk.v - 2.0f * slack;
+    const float flank_tol = static_cast<float>(s_noise);
     region.clear();
     stack.clear();
     stack.push_back(static_cast<int>(pidx));
@@ -407,7 +523,7 @@ std::vector<Detection> detect_grains(const cv::Mat& image, const DetectorDef& de
         const std::size_t n = static_cast<std::size_t>(ny) * W + nx;
         if (owner[n] != kFree) continue;
         const float nv = s.at<float>(ny, nx);
-        if (nv < half || nv > pv + slack) continue;
+        if (nv < half || nv > pv + (pv >= plateau ? slack : flank_tol)) continue;
         owner[n] = id;
         stack.push_back(static_cast<int>(n));
       }

@@ -97,6 +97,43 @@ TEST_CASE("resolved grains: centroid and equivalent radius of a blurred disk", "
   CHECK(small->radius_px == Approx(6.0).epsilon(0.12));
 }
 
+TEST_CASE("a small grain on a large one and two small grains 2 px apart are each found",
+          "[grains]") {
+  // Same brightness, so only the outline tells the grains apart: a 4 px grain overlapping the
+  // edge of a 20 px one (the distance transform has no maximum of its own there), and two
+  // 4 px grains with a 2 px gap (merged by the blur into one component).
+  std::mt19937 rng(11);
+  std::normal_distribution<double> n01(0, 1);
+  cv::Mat img(200, 240, CV_32F, cv::Scalar(20));
+  auto disc = [&](double x, double y, double r) {
+    cv::circle(img, cv::Point(static_cast<int>(x * 16), static_cast<int>(y * 16)),
+               static_cast<int>(r * 16), cv::Scalar(55), cv::FILLED, cv::LINE_AA, 4);
+  };
+  disc(70, 100, 20);
+  disc(70 + 21.5, 100 - 4, 4);  // overlaps the large disc by 2.5 px
+  disc(170, 60, 4);
+  disc(180, 60, 4);
+  cv::GaussianBlur(img, img, cv::Size(0, 0), 1.0);
+  for (int y = 0; y < img.rows; ++y)
+    for (int x = 0; x < img.cols; ++x) img.at<float>(y, x) += static_cast<float>(4 * n01(rng));
+  cv::Mat u8;
+  img.convertTo(u8, CV_8U);
+  const auto det = detect_grains(u8);
+  CHECK(det.size() == 4);
+  const Detection* big = nearest(det, 70, 100, 1.0);
+  REQUIRE(big);
+  CHECK(big->radius_px == Approx(20).epsilon(0.1));
+  const Detection* on_big = nearest(det, 91.5, 96, 2.0);
+  REQUIRE(on_big);
+  CHECK(on_big->radius_px == Approx(4).margin(1.5));
+  CHECK(nearest(det, 170, 60, 1.0));
+  CHECK(nearest(det, 180, 60, 1.0));
+
+  DetectorDef off;
+  off.residual_min_px = 0;  // without the residual markers the small grain is swallowed
+  CHECK_FALSE(nearest(detect_grains(u8, off), 91.5, 96, 2.0));
+}
+
 TEST_CASE("raw, PNG and JPEG bytes decode to the same detections", "[grains]") {
   rt::MovieDef md;
   md.grains = 60;

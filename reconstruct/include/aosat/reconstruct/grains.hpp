@@ -59,6 +59,8 @@ struct DetectorDef {
   double min_separation_px = 2.0;  // peaks closer than this to a brighter detection are dropped
   bool split_resolved = true;      // resolved grains by distance transform + watershed
   double split_overlap = 1.0;      // a marker inside this fraction of a larger one's radius merges
+  double residual_min_px = 2.0;    // depth of a protrusion beyond the markers' discs that is a
+                                   // grain of its own (a small grain on a large one); 0: off
 };
 
 struct Detection {
@@ -77,6 +79,7 @@ struct DetectionStats {
   std::size_t peaks = 0, merged = 0;
   std::size_t resolved = 0, split = 0;  // resolved grains, extra grains from watershed splits
   std::size_t candidates = 0;           // components tested for resolved grains
+  std::size_t residual = 0;             // markers of small grains on larger ones (protrusions)
 };
 
 std::vector<Detection> detect_grains(const cv::Mat& image_u8, const DetectorDef& def = {},
