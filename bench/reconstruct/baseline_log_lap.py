@@ -28,6 +28,11 @@ def main(scene_dir: str) -> int:
     min_sigma, max_sigma = float(params["min_sigma"]), float(params["max_sigma"])
     threshold = float(params["threshold"])
     dets = []
+    # Steady state: one untimed frame first (imports, caches), as the C++ side does.
+    if names:
+        blob_log(io.imread(os.path.join(scene_dir, names[0])).astype(np.float64) / 255.0,
+                 min_sigma=min_sigma, max_sigma=max_sigma, num_sigma=10, threshold=threshold,
+                 overlap=0.5)
     t0 = time.process_time()
     for k, name in enumerate(names):
         img = io.imread(os.path.join(scene_dir, name)).astype(np.float64) / 255.0

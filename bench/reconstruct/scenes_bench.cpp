@@ -143,11 +143,11 @@ Scene make_pile(int grains, int frames, unsigned seed, std::uint8_t encoding) {
   return s;
 }
 
-// The emulator's LED images of one camera (2 images a second, 300 grains).
+// The emulator's LED images of one camera (2 images a second over 160 s, 300 grains).
 Scene make_emulator(int camera) {
   emulator::PassConfig cfg;
-  cfg.duration_s = 40;
-  cfg.recorded_s = 40;
+  cfg.duration_s = 160;  // ~20 LED frames per camera: enough grains for the scores
+  cfg.recorded_s = 160;
   cfg.playback_age_s = 0;
   cfg.image_rate_hz = 2.0;
   cfg.grains = 300;
@@ -304,7 +304,8 @@ int main(int argc, char** argv) {
        "blob_log + SciPy linear_sum_assignment), same frames, same run\n";
   o << "P, R, J: detection precision, recall, Jaccard (visible grains; 'alone': grains that "
        "overlap no other in projection). alpha, beta, JSC pts, JSC trk, RMSE: Chenouard et al. "
-       "2014, eps 5 px. ms/frame: CPU per frame, detection + linking, one thread\n\n";
+       "2014, eps 5 px. ms/frame: CPU per frame, decoding + detection + linking (not the "
+       "scoring), one thread, after one untimed frame for both methods\n\n";
   o << "| scene | method | P | R | J | P alone | R alone | J alone | alpha | beta | JSC pts | "
        "JSC trk | RMSE px | ms/frame |\n";
   o << "| --- | --- | --- | --- | --- | --- | --- | --- | --- | --- | --- | --- | --- | --- |\n";
@@ -323,6 +324,10 @@ int main(int argc, char** argv) {
     std::vector<std::vector<Det>> ours;
     // Timed: decoding, detection and linking (what the baseline's time covers); the scoring
     // against truth below is not.
+    // Steady state: one untimed frame first (buffers, caches), as the baseline does.
+    if (!s.bytes.empty())
+      (void)detect_grains(
+          decode_image(s.encoding[0], s.frames[0].cols, s.frames[0].rows, s.bytes[0]).image, dd);
     double t_decode = 0, t_detect = 0, t_link = 0;
     for (std::size_t f = 0; f < s.bytes.size(); ++f) {
       const double c0 = cpu_s();
@@ -344,8 +349,9 @@ int main(int argc, char** argv) {
     Result r_ours = score(s, ours, tracks);
     const double nf = static_cast<double>(std::max<std::size_t>(s.frames.size(), 1));
     r_ours.ms_per_frame = 1e3 * (t_decode + t_detect + t_link) / nf;
-    std::fprintf(stderr, "%s: ms/frame decode %.3f, detect %.3f, link %.3f\n", s.name.c_str(),
-                 1e3 * t_decode / nf, 1e3 * t_detect / nf, 1e3 * t_link / nf);
+    std::fprintf(stderr, "%s: %zu frames, ms/frame decode %.3f, detect %.3f, link %.3f\n",
+                 s.name.c_str(), s.frames.size(), 1e3 * t_decode / nf, 1e3 * t_detect / nf,
+                 1e3 * t_link / nf);
 
     // The baseline, on the same frames as PNG files.
     const fs::path dir = fs::path(tmp) / "scene";

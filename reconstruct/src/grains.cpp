@@ -97,8 +97,9 @@ double disc_sigma_px(double noise, double s_noise, double sigma_t, double amplit
 // Resolved grains (a component of the thresholded matched-filter image wider than a point spot
 // of its brightness): markers at the maxima of the distance transform of the component, each
 // outside the inscribed circle of every larger one (two touching or overlapping discs keep
-// one marker each), then cv::watershed on the smoothed intensity (Beucher & Meyer 1993) splits
-// the component between the markers. Markers no wider than a point spot are left to the point
+// one marker each), plus markers of small grains on larger ones from the residual; the power
+// diagram of the markers (or cv::watershed on the smoothed intensity, Beucher & Meyer 1993)
+// splits the component between them. Markers no wider than a point spot are left to the point
 // path. Every pixel of a resolved grain's cell is owned, so the point path skips it.
 void detect_resolved(const cv::Mat& f, const cv::Mat& s, float thr, double noise, double s_noise,
                      double sigma_t, const DetectorDef& def, std::vector<int>& owner,
@@ -113,8 +114,16 @@ void detect_resolved(const cv::Mat& f, const cv::Mat& s, float thr, double noise
   // much as the whole point path, those of a sixteenth of it almost nothing; a resolved grain
   // (radius >= 4 px) survives the averaging, an isolated point spot mostly does not.
   constexpr int kBlock = 4;
-  thread_local cv::Mat small, small_mask, labels, cstats, cents, sub_mask, sub_labels, sub_stats,
-      sub_cents, roi_mask, dt, markers, img3, grey, residual, rdt, residual_labels;
+  // Per-thread buffers; those sized per component are views into frame-sized pools, so that a
+  // new component size does not reallocate (page faults on every heap component otherwise).
+  thread_local cv::Mat small, small_mask, labels, cstats, cents, sub_stats, sub_cents, img3, grey;
+  thread_local cv::Mat sub_mask_pool, sub_labels_pool, roi_mask_pool, dt_pool, markers_pool,
+      residual_pool, rdt_pool, residual_labels_pool;
+  auto pooled = [](cv::Mat& pool, cv::Size size, int type) {
+    if (pool.type() != type || pool.cols < size.width || pool.rows < size.height)
+      pool.create(std::max(size.height, pool.rows), std::max(size.width, pool.cols), type);
+    return pool(cv::Rect(0, 0, size.width, size.height));
+  };
   if (W < 4 * kBlock || H < 4 * kBlock) return;
   cv::resize(s, small, cv::Size(W / kBlock, H / kBlock), 0, 0, cv::INTER_AREA);
   cv::compare(small, thr, small_mask, cv::CMP_GT);
@@ -146,6 +155,8 @@ void detect_resolved(const cv::Mat& f, const cv::Mat& s, float thr, double noise
             2 * kBlock,
         H);
     const cv::Rect box(bx0, by0, bx1 - bx0, by1 - by0);
+    cv::Mat sub_mask = pooled(sub_mask_pool, box.size(), CV_8U);
+    cv::Mat sub_labels = pooled(sub_labels_pool, box.size(), CV_32S);
     cv::compare(s(box), thr, sub_mask, cv::CMP_GT);
     const int n =
         cv::connectedComponentsWithStats(sub_mask, sub_labels, sub_stats, sub_cents, 8, CV_32S);
@@ -158,6 +169,7 @@ void detect_resolved(const cv::Mat& f, const cv::Mat& s, float thr, double noise
       const cv::Rect local(rx0, ry0, rx1 - rx0, ry1 - ry0);
       const cv::Rect roi(box.x + rx0, box.y + ry0, local.width, local.height);
       const int x0 = roi.x, y0 = roi.y;
+      cv::Mat roi_mask = pooled(roi_mask_pool, local.size(), CV_8U);
       cv::compare(sub_labels(local), c, roi_mask, cv::CMP_EQ);
       {  // a component already segmented through an overlapping candidate box
         bool seen = false;
@@ -190,6 +202,7 @@ void detect_resolved(const cv::Mat& f, const cv::Mat& s, float thr, double noise
         if (half < M_PI * 4.0 * r_half_point * r_half_point) continue;
       }
       if (stats) ++stats->candidates;
+      cv::Mat dt = pooled(dt_pool, roi.size(), CV_32F);
       cv::distanceTransform(roi_mask, dt, cv::DIST_L2, cv::DIST_MASK_5);
       struct Marker {
         int x, y;
@@ -215,6 +228,7 @@ void detect_resolved(const cv::Mat& f, const cv::Mat& s, float thr, double noise
                 [](const Marker& a, const Marker& b) { return a.r > b.r; });
       std::vector<Marker> mk;
       std::size_t n_primary = 0;  // markers before the residual ones (0: none of those)
+      cv::Mat residual, residual_labels;
       for (const auto& m : cand) {
         bool inside = false;
         for (const auto& k : mk) {
@@ -236,12 +250,13 @@ void detect_resolved(const cv::Mat& f, const cv::Mat& s, float thr, double noise
       // marker (+1 px), where it is at least def.residual_min_px deep (a protrusion at least twice
       // that wide; the ragged threshold edge of a single disc stays below).
       if (def.residual_min_px > 0) {
-        residual.create(roi_mask.size(), CV_8U);
+        residual = pooled(residual_pool, roi.size(), CV_8U);
         roi_mask.copyTo(residual);
         for (const auto& k : mk)
           cv::circle(residual, cv::Point(k.x, k.y), static_cast<int>(std::ceil(k.r)) + 1,
                      cv::Scalar(0), cv::FILLED);
         if (cv::countNonZero(residual) > 0) {
+          cv::Mat rdt = pooled(rdt_pool, roi.size(), CV_32F);
           cv::distanceTransform(residual, rdt, cv::DIST_L2, cv::DIST_MASK_5);
           const float rmin = static_cast<float>(def.residual_min_px);
           std::vector<Marker> extra;
@@ -275,27 +290,54 @@ void detect_resolved(const cv::Mat& f, const cv::Mat& s, float thr, double noise
           }
           if (stats) stats->residual += mk.size() - n_before;
           if (mk.size() > n_before) {
+            residual_labels = pooled(residual_labels_pool, roi.size(), CV_32S);
             cv::connectedComponents(residual, residual_labels, 8, CV_32S);
             n_primary = n_before;
           }
         }
       }
       const int bg_label = static_cast<int>(mk.size()) + 1;
-      markers.create(roi.size(), CV_32S);
+      cv::Mat markers = pooled(markers_pool, roi.size(), CV_32S);
       markers.setTo(cv::Scalar(bg_label));
       markers.setTo(cv::Scalar(0), roi_mask);
       for (std::size_t k = 0; k < mk.size(); ++k)
         markers.at<int>(mk[k].y, mk[k].x) = static_cast<int>(k) + 1;
-      if (mk.size() > 1) {
-        double vmax = 0;
-        cv::minMaxLoc(s(roi), nullptr, &vmax);
-        s(roi).convertTo(grey, CV_8U, 255.0 / std::max(vmax, 1e-3));
-        cv::cvtColor(grey, img3, cv::COLOR_GRAY2BGR);
-        cv::watershed(img3, markers);
-        if (stats) stats->split += mk.size() - 1;
+      // One grain plus small ones on it: their crescents are cut out below, the watershed has
+      // nothing to split.
+      const std::size_t n_flooded = n_primary > 0 ? n_primary : mk.size();
+      if (n_flooded > 1) {
+        if (def.split_power) {
+          // Power diagram of the markers (Aurenhammer 1987, SIAM J. Comput. 16:78): a pixel goes
+          // to the marker minimising d^2 - r^2, whose boundary between two overlapping discs is
+          // their radical line through both intersection points, the exact split of two discs;
+          // the intensity watershed on equally bright grains splits by flood order instead
+          // (bench/results/reconstruct_scenes.txt: RMSE 0.64 -> 0.53 px on the 150-grain pile).
+          for (int y = 0; y < roi.height; ++y) {
+            const std::uint8_t* mr = roi_mask.ptr<std::uint8_t>(y);
+            int* lr = markers.ptr<int>(y);
+            for (int x = 0; x < roi.width; ++x) {
+              if (!mr[x]) continue;
+              int best = 0;
+              double bp = 0;
+              for (std::size_t k = 0; k < n_flooded; ++k) {
+                const double p = (x - mk[k].x) * (x - mk[k].x) + (y - mk[k].y) * (y - mk[k].y) -
+                                 double(mk[k].r) * mk[k].r;
+                if (k == 0 || p < bp) best = static_cast<int>(k), bp = p;
+              }
+              lr[x] = best + 1;
+            }
+          }
+        } else {
+          double vmax = 0;
+          cv::minMaxLoc(s(roi), nullptr, &vmax);
+          s(roi).convertTo(grey, CV_8U, 255.0 / std::max(vmax, 1e-3));
+          cv::cvtColor(grey, img3, cv::COLOR_GRAY2BGR);
+          cv::watershed(img3, markers);
+        }
       } else {
         markers.setTo(cv::Scalar(1), roi_mask);
       }
+      if (stats) stats->split += mk.size() - 1;
       if (n_primary > 0) {
         // A residual marker's cell is its piece of the residual (the crescent outside the larger
         // grains' discs), shared by distance where one piece holds several: the intensity
@@ -772,6 +814,29 @@ void Tracker::push(int frame, const std::vector<Detection>& dets) {
           }
         }
     }
+    // Rescue for a track that no motion hypothesis can continue (a collision or a bounce between
+    // two frames far apart): the detections within max_link_px per frame of its last position,
+    // at a cost just under ending the track (nearest first), so that the LAP gives them to it
+    // only where no track that predicts them claims them; its motion state restarts there.
+    if (def_.rescue && static_cast<int>(edges.size()) == row_start[t] &&
+        a.track.points.size() >= 2) {
+      const double lx = a.sx(0), ly = a.sy(0);
+      const int reach_r = static_cast<int>(std::ceil(max_step / cell));
+      const int rx = static_cast<int>(std::floor((lx - minx) / cell));
+      const int ry = static_cast<int>(std::floor((ly - miny) / cell));
+      for (int gy = std::max(ry - reach_r, 0); gy <= std::min(ry + reach_r, gh - 1); ++gy)
+        for (int gx = std::max(rx - reach_r, 0); gx <= std::min(rx + reach_r, gw - 1); ++gx) {
+          const int c = gy * gw + gx;
+          for (int k = cell_start[c]; k < cell_start[c + 1]; ++k) {
+            const int i = order[k];
+            const double dx = dets[i].x_px - lx, dy = dets[i].y_px - ly;
+            const double e2 = (dx * dx + dy * dy) / (max_step * max_step);
+            if (e2 > 1.0) continue;
+            edges.push_back({t, i, no_match[t] - 1.0 + e2});
+            stop_edge.push_back(2);
+          }
+        }
+    }
     row_start[t + 1] = static_cast<int>(edges.size());
   }
   const auto link = detail::solve_sparse_lap(static_cast<int>(active_.size()),
@@ -783,14 +848,18 @@ void Tracker::push(int frame, const std::vector<Detection>& dets) {
     d_used[i] = 1;
     Active& a = active_[t];
     const Detection& d = dets[i];
-    bool stopped = false;
+    char model = 0;  // 0: predicted, 1: stopped, 2: rescued
     for (int e = row_start[t]; e < row_start[t + 1]; ++e)
-      if (edges[e].col == i) stopped = stop_edge[e];
-    if (stopped) {  // the grain stopped: restart the motion state at rest
+      if (edges[e].col == i) model = stop_edge[e];
+    if (model != 0) {  // the grain stopped, or moved off every prediction: restart the state
       const double rv = measurement_var(def_, d.sigma_px);
-      a.sx = Vec3(d.x_px, 0, def_.gravity_px_per_frame2.x());
-      a.sy = Vec3(d.y_px, 0, def_.gravity_px_per_frame2.y());
-      a.P = Eigen::Vector3d(rv, 1.0,
+      const double dt = frame - a.last_frame;
+      const double vx = model == 2 ? (d.x_px - a.sx(0)) / dt : 0.0;
+      const double vy = model == 2 ? (d.y_px - a.sy(0)) / dt : 0.0;
+      const double sv = model == 2 ? def_.max_link_px / std::sqrt(def_.gate_chi2) : 1.0;
+      a.sx = Vec3(d.x_px, vx, def_.gravity_px_per_frame2.x());
+      a.sy = Vec3(d.y_px, vy, def_.gravity_px_per_frame2.y());
+      a.P = Eigen::Vector3d(rv, sv * sv,
                             def_.gravity_sigma_px_per_frame2 * def_.gravity_sigma_px_per_frame2)
                 .asDiagonal();
       a.last_frame = frame;

@@ -6,9 +6,12 @@
 // segmentation on the thresholded filtered image:
 //  - resolved grains (a connected component wider than a point spot of its brightness): the
 //    distance transform gives each grain's scale (its inscribed radius) and one marker per
-//    grain; cv::watershed splits touching and overlapping grains between the markers
-//    (Beucher & Meyer 1993; the distance-transform markers of Soille 2003, Morphological Image
-//    Analysis, sec. 9.3); centroid and size from each cell's half-maximum region;
+//    grain (Soille 2003, Morphological Image Analysis, sec. 9.3); touching and overlapping
+//    grains are split between the markers by the markers' power diagram (radical lines, exact
+//    for overlapping discs) or cv::watershed on the intensity (Beucher & Meyer 1993); a small
+//    grain on a larger one gets a marker from the residual outside the larger one's disc and its
+//    centre from a circle fit to its outline; centroid and size from each cell's half-maximum
+//    region;
 //  - point-like grains: local maxima of the filtered image, the half-maximum region grown by
 //    descent from each peak (never uphill, so touching spots stay separate) and the iterated
 //    Gaussian-mask centroid of Thompson, Larson & Webb 2002 (Biophys. J. 82:2775), near the
@@ -59,6 +62,8 @@ struct DetectorDef {
   double min_separation_px = 2.0;  // peaks closer than this to a brighter detection are dropped
   bool split_resolved = true;      // resolved grains by distance transform + watershed
   double split_overlap = 1.0;      // a marker inside this fraction of a larger one's radius merges
+  bool split_power = true;         // split between markers by their power diagram (discs of
+                                   // equal brightness); false: cv::watershed on the intensity
   double residual_min_px = 2.0;    // depth of a protrusion beyond the markers' discs that is a
                                    // grain of its own (a small grain on a large one); 0: off
 };
@@ -136,6 +141,7 @@ struct TrackerDef {
   double nominal_sigma_px = 0.2;   // a typical detection's sigma (the no-link cost, search radius)
   double min_search_px = 4.0;      // gate floor for tracks with a velocity (bounces, collisions)
   double stop_switch_cost = 6.0;   // extra cost of linking a moving track as stopped (-2 ln p)
+  bool rescue = true;  // a track no hypothesis continues may take a detection within max_link_px
 };
 
 class Tracker {
