@@ -15,6 +15,7 @@ if(TARGET aosat_emulator)
 endif()
 aosat_add_test(reconstruct_experiment_science_tests SOURCES experiment_science_test.cpp
                LIBS aosat_reconstruct aosat_geometry)
+target_include_directories(reconstruct_experiment_science_tests PRIVATE ${CMAKE_CURRENT_SOURCE_DIR})
 aosat_add_test(reconstruct_stereo_tests SOURCES stereo_test.cpp LIBS aosat_reconstruct aosat_geometry)
 aosat_add_test(reconstruct_sparse_lap_tests SOURCES sparse_lap_test.cpp LIBS aosat_reconstruct)
 target_include_directories(reconstruct_sparse_lap_tests PRIVATE ${PROJECT_SOURCE_DIR}/reconstruct/src)

@@ -9,9 +9,12 @@
 #include <random>
 
 #include "aosat/reconstruct/experiment_science.hpp"
+#include "aosat/reconstruct/grains.hpp"
+#include "support/grain_synth.hpp"
 
 using namespace aosat;
 using namespace aosat::reconstruct;
+namespace rt = aosat::reconstruct::testing;
 
 namespace {
 
@@ -229,4 +232,49 @@ TEST_CASE("settling time of grains whose speeds decay exponentially", "[experime
     CHECK_FALSE(q.settled);
     CHECK(q.note.rfind("not settled", 0) == 0);
   }
+}
+
+TEST_CASE("settling time from detected and linked images within 10 % of the analytic one",
+          "[experiments][tracker]") {
+  // The same exponential decay as above, now rendered (Gaussian spots, SNR 20) and taken through
+  // detect_grains and the Tracker (motion model, LAP, stop and rescue hypotheses), as `aosat
+  // reconstruct` does: 80 grains, one per row 11 px apart in two columns, moving along x at
+  // v_i exp(-t / tau), v_i uniform on [a, b]; frames 1 s apart.
+  const double tau = 20.0, a = 2.0, b = 8.0;
+  const int n_rows = 40, frames = 81;
+  std::mt19937 rng(5);
+  std::uniform_real_distribution<double> u(0.0, 1.0);
+  std::vector<double> v0(2 * n_rows), x0(2 * n_rows), y0(2 * n_rows);
+  for (int i = 0; i < 2 * n_rows; ++i) {
+    v0[i] = a + (b - a) * u(rng);
+    x0[i] = (i < n_rows ? 20.0 : 330.0) + u(rng);
+    y0[i] = 20.0 + 11.0 * (i % n_rows) + u(rng);
+  }
+  Tracker tracker;
+  std::vector<TimedTrack> truth(2 * n_rows);
+  for (int k = 0; k < frames; ++k) {
+    std::vector<rt::Spot> spots;
+    for (int i = 0; i < 2 * n_rows; ++i) {
+      const double x = x0[i] + v0[i] * tau * (1 - std::exp(-k / tau));
+      spots.push_back({x, y0[i], 80.0, 1.2});
+      truth[i].push_back({static_cast<double>(k), x, y0[i]});
+    }
+    tracker.push(k, detect_grains(rt::render(640, 480, spots, 20, 4.0, rng)));
+  }
+  std::vector<TimedTrack> linked;
+  for (const auto& t : tracker.finish()) {
+    TimedTrack tt;
+    for (const auto& p : t.points) tt.push_back({static_cast<double>(p.frame), p.x_px, p.y_px});
+    linked.push_back(tt);
+  }
+  const auto r = analyse_settling(linked, 0.0, frames - 1.0);
+  const auto rt_truth = analyse_settling(truth, 0.0, frames - 1.0);
+  const double t_star = tau * std::log((b - 0.1 * (b - a)) / 1.0);
+  INFO(linked.size() << " tracks; settling " << r.settling_time_s << " +- "
+                     << r.settling_time_sigma_s << " s, from the true tracks "
+                     << rt_truth.settling_time_s << " s, analytic " << t_star << " s");
+  REQUIRE(r.settled);
+  CHECK(linked.size() <= 2 * n_rows + 4);  // at most a few broken tracks
+  CHECK(std::abs(r.settling_time_s - t_star) < 0.1 * t_star);
+  CHECK(std::abs(r.settling_time_s - rt_truth.settling_time_s) < 0.05 * t_star);
 }
