@@ -824,6 +824,11 @@ void Tracker::push(int frame, const std::vector<Detection>& dets) {
       const int reach_r = static_cast<int>(std::ceil(max_step / cell));
       const int rx = static_cast<int>(std::floor((lx - minx) / cell));
       const int ry = static_cast<int>(std::floor((ly - miny) / cell));
+      // The few nearest only: where every track is lost at once (a jump of the whole scene)
+      // all-pairs candidates within max_link_px would make the LAP dense.
+      constexpr std::size_t kRescueCandidates = 3;
+      std::array<std::pair<double, int>, kRescueCandidates> best{};
+      std::size_t n_best = 0;
       for (int gy = std::max(ry - reach_r, 0); gy <= std::min(ry + reach_r, gh - 1); ++gy)
         for (int gx = std::max(rx - reach_r, 0); gx <= std::min(rx + reach_r, gw - 1); ++gx) {
           const int c = gy * gw + gx;
@@ -832,10 +837,18 @@ void Tracker::push(int frame, const std::vector<Detection>& dets) {
             const double dx = dets[i].x_px - lx, dy = dets[i].y_px - ly;
             const double e2 = (dx * dx + dy * dy) / (max_step * max_step);
             if (e2 > 1.0) continue;
-            edges.push_back({t, i, no_match[t] - 1.0 + e2});
-            stop_edge.push_back(2);
+            if (n_best < kRescueCandidates) {
+              best[n_best++] = {e2, i};
+            } else {
+              auto worst = std::max_element(best.begin(), best.end());
+              if (e2 < worst->first) *worst = {e2, i};
+            }
           }
         }
+      for (std::size_t b = 0; b < n_best; ++b) {
+        edges.push_back({t, best[b].second, no_match[t] - 1.0 + best[b].first});
+        stop_edge.push_back(2);
+      }
     }
     row_start[t + 1] = static_cast<int>(edges.size());
   }
