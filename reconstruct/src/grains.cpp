@@ -824,9 +824,9 @@ void Tracker::push(int frame, const std::vector<Detection>& dets) {
       const int reach_r = static_cast<int>(std::ceil(max_step / cell));
       const int rx = static_cast<int>(std::floor((lx - minx) / cell));
       const int ry = static_cast<int>(std::floor((ly - miny) / cell));
-      // The few nearest only: where every track is lost at once (a jump of the whole scene)
+      // The 16 nearest at most: where every track is lost at once (a jump of the whole scene)
       // all-pairs candidates within max_link_px would make the LAP dense.
-      constexpr std::size_t kRescueCandidates = 3;
+      constexpr std::size_t kRescueCandidates = 16;
       std::array<std::pair<double, int>, kRescueCandidates> best{};
       std::size_t n_best = 0;
       for (int gy = std::max(ry - reach_r, 0); gy <= std::min(ry + reach_r, gh - 1); ++gy)
