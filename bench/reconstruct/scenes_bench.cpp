@@ -143,11 +143,11 @@ Scene make_pile(int grains, int frames, unsigned seed, std::uint8_t encoding) {
   return s;
 }
 
-// The emulator's LED images of one camera (2 images a second, 300 grains).
+// The emulator's LED images of one camera (2 images a second over 160 s, 300 grains).
 Scene make_emulator(int camera) {
   emulator::PassConfig cfg;
-  cfg.duration_s = 40;
-  cfg.recorded_s = 40;
+  cfg.duration_s = 160;  // ~20 LED frames per camera: enough grains for the scores
+  cfg.recorded_s = 160;
   cfg.playback_age_s = 0;
   cfg.image_rate_hz = 2.0;
   cfg.grains = 300;
@@ -304,7 +304,8 @@ int main(int argc, char** argv) {
        "blob_log + SciPy linear_sum_assignment), same frames, same run\n";
   o << "P, R, J: detection precision, recall, Jaccard (visible grains; 'alone': grains that "
        "overlap no other in projection). alpha, beta, JSC pts, JSC trk, RMSE: Chenouard et al. "
-       "2014, eps 5 px. ms/frame: CPU per frame, detection + linking, one thread\n\n";
+       "2014, eps 5 px. ms/frame: CPU per frame, decoding + detection + linking (not the "
+       "scoring), one thread, after one untimed frame for both methods\n\n";
   o << "| scene | method | P | R | J | P alone | R alone | J alone | alpha | beta | JSC pts | "
        "JSC trk | RMSE px | ms/frame |\n";
   o << "| --- | --- | --- | --- | --- | --- | --- | --- | --- | --- | --- | --- | --- | --- |\n";
@@ -321,18 +322,36 @@ int main(int argc, char** argv) {
     dd.psf_sigma_px = s.psf_sigma_px;
     Tracker tr;
     std::vector<std::vector<Det>> ours;
-    const double c0 = cpu_s();
+    // Timed: decoding, detection and linking (what the baseline's time covers); the scoring
+    // against truth below is not.
+    // Steady state: one untimed frame first (buffers, caches), as the baseline does.
+    if (!s.bytes.empty())
+      (void)detect_grains(
+          decode_image(s.encoding[0], s.frames[0].cols, s.frames[0].rows, s.bytes[0]).image, dd);
+    double t_decode = 0, t_detect = 0, t_link = 0;
     for (std::size_t f = 0; f < s.bytes.size(); ++f) {
+      const double c0 = cpu_s();
       const auto dec = decode_image(s.encoding[f], s.frames[f].cols, s.frames[f].rows, s.bytes[f]);
+      const double c1 = cpu_s();
       const auto det = detect_grains(dec.image, dd);
+      const double c2 = cpu_s();
       tr.push(static_cast<int>(f), det);
+      t_decode += c1 - c0;
+      t_detect += c2 - c1;
+      t_link += cpu_s() - c2;
       std::vector<Det> dv;
       for (const auto& d : det) dv.push_back({d.x_px, d.y_px, d.radius_px});
       ours.push_back(std::move(dv));
     }
+    const double c3 = cpu_s();
     const auto tracks = tr.finish();
+    t_link += cpu_s() - c3;
     Result r_ours = score(s, ours, tracks);
-    r_ours.ms_per_frame = 1e3 * (cpu_s() - c0) / std::max<std::size_t>(s.frames.size(), 1);
+    const double nf = static_cast<double>(std::max<std::size_t>(s.frames.size(), 1));
+    r_ours.ms_per_frame = 1e3 * (t_decode + t_detect + t_link) / nf;
+    std::fprintf(stderr, "%s: %zu frames, ms/frame decode %.3f, detect %.3f, link %.3f\n",
+                 s.name.c_str(), s.frames.size(), 1e3 * t_decode / nf, 1e3 * t_detect / nf,
+                 1e3 * t_link / nf);
 
     // The baseline, on the same frames as PNG files.
     const fs::path dir = fs::path(tmp) / "scene";

@@ -97,8 +97,9 @@ double disc_sigma_px(double noise, double s_noise, double sigma_t, double amplit
 // Resolved grains (a component of the thresholded matched-filter image wider than a point spot
 // of its brightness): markers at the maxima of the distance transform of the component, each
 // outside the inscribed circle of every larger one (two touching or overlapping discs keep
-// one marker each), then cv::watershed on the smoothed intensity (Beucher & Meyer 1993) splits
-// the component between the markers. Markers no wider than a point spot are left to the point
+// one marker each), plus markers of small grains on larger ones from the residual; the power
+// diagram of the markers (or cv::watershed on the smoothed intensity, Beucher & Meyer 1993)
+// splits the component between them. Markers no wider than a point spot are left to the point
 // path. Every pixel of a resolved grain's cell is owned, so the point path skips it.
 void detect_resolved(const cv::Mat& f, const cv::Mat& s, float thr, double noise, double s_noise,
                      double sigma_t, const DetectorDef& def, std::vector<int>& owner,
@@ -113,8 +114,16 @@ void detect_resolved(const cv::Mat& f, const cv::Mat& s, float thr, double noise
   // much as the whole point path, those of a sixteenth of it almost nothing; a resolved grain
   // (radius >= 4 px) survives the averaging, an isolated point spot mostly does not.
   constexpr int kBlock = 4;
-  thread_local cv::Mat small, small_mask, labels, cstats, cents, sub_mask, sub_labels, sub_stats,
-      sub_cents, roi_mask, dt, markers, img3, grey;
+  // Per-thread buffers; those sized per component are views into frame-sized pools, so that a
+  // new component size does not reallocate (page faults on every heap component otherwise).
+  thread_local cv::Mat small, small_mask, labels, cstats, cents, sub_stats, sub_cents, img3, grey;
+  thread_local cv::Mat sub_mask_pool, sub_labels_pool, roi_mask_pool, dt_pool, markers_pool,
+      residual_pool, rdt_pool, residual_labels_pool;
+  auto pooled = [](cv::Mat& pool, cv::Size size, int type) {
+    if (pool.type() != type || pool.cols < size.width || pool.rows < size.height)
+      pool.create(std::max(size.height, pool.rows), std::max(size.width, pool.cols), type);
+    return pool(cv::Rect(0, 0, size.width, size.height));
+  };
   if (W < 4 * kBlock || H < 4 * kBlock) return;
   cv::resize(s, small, cv::Size(W / kBlock, H / kBlock), 0, 0, cv::INTER_AREA);
   cv::compare(small, thr, small_mask, cv::CMP_GT);
@@ -146,6 +155,8 @@ void detect_resolved(const cv::Mat& f, const cv::Mat& s, float thr, double noise
             2 * kBlock,
         H);
     const cv::Rect box(bx0, by0, bx1 - bx0, by1 - by0);
+    cv::Mat sub_mask = pooled(sub_mask_pool, box.size(), CV_8U);
+    cv::Mat sub_labels = pooled(sub_labels_pool, box.size(), CV_32S);
     cv::compare(s(box), thr, sub_mask, cv::CMP_GT);
     const int n =
         cv::connectedComponentsWithStats(sub_mask, sub_labels, sub_stats, sub_cents, 8, CV_32S);
@@ -158,6 +169,7 @@ void detect_resolved(const cv::Mat& f, const cv::Mat& s, float thr, double noise
       const cv::Rect local(rx0, ry0, rx1 - rx0, ry1 - ry0);
       const cv::Rect roi(box.x + rx0, box.y + ry0, local.width, local.height);
       const int x0 = roi.x, y0 = roi.y;
+      cv::Mat roi_mask = pooled(roi_mask_pool, local.size(), CV_8U);
       cv::compare(sub_labels(local), c, roi_mask, cv::CMP_EQ);
       {  // a component already segmented through an overlapping candidate box
         bool seen = false;
@@ -190,11 +202,13 @@ void detect_resolved(const cv::Mat& f, const cv::Mat& s, float thr, double noise
         if (half < M_PI * 4.0 * r_half_point * r_half_point) continue;
       }
       if (stats) ++stats->candidates;
+      cv::Mat dt = pooled(dt_pool, roi.size(), CV_32F);
       cv::distanceTransform(roi_mask, dt, cv::DIST_L2, cv::DIST_MASK_5);
       struct Marker {
         int x, y;
         float r;
         bool resolved;
+        bool residual = false;  // from the residual of the larger grains' discs
       };
       std::vector<Marker> cand;
       for (int y = 1; y < dt.rows - 1; ++y) {
@@ -213,6 +227,8 @@ void detect_resolved(const cv::Mat& f, const cv::Mat& s, float thr, double noise
       std::sort(cand.begin(), cand.end(),
                 [](const Marker& a, const Marker& b) { return a.r > b.r; });
       std::vector<Marker> mk;
+      std::size_t n_primary = 0;  // markers before the residual ones (0: none of those)
+      cv::Mat residual, residual_labels;
       for (const auto& m : cand) {
         bool inside = false;
         for (const auto& k : mk) {
@@ -228,26 +244,130 @@ void detect_resolved(const cv::Mat& f, const cv::Mat& s, float thr, double noise
         mk.push_back(m2);
       }
       if (std::none_of(mk.begin(), mk.end(), [](const Marker& m) { return m.resolved; })) continue;
+      // A small grain touching or overlapping a much larger one has no maximum of its own in the
+      // distance transform (it rises monotonically into the large disc), so it would be
+      // swallowed: markers from the residual, the component less the inscribed disc of every
+      // marker (+1 px), where it is at least def.residual_min_px deep (a protrusion at least twice
+      // that wide; the ragged threshold edge of a single disc stays below).
+      if (def.residual_min_px > 0) {
+        residual = pooled(residual_pool, roi.size(), CV_8U);
+        roi_mask.copyTo(residual);
+        for (const auto& k : mk)
+          cv::circle(residual, cv::Point(k.x, k.y), static_cast<int>(std::ceil(k.r)) + 1,
+                     cv::Scalar(0), cv::FILLED);
+        if (cv::countNonZero(residual) > 0) {
+          cv::Mat rdt = pooled(rdt_pool, roi.size(), CV_32F);
+          cv::distanceTransform(residual, rdt, cv::DIST_L2, cv::DIST_MASK_5);
+          const float rmin = static_cast<float>(def.residual_min_px);
+          std::vector<Marker> extra;
+          for (int y = 1; y < rdt.rows - 1; ++y) {
+            const float* r0 = rdt.ptr<float>(y - 1);
+            const float* r1 = rdt.ptr<float>(y);
+            const float* r2 = rdt.ptr<float>(y + 1);
+            for (int x = 1; x < rdt.cols - 1; ++x) {
+              const float v = r1[x];
+              if (v < rmin) continue;
+              if (v < r0[x - 1] || v < r0[x] || v < r0[x + 1] || v < r1[x - 1] || v < r1[x + 1] ||
+                  v < r2[x - 1] || v < r2[x] || v < r2[x + 1])
+                continue;
+              extra.push_back({x, y, v, true, true});
+            }
+          }
+          std::sort(extra.begin(), extra.end(),
+                    [](const Marker& a, const Marker& b) { return a.r > b.r; });
+          const std::size_t n_before = mk.size();
+          for (const auto& m : extra) {
+            bool inside = false;
+            for (std::size_t j = n_before; j < mk.size(); ++j) {
+              const auto& k = mk[j];
+              const double d2 = (m.x - k.x) * (m.x - k.x) + (m.y - k.y) * (m.y - k.y);
+              if (d2 < 4.0 * k.r * k.r) {
+                inside = true;
+                break;
+              }
+            }
+            if (!inside) mk.push_back(m);
+          }
+          if (stats) stats->residual += mk.size() - n_before;
+          if (mk.size() > n_before) {
+            residual_labels = pooled(residual_labels_pool, roi.size(), CV_32S);
+            cv::connectedComponents(residual, residual_labels, 8, CV_32S);
+            n_primary = n_before;
+          }
+        }
+      }
       const int bg_label = static_cast<int>(mk.size()) + 1;
-      markers.create(roi.size(), CV_32S);
+      cv::Mat markers = pooled(markers_pool, roi.size(), CV_32S);
       markers.setTo(cv::Scalar(bg_label));
       markers.setTo(cv::Scalar(0), roi_mask);
       for (std::size_t k = 0; k < mk.size(); ++k)
         markers.at<int>(mk[k].y, mk[k].x) = static_cast<int>(k) + 1;
-      if (mk.size() > 1) {
-        double vmax = 0;
-        cv::minMaxLoc(s(roi), nullptr, &vmax);
-        s(roi).convertTo(grey, CV_8U, 255.0 / std::max(vmax, 1e-3));
-        cv::cvtColor(grey, img3, cv::COLOR_GRAY2BGR);
-        cv::watershed(img3, markers);
-        if (stats) stats->split += mk.size() - 1;
+      // One grain plus small ones on it: their crescents are cut out below, the watershed has
+      // nothing to split.
+      const std::size_t n_flooded = n_primary > 0 ? n_primary : mk.size();
+      if (n_flooded > 1) {
+        if (def.split_power) {
+          // Power diagram of the markers (Aurenhammer 1987, SIAM J. Comput. 16:78): a pixel goes
+          // to the marker minimising d^2 - r^2, whose boundary between two overlapping discs is
+          // their radical line through both intersection points, the exact split of two discs;
+          // the intensity watershed on equally bright grains splits by flood order instead
+          // (bench/results/reconstruct_scenes.txt: RMSE 0.64 -> 0.53 px on the 150-grain pile).
+          for (int y = 0; y < roi.height; ++y) {
+            const std::uint8_t* mr = roi_mask.ptr<std::uint8_t>(y);
+            int* lr = markers.ptr<int>(y);
+            for (int x = 0; x < roi.width; ++x) {
+              if (!mr[x]) continue;
+              int best = 0;
+              double bp = 0;
+              for (std::size_t k = 0; k < n_flooded; ++k) {
+                const double p = (x - mk[k].x) * (x - mk[k].x) + (y - mk[k].y) * (y - mk[k].y) -
+                                 double(mk[k].r) * mk[k].r;
+                if (k == 0 || p < bp) best = static_cast<int>(k), bp = p;
+              }
+              lr[x] = best + 1;
+            }
+          }
+        } else {
+          double vmax = 0;
+          cv::minMaxLoc(s(roi), nullptr, &vmax);
+          s(roi).convertTo(grey, CV_8U, 255.0 / std::max(vmax, 1e-3));
+          cv::cvtColor(grey, img3, cv::COLOR_GRAY2BGR);
+          cv::watershed(img3, markers);
+        }
       } else {
         markers.setTo(cv::Scalar(1), roi_mask);
+      }
+      if (stats) stats->split += mk.size() - 1;
+      if (n_primary > 0) {
+        // A residual marker's cell is its piece of the residual (the crescent outside the larger
+        // grains' discs), shared by distance where one piece holds several: the intensity
+        // watershed would let the larger grain's flood wrap around the small one.
+        std::vector<int> piece_of(mk.size(), 0);
+        for (std::size_t k = n_primary; k < mk.size(); ++k)
+          piece_of[k] = residual_labels.at<int>(mk[k].y, mk[k].x);
+        for (int y = 0; y < roi.height; ++y) {
+          const int* pl = residual_labels.ptr<int>(y);
+          int* lr = markers.ptr<int>(y);
+          for (int x = 0; x < roi.width; ++x) {
+            if (pl[x] == 0) continue;
+            int best = -1;
+            double best_d2 = 0;
+            for (std::size_t k = n_primary; k < mk.size(); ++k) {
+              if (piece_of[k] != pl[x]) continue;
+              const double d2 = (x - mk[k].x) * (x - mk[k].x) + (y - mk[k].y) * (y - mk[k].y);
+              if (best < 0 || d2 < best_d2) best = static_cast<int>(k), best_d2 = d2;
+            }
+            if (best >= 0) lr[x] = best + 1;
+          }
+        }
       }
       // Accumulate each resolved cell's half-maximum region.
       struct Acc {
         double sum = 0, sx = 0, sy = 0;
         int half = 0;
+        // Outer edge of the cell (mask pixels next to the background), for the circle fit of a
+        // small grain on a larger one: sums of x, y, x^2, xy, y^2, z, xz, yz with z = x^2 + y^2.
+        double n = 0, ex = 0, ey = 0, exx = 0, exy = 0, eyy = 0, ez = 0, exz = 0, eyz = 0;
       };
       std::vector<Acc> acc(mk.size());
       std::vector<float> plateau(mk.size());
@@ -274,6 +394,17 @@ void detect_resolved(const cv::Mat& f, const cv::Mat& s, float thr, double noise
           const int k = l - 1;
           if (id_of[k] < 0) continue;
           owner[pidx] = id_of[k];
+          if (mk[k].residual) {
+            const bool edge = x == 0 || y == 0 || x == roi.width - 1 || y == roi.height - 1 ||
+                              !mr[x - 1] || !mr[x + 1] || !roi_mask.ptr<std::uint8_t>(y - 1)[x] ||
+                              !roi_mask.ptr<std::uint8_t>(y + 1)[x];
+            if (edge) {
+              const double ex = x, ey = y, ez = ex * ex + ey * ey;
+              Acc& a = acc[k];
+              a.n += 1, a.ex += ex, a.ey += ey, a.exx += ex * ex, a.exy += ex * ey;
+              a.eyy += ey * ey, a.ez += ez, a.exz += ex * ez, a.eyz += ey * ez;
+            }
+          }
           if (sr[x] < 0.5f * plateau[k]) continue;
           const double v = std::max(fr[x], 0.0f);
           acc[k].sum += v;
@@ -290,6 +421,28 @@ void detect_resolved(const cv::Mat& f, const cv::Mat& s, float thr, double noise
         d.flux = acc[k].sum;
         d.x_px = acc[k].sum > 0 ? acc[k].sx / acc[k].sum : x0 + mk[k].x;
         d.y_px = acc[k].sum > 0 ? acc[k].sy / acc[k].sum : y0 + mk[k].y;
+        if (mk[k].residual && acc[k].n >= 6) {
+          // The visible part of a grain on a larger one is a crescent whose centroid lies
+          // outward of the grain's centre; its outer edge is an arc of the grain's (blurred,
+          // thresholded) outline: algebraic circle fit (Kasa 1976, IEEE Trans. Instrum. Meas.
+          // 25:8) of x^2 + y^2 + D x + E y + F = 0, centre (-D/2, -E/2).
+          const Acc& a = acc[k];
+          Eigen::Matrix3d N;
+          N << a.exx, a.exy, a.ex, a.exy, a.eyy, a.ey, a.ex, a.ey, a.n;
+          const Eigen::Vector3d b(-a.exz, -a.eyz, -a.ez);
+          const Eigen::Vector3d p = N.ldlt().solve(b);
+          const double cx = -0.5 * p(0), cy = -0.5 * p(1);
+          const double rc2 = cx * cx + cy * cy - p(2);
+          const double rc = rc2 > 0 ? std::sqrt(rc2) : 0;
+          const double off = std::hypot(cx - mk[k].x, cy - mk[k].y);
+          // Trusted only where it describes a grain about the crescent's size around it.
+          if (std::isfinite(rc) && rc >= mk[k].r && rc <= 3.0 * mk[k].r + 3.0 && off <= rc) {
+            d.x_px = x0 + cx;
+            d.y_px = y0 + cy;
+            // The threshold outline lies about sigma_t outside the grain's edge.
+            d.radius_px = std::max(rc - sigma_t, 1.0);
+          }
+        }
         d.amplitude = plateau[k];
         d.snr = d.amplitude / noise;
         d.quality = d.amplitude / s_noise;
@@ -388,6 +541,11 @@ std::vector<Detection> detect_grains(const cv::Mat& image, const DetectorDef& de
     // which would otherwise split into several detections.
     const float half = 0.5f * pk.v;
     const float slack = std::max(static_cast<float>(3.0 * s_noise), 0.1f * pk.v);
+    // Climbing by the slack is allowed only on the plateau (within two slacks of the peak); on
+    // the flank the region only descends (within one filtered-noise sigma), so it stops at the
+    // saddle between two small grains a few px apart instead of crossing into the second one.
+    const float plateau = pk.v - 2.0f * slack;
+    const float flank_tol = static_cast<float>(s_noise);
     region.clear();
     stack.clear();
     stack.push_back(static_cast<int>(pidx));
@@ -407,7 +565,7 @@ std::vector<Detection> detect_grains(const cv::Mat& image, const DetectorDef& de
         const std::size_t n = static_cast<std::size_t>(ny) * W + nx;
         if (owner[n] != kFree) continue;
         const float nv = s.at<float>(ny, nx);
-        if (nv < half || nv > pv + slack) continue;
+        if (nv < half || nv > pv + (pv >= plateau ? slack : flank_tol)) continue;
         owner[n] = id;
         stack.push_back(static_cast<int>(n));
       }
@@ -656,6 +814,42 @@ void Tracker::push(int frame, const std::vector<Detection>& dets) {
           }
         }
     }
+    // Rescue for a track that no motion hypothesis can continue (a collision or a bounce between
+    // two frames far apart): the detections within max_link_px per frame of its last position,
+    // at a cost just under ending the track (nearest first), so that the LAP gives them to it
+    // only where no track that predicts them claims them; its motion state restarts there.
+    if (def_.rescue && static_cast<int>(edges.size()) == row_start[t] &&
+        a.track.points.size() >= 2) {
+      const double lx = a.sx(0), ly = a.sy(0);
+      const int reach_r = static_cast<int>(std::ceil(max_step / cell));
+      const int rx = static_cast<int>(std::floor((lx - minx) / cell));
+      const int ry = static_cast<int>(std::floor((ly - miny) / cell));
+      // The 16 nearest at most: where every track is lost at once (a jump of the whole scene)
+      // all-pairs candidates within max_link_px would make the LAP dense.
+      constexpr std::size_t kRescueCandidates = 16;
+      std::array<std::pair<double, int>, kRescueCandidates> best{};
+      std::size_t n_best = 0;
+      for (int gy = std::max(ry - reach_r, 0); gy <= std::min(ry + reach_r, gh - 1); ++gy)
+        for (int gx = std::max(rx - reach_r, 0); gx <= std::min(rx + reach_r, gw - 1); ++gx) {
+          const int c = gy * gw + gx;
+          for (int k = cell_start[c]; k < cell_start[c + 1]; ++k) {
+            const int i = order[k];
+            const double dx = dets[i].x_px - lx, dy = dets[i].y_px - ly;
+            const double e2 = (dx * dx + dy * dy) / (max_step * max_step);
+            if (e2 > 1.0) continue;
+            if (n_best < kRescueCandidates) {
+              best[n_best++] = {e2, i};
+            } else {
+              auto worst = std::max_element(best.begin(), best.end());
+              if (e2 < worst->first) *worst = {e2, i};
+            }
+          }
+        }
+      for (std::size_t b = 0; b < n_best; ++b) {
+        edges.push_back({t, best[b].second, no_match[t] - 1.0 + best[b].first});
+        stop_edge.push_back(2);
+      }
+    }
     row_start[t + 1] = static_cast<int>(edges.size());
   }
   const auto link = detail::solve_sparse_lap(static_cast<int>(active_.size()),
@@ -667,14 +861,18 @@ void Tracker::push(int frame, const std::vector<Detection>& dets) {
     d_used[i] = 1;
     Active& a = active_[t];
     const Detection& d = dets[i];
-    bool stopped = false;
+    char model = 0;  // 0: predicted, 1: stopped, 2: rescued
     for (int e = row_start[t]; e < row_start[t + 1]; ++e)
-      if (edges[e].col == i) stopped = stop_edge[e];
-    if (stopped) {  // the grain stopped: restart the motion state at rest
+      if (edges[e].col == i) model = stop_edge[e];
+    if (model != 0) {  // the grain stopped, or moved off every prediction: restart the state
       const double rv = measurement_var(def_, d.sigma_px);
-      a.sx = Vec3(d.x_px, 0, def_.gravity_px_per_frame2.x());
-      a.sy = Vec3(d.y_px, 0, def_.gravity_px_per_frame2.y());
-      a.P = Eigen::Vector3d(rv, 1.0,
+      const double dt = frame - a.last_frame;
+      const double vx = model == 2 ? (d.x_px - a.sx(0)) / dt : 0.0;
+      const double vy = model == 2 ? (d.y_px - a.sy(0)) / dt : 0.0;
+      const double sv = model == 2 ? def_.max_link_px / std::sqrt(def_.gate_chi2) : 1.0;
+      a.sx = Vec3(d.x_px, vx, def_.gravity_px_per_frame2.x());
+      a.sy = Vec3(d.y_px, vy, def_.gravity_px_per_frame2.y());
+      a.P = Eigen::Vector3d(rv, sv * sv,
                             def_.gravity_sigma_px_per_frame2 * def_.gravity_sigma_px_per_frame2)
                 .asDiagonal();
       a.last_frame = frame;
