@@ -25,7 +25,9 @@ echo "== build (RelWithDebInfo)"
 cmake -S . -B build -DCMAKE_BUILD_TYPE=RelWithDebInfo -DAOSAT_BUILD_BENCH=ON "${launcher[@]}" > build.cmake.log
 cmake --build build -j"$jobs"
 echo "== tests"
-(cd build && ctest --output-on-failure -j"$jobs" --timeout 600 --output-junit ctest-junit.xml) || status=1
+# (pipefail: the pipeline fails when ctest does; the log feeds the summary at the end)
+if ! (cd build && ctest --output-on-failure -j"$jobs" --timeout 600 --output-junit ctest-junit.xml) \
+  2>&1 | tee build/ctest.log; then status=1; fi
 
 if [ "${AOSAT_SKIP_SANITIZE:-0}" != "1" ]; then
   echo "== build (ASan + UBSan)"
@@ -33,8 +35,9 @@ if [ "${AOSAT_SKIP_SANITIZE:-0}" != "1" ]; then
     -DCMAKE_CXX_FLAGS="-O1" "${launcher[@]}" > build-asan.cmake.log
   cmake --build build-asan -j"$jobs"
   echo "== tests under ASan + UBSan"
-  (cd build-asan && ASAN_OPTIONS=detect_leaks=1:abort_on_error=0 UBSAN_OPTIONS=print_stacktrace=1 \
-     AOSAT_UNDER_SANITIZER=1 ctest --output-on-failure -j"$jobs" --timeout 900 -LE no_sanitizer) || status=1
+  if ! (cd build-asan && ASAN_OPTIONS=detect_leaks=1:abort_on_error=0 UBSAN_OPTIONS=print_stacktrace=1 \
+     AOSAT_UNDER_SANITIZER=1 ctest --output-on-failure -j"$jobs" --timeout 900 -LE no_sanitizer) \
+     2>&1 | tee build-asan/ctest.log; then status=1; fi
 fi
 
 if [ "$fuzz_seconds" != "0" ]; then
@@ -45,5 +48,22 @@ if [ "$fuzz_seconds" != "0" ]; then
   bash tests/fuzz/run_fuzzers.sh build-fuzz "$fuzz_seconds" || status=1
 fi
 
+# A CI log is often read from its end only: repeat each failed test's name and the lines of its
+# output that say why (Catch2's failure lines and their expansions), so the tail is enough.
+summarise_failures() {
+  local log="$1"
+  [ -f "$log" ] || return 0
+  grep -qE '\*\*\*(Failed|Timeout|Exception)|Not Run' "$log" || return 0
+  echo "== failed in $(dirname "$log")"
+  sed -n '/The following tests FAILED/,$p' "$log" | grep -E '^[[:space:]]+[0-9]+ - ' | head -20
+  awk '/Test +#[0-9]+: .*(\*\*\*Failed|\*\*\*Timeout|\*\*\*Exception)/ { on = 1; n = 0; print; next }
+       on && /^ *(Start +[0-9]+:|[0-9]+\/[0-9]+ Test +#)/ { on = 0 }
+       on && /FAILED:|ERROR:|runtime error|==[0-9]+==ERROR|[Tt]imeout/ { k = 7 }
+       on && k > 0 && n < 24 { k--; n++; print "    " $0 }' "$log" | cut -c1-240 | head -60
+}
+if [ "$status" -ne 0 ]; then
+  summarise_failures build/ctest.log
+  summarise_failures build-asan/ctest.log
+fi
 if [ "$status" -eq 0 ]; then echo "run_tests: all passed"; else echo "run_tests: FAILURES"; fi
 exit "$status"
