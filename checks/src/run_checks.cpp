@@ -121,6 +121,48 @@ void check_dictionary_range(Context& cx) {
       }
     }
   }
+  // Images kept with a header field outside its range (illumination: what does not frame the
+  // image), one anomaly per run of consecutive flagged images of a camera.
+  for (const auto& [camera, count] : cx.summary.images_by_camera) {
+    if (count == 0) continue;
+    const std::string group = "/images/cam" + std::to_string(camera);
+    if (!products::has_group(cx.h5, group)) continue;
+    const auto names = products::dataset_names(cx.h5, group);
+    if (std::find(names.begin(), names.end(), "out_of_range") == names.end()) continue;
+    const auto flags = products::read_table(cx.h5, group, {"out_of_range"});
+    bool any = false;
+    for (double f : flags.column("out_of_range").values) any = any || f != 0;
+    if (!any) continue;
+    std::vector<std::string> fields;
+    for (const char* f : {"image_no", "exposure_us", "illumination", "encoding", "width", "height"})
+      if (std::find(names.begin(), names.end(), f) != names.end()) fields.emplace_back(f);
+    const auto table = products::read_table(cx.h5, group, fields);
+    const std::string stream = "cam" + std::to_string(camera);
+    std::size_t flagged_unexplained = 0;
+    std::vector<bool> explained(table.rows(), false);
+    for (const auto& [fname, col] : table.columns) {
+      if (!col.dictionary_min && !col.dictionary_max) continue;
+      Merger m(cx.out(), proto(rule, "dictionary_range", stream, fname, col.units),
+               stream + " image header " + fname + " outside the telemetry dictionary's range " +
+                   "(image kept)");
+      for (std::size_t i = 0; i < table.rows(); ++i) {
+        const double x = col.values[i];
+        const bool low = col.dictionary_min && !(x >= *col.dictionary_min);
+        const bool high = col.dictionary_max && !(x <= *col.dictionary_max);
+        if (!low && !high) continue;
+        explained[i] = true;
+        const double lim = low ? *col.dictionary_min : *col.dictionary_max;
+        m.add(i, table.t_tai_ns[i], x, lim, std::abs(x - lim), p.dictionary_range_severity);
+      }
+    }
+    const auto& flag = flags.column("out_of_range").values;
+    for (std::size_t i = 0; i < flag.size() && i < explained.size(); ++i)
+      if (flag[i] != 0 && !explained[i]) ++flagged_unexplained;
+    if (flagged_unexplained > 0)
+      cx.skip(rule, group + ": " + std::to_string(flagged_unexplained) +
+                        " flagged images without a range on their columns (written before the "
+                        "image tables carried dictionary_min/max)");
+  }
 }
 
 // ---- Link: frame loss, RS corrections --------------------------------------------------------

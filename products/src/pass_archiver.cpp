@@ -58,7 +58,7 @@ struct PassArchiver::Impl final : ingest::TelemetrySink {
   bool finished = false;
 
   Impl(const ArchiveTarget& t, const std::vector<ingest::StreamDef>& streams)
-      : target(t), product(t.product, t.info, streams) {
+      : target(t), product(t.product, t.info, streams, t.image_header_fields) {
     record.pass_id = t.info.pass_id;
     record.station = t.info.station;
     record.product_path = std::filesystem::absolute(t.product).string();

@@ -74,7 +74,7 @@ std::vector<ColumnSpec> provenance_specs() {
   };
 }
 
-std::vector<ColumnSpec> image_specs() {
+std::vector<ColumnSpec> image_specs(const std::vector<ingest::FieldDef>& header_fields) {
   auto specs = provenance_specs();
   specs.push_back({"image_no", H5T_NATIVE_UINT32, 0, "1", "image number"});
   specs.push_back({"exposure_us", H5T_NATIVE_UINT32, 0, "us", "exposure time"});
@@ -87,6 +87,12 @@ std::vector<ColumnSpec> image_specs() {
   specs.push_back({"out_of_range", H5T_NATIVE_UINT8, 0, "1",
                    "1: a header field that does not frame the image (illumination) lies outside "
                    "its dictionary range (kept)"});
+  for (auto& spec : specs)
+    for (const auto& f : header_fields)
+      if (f.name == spec.name) {
+        spec.dictionary_min = f.min;
+        spec.dictionary_max = f.max;
+      }
   return specs;
 }
 
@@ -169,7 +175,7 @@ struct StreamState {
 struct CameraState {
   std::string group_path;
   Handle group;
-  std::vector<Column> cols;  // image_specs()
+  std::vector<Column> cols;  // image_specs(...)
   Column bytes;              // staging only: every image's bytes, concatenated
   Column byte_offset;        // staging only: where each image starts in `bytes`
   std::uint64_t bytes_written = 0;
@@ -237,6 +243,7 @@ struct Rejection {
 struct PassProduct::Impl {
   std::filesystem::path path;
   PassInfo info;
+  std::vector<ingest::FieldDef> image_header_fields;
   Handle file;
   std::vector<StreamState> streams;
   std::map<std::string, std::size_t> stream_index;
@@ -312,7 +319,8 @@ void PassProduct::Impl::create_layout(hid_t f, bool staging) {
     h5::write_attr_i64(c.group, "camera", cam);
     h5::write_attr_i64(c.group, "apid", 0x060);
     c.cols.clear();
-    for (const auto& spec : image_specs()) c.cols.push_back(make_column(c.group, spec));
+    for (const auto& spec : image_specs(image_header_fields))
+      c.cols.push_back(make_column(c.group, spec));
     attach_time_scale(c.cols);
     if (staging) {
       // Bytes of all images of the camera, concatenated, while the pass runs: SWMR cannot create
@@ -432,12 +440,14 @@ void PassProduct::Impl::write_segments() {
 }
 
 PassProduct::PassProduct(const std::filesystem::path& path, const PassInfo& info,
-                         const std::vector<ingest::StreamDef>& streams)
+                         const std::vector<ingest::StreamDef>& streams,
+                         const std::vector<ingest::FieldDef>& image_header_fields)
     : impl_(std::make_unique<Impl>()) {
   H5Eset_auto2(H5E_DEFAULT, nullptr, nullptr);  // our exceptions carry the message
   auto& m = *impl_;
   m.path = path;
   m.info = info;
+  m.image_header_fields = image_header_fields;
   for (const auto& s : streams) {
     if (m.stream_index.count(s.name))
       throw ProductError("cannot create product '" + path.string() + "': stream '" + s.name +

@@ -215,6 +215,7 @@ int cmd_ingest(int argc, char** argv) {
     target.catalogue = o.catalogue;
     target.info = {meta.pass_id, meta.station, std::string("aosat ") + AOSAT_VERSION,
                    products::dictionary_label(o.dictionary), tai_minus_utc_s};
+    if (const auto* header = dictionary.image_header()) target.image_header_fields = header->fields;
     target.raw_path = o.raw.empty() ? "" : std::filesystem::absolute(o.raw).string();
     target.start_tai_ns = meta.t_start_tai_ns;
     products::PassArchiver archive(target, dictionary.streams());

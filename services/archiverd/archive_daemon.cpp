@@ -78,6 +78,7 @@ int run(const Config& cfg, const std::atomic<bool>& stop) {
   target.create_parent_dirs = true;
   target.info = {cfg.pass_name, cfg.station, "aosat-archiverd " AOSAT_VERSION,
                  products::dictionary_label(cfg.dictionary), tai_minus_utc_s};
+  if (const auto* header = dictionary.image_header()) target.image_header_fields = header->fields;
   products::PassArchiver archive(target, dictionary.streams());
   // Later stages' results written into the finished product, each in its own file.
   std::optional<ReconstructResults> reconstruct;

@@ -87,3 +87,55 @@ TEST_CASE("rows outside the dictionary's range are kept, flagged and raised once
   CHECK(range[2].limit == 3.0);
   CHECK(range[0].id == "TEST-1-1");
 }
+
+TEST_CASE("images with a header field outside its range are kept, flagged and raised once per run",
+          "[checks][dictionary_range]") {
+  aosat::testing::TempDir dir("dictionary_range_images");
+  const auto h5 = dir.path() / "pass.h5";
+  const auto defs = streams();
+  {
+    products::PassInfo info;
+    info.pass_id = "TEST-2";
+    // As the dictionary's image header declares them (configs/telemetry_dictionary.toml).
+    const std::vector<ingest::FieldDef> header = {
+        {"camera", ingest::ScalarType::kU8, 1, "1", 1.0, 0.0, 3.0, ""},
+        {"illumination", ingest::ScalarType::kU8, 1, "1", 1.0, 0.0, 7.0, ""},
+        {"width", ingest::ScalarType::kU16, 1, "px", 1.0, 1.0, 4096.0, ""}};
+    products::PassProduct p(h5, info, defs, header);
+    for (int i = 0; i < 8; ++i) {
+      ingest::DecodedImage im;
+      im.camera = 1;
+      im.image_no = static_cast<std::uint32_t>(i);
+      im.exposure_us = 1000;
+      im.illumination = (i == 2 || i == 3) ? 9 : 1;  // two consecutive images lit by "bit 3"
+      im.out_of_range = im.illumination > 7;
+      im.encoding = 0;
+      im.width = 4;
+      im.height = 4;
+      im.bytes.assign(16, 100);
+      im.sclk_ticks = static_cast<std::uint64_t>(i) << 16;
+      im.t_tai_ns = t_of(i);
+      p.add_image(im);
+    }
+    p.finish();
+  }
+  // Every image kept, the two flagged, the range on the column.
+  const auto t = products::read_table(h5, "/images/cam1", {"illumination", "out_of_range"});
+  REQUIRE(t.rows() == 8);
+  CHECK(t.column("out_of_range").values == std::vector<double>{0, 0, 1, 1, 0, 0, 0, 0});
+  REQUIRE(t.column("illumination").dictionary_max);
+  CHECK(*t.column("illumination").dictionary_max == 7.0);
+
+  const auto report = checks::run_checks(h5, checks::CheckConfig{});
+  std::vector<products::Anomaly> range;
+  for (const auto& a : report.anomalies)
+    if (a.rule == "dictionary_range") range.push_back(a);
+  REQUIRE(range.size() == 1);
+  CHECK(range[0].stream == "cam1");
+  CHECK(range[0].field == "illumination");
+  CHECK(range[0].start_tai_ns == t_of(2));
+  CHECK(range[0].stop_tai_ns == t_of(3));
+  CHECK(range[0].samples == 2);
+  CHECK(range[0].value == 9.0);
+  CHECK(range[0].limit == 7.0);
+}

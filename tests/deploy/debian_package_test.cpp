@@ -181,16 +181,16 @@ TEST_CASE(
   REQUIRE(run("dpkg-deb -e '" + pkg.deb.string() + "' '" + (work / "DEBIAN").string() + "'").rc ==
           0);
   // In the namespace /etc and /var/lib are copies (bind mounts, gone with the namespace): the
-  // postinst's adduser, addgroup and install -d act on them, never on this machine. Any mount
-  // that fails stops the script before the postinst runs (set -e).
+  // postinst's adduser, addgroup and install -d act on them, never on this machine. Any step of
+  // that set-up that fails stops the script with 77 before the postinst runs.
   const std::string w = work.path().string();
   const bool host_had_user = run("getent passwd aosat").rc == 0;
   std::ofstream(work / "inside.sh")
       << "set -e\n"
-      << "cp -a /etc '" << w << "/etc'\n"
-      << "mkdir '" << w << "/varlib'\n"
-      << "mount --bind '" << w << "/etc' /etc\n"
-      << "mount --bind '" << w << "/varlib' /var/lib\n"
+      << "cp -a /etc '" << w << "/etc' || exit 77\n"
+      << "mkdir '" << w << "/varlib' || exit 77\n"
+      << "mount --bind '" << w << "/etc' /etc || exit 77\n"
+      << "mount --bind '" << w << "/varlib' /var/lib || exit 77\n"
       << "sh '" << w << "/DEBIAN/postinst' configure\n"
       << "first=$(getent passwd aosat; getent group aosat; "
          "stat -c '%U:%G:%a %n' /var/lib/aosat /var/lib/aosat/beds /etc/aosat/pki)\n"
@@ -201,6 +201,12 @@ TEST_CASE(
       << "[ \"$first\" = \"$second\" ] || { echo CHANGED; echo \"$second\"; exit 3; }\n";
   const Result r = run("unshare -m --propagation private sh '" + w + "/inside.sh'");
   INFO(r.out);
+  if (r.rc == 77) {
+    // A sandbox that allows the namespace may still refuse the bind mounts or the copy of /etc.
+    WARN("the throwaway /etc and /var/lib could not be set up here: the postinst is not run\n"
+         << r.out);
+    return;
+  }
   REQUIRE(r.rc == 0);
   CHECK(r.out.find("aosat:x:") != std::string::npos);
   CHECK(r.out.find(":/var/lib/aosat:/usr/sbin/nologin") != std::string::npos);

@@ -35,6 +35,9 @@ struct ArchiveTarget {
   std::filesystem::path product;
   std::filesystem::path catalogue;  // empty: no catalogue
   PassInfo info;
+  // The dictionary's image header fields (TelemetryDictionary::image_header()): their ranges go
+  // on the image tables (PassProduct).
+  std::vector<ingest::FieldDef> image_header_fields;
   std::string raw_path;           // raw CADU archive of the pass, for the catalogue ("" none)
   std::int64_t start_tai_ns = 0;  // catalogue start/stop while the product has no coverage
   // A daemon makes the product's folder (its config names where passes go); a command does not:

@@ -59,8 +59,11 @@ class PassProduct {
  public:
   // Creates (truncates) the file, with one group per dictionary stream, and enters SWMR mode.
   // Throws ProductError naming the path.
+  // image_header_fields: the dictionary's image header (TelemetryDictionary::image_header());
+  // their min/max go on the /images/cam<N> columns as dictionary_min/max, as a stream's do.
   PassProduct(const std::filesystem::path& path, const PassInfo& info,
-              const std::vector<ingest::StreamDef>& streams);
+              const std::vector<ingest::StreamDef>& streams,
+              const std::vector<ingest::FieldDef>& image_header_fields = {});
   ~PassProduct();  // without finish(): flushes, leaves an incomplete product
   PassProduct(const PassProduct&) = delete;
   PassProduct& operator=(const PassProduct&) = delete;
