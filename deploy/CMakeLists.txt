@@ -59,6 +59,27 @@ foreach(name ingestd archiverd reconstructd checkd twind consoled)
                  "\"${AOSAT_PACKAGE_PREFIX}/${CMAKE_INSTALL_DATADIR}/aosat/web\"" text "${text}")
   # The default bed library is ~/.cache/aosat/beds: the aosat user has no home, so its state dir.
   string(REPLACE "bed_library = \"\"" "bed_library = \"${AOSAT_STATE_DIR}/beds\"" text "${text}")
+  # One pass after another without editing a config (docs/deploy.md): ingestd numbers each pass
+  # by its UTC start second, and every pass gets its own raw archive, product and anomaly ids.
+  set(per_pass_edits)
+  if(name STREQUAL "ingestd")
+    list(APPEND per_pass_edits "pass_id = 1 " "pass_id = \"auto\" "
+         "\"${AOSAT_STATE_DIR}/pass.cadu\"" "\"${AOSAT_STATE_DIR}/raw/AOSAT-{pass_id}.cadu\"")
+  elseif(name STREQUAL "archiverd" OR name STREQUAL "reconstructd")
+    list(APPEND per_pass_edits
+         "\"${AOSAT_STATE_DIR}/pass.h5\"" "\"${AOSAT_STATE_DIR}/products/AOSAT-{pass_id}.h5\"")
+  endif()
+  if(name MATCHES "^(ingestd|archiverd|checkd)$")
+    list(APPEND per_pass_edits "pass_name = \"AOSAT-PASS\"" "pass_name = \"AOSAT-{pass_id}\"")
+  endif()
+  while(per_pass_edits)
+    list(POP_FRONT per_pass_edits from to)
+    string(FIND "${text}" "${from}" at)
+    if(at EQUAL -1)
+      message(FATAL_ERROR "deploy/CMakeLists.txt: ${src} has no ${from} to make per pass")
+    endif()
+    string(REPLACE "${from}" "${to}" text "${text}")
+  endwhile()
   if(text MATCHES "\"\\.\\./")
     message(FATAL_ERROR "deploy/CMakeLists.txt: ${src} has a source-tree path this file does not "
                         "map to a station path; add it to the replacements above")

@@ -8,8 +8,10 @@
 #include <set>
 
 #include "aosat/dds/health.hpp"
+#include "aosat/dds/pass_names.hpp"
 #include "aosat/dds/telemetry_bridge.hpp"
 #include "aosat/products/pass_archiver.hpp"
+#include "aosat/products/pass_product.hpp"
 #include "reconstruct_results.hpp"
 
 namespace aosat::archiverd {
@@ -72,17 +74,33 @@ int run(const Config& cfg, const std::atomic<bool>& stop) {
   dds::HealthPublisher health(node, kName, cfg.health_period);
   dds::TelemetrySubscriber sub(node, dictionary);
   AnomalyStore anomaly_store(node);
+  // One pass, one product. With "{pass_id}" in the names (docs/deploy.md) the product is made
+  // once the pass is known: from the configured pass_id at once, else from the first pass whose
+  // data arrive that is not archived yet (a finished product of it exists: a run restarted after
+  // its pass sees that pass again in ingestd's history, and leaves it alone).
+  const bool per_pass = dds::names_pass(cfg.product) || dds::names_pass(cfg.pass_name) ||
+                        dds::names_pass(cfg.missing_report);
+  std::string product = cfg.product, pass_name = cfg.pass_name, missing_report = cfg.missing_report;
   products::ArchiveTarget target;
-  target.product = cfg.product;
   target.catalogue = cfg.catalogue;
   target.create_parent_dirs = true;
-  target.info = {cfg.pass_name, cfg.station, "aosat-archiverd " AOSAT_VERSION,
-                 products::dictionary_label(cfg.dictionary), tai_minus_utc_s};
-  products::PassArchiver archive(target, dictionary.streams());
+  std::optional<products::PassArchiver> archive;
   // Later stages' results written into the finished product, each in its own file.
   std::optional<ReconstructResults> reconstruct;
-  if (cfg.reconstruct_wait.count() > 0) reconstruct.emplace(node, cfg.pass_name, cfg.replay);
-  health.event("up: product " + cfg.product +
+  const auto open_pass = [&](std::optional<std::uint32_t> pass_id) {
+    if (pass_id) {
+      product = dds::for_pass(cfg.product, *pass_id);
+      pass_name = dds::for_pass(cfg.pass_name, *pass_id);
+      missing_report = dds::for_pass(cfg.missing_report, *pass_id);
+    }
+    target.product = product;
+    target.info = {pass_name, cfg.station, "aosat-archiverd " AOSAT_VERSION,
+                   products::dictionary_label(cfg.dictionary), tai_minus_utc_s};
+    archive.emplace(target, dictionary.streams());
+    if (cfg.reconstruct_wait.count() > 0) reconstruct.emplace(node, pass_name, cfg.replay);
+  };
+  if (!per_pass || cfg.pass_id) open_pass(cfg.pass_id);
+  health.event("up: product " + (archive ? product : cfg.product + " (per pass)") +
                (cfg.catalogue.empty() ? "" : ", catalogue " + cfg.catalogue));
 
   // The rejection log by the ingest run's numbering: a restarted ingest daemon republishes the
@@ -96,30 +114,67 @@ int run(const Config& cfg, const std::atomic<bool>& stop) {
   dds::TelemetrySubscriber::Handlers h;
   std::uint64_t foreign = 0;  // data of another pass, or live/replayed when the other is wanted
   std::optional<std::uint32_t> dds_pass_id = cfg.pass_id;
+  std::set<std::uint32_t> passes_refused;  // logged once each
+  const auto finished_product_of = [&](std::uint32_t pass_id) {
+    try {
+      return products::read_summary(dds::for_pass(cfg.product, pass_id)).complete;
+    } catch (const products::ProductError&) {
+      return false;  // none, or one a crashed run left incomplete: archived again afresh
+    }
+  };
   h.accept = [&](std::uint32_t pass_id, bool replay) {
-    const bool ours = replay == cfg.replay && (!cfg.pass_id || pass_id == *cfg.pass_id);
-    if (!ours) ++foreign;
-    if (ours && !dds_pass_id) dds_pass_id = pass_id;
-    return ours;
+    if (replay != cfg.replay) {
+      ++foreign;
+      return false;
+    }
+    if (dds_pass_id && pass_id == *dds_pass_id) return true;
+    if (dds_pass_id) {
+      // Another pass while this one is archived: refused, never mixed into this product.
+      ++foreign;
+      if (passes_refused.insert(pass_id).second)
+        health.event("refusing the data of DDS pass " + std::to_string(pass_id) +
+                     ": this run archives pass " + std::to_string(*dds_pass_id) + " into " +
+                     product + " (one product per pass" +
+                     (per_pass ? "; the next run archives pass " + std::to_string(pass_id)
+                               : "; set a pass_id, or {pass_id} in product") +
+                     ")");
+      return false;
+    }
+    if (passes_refused.count(pass_id) != 0) {  // archived already (below)
+      ++foreign;
+      return false;
+    }
+    if (per_pass && finished_product_of(pass_id)) {
+      ++foreign;
+      passes_refused.insert(pass_id);
+      health.event("DDS pass " + std::to_string(pass_id) + " is archived already (" +
+                   dds::for_pass(cfg.product, pass_id) + " is finished): left alone");
+      return false;
+    }
+    dds_pass_id = pass_id;
+    if (!archive) open_pass(pass_id);
+    health.event("archiving DDS pass " + std::to_string(pass_id) + " (" + pass_name + ") into " +
+                 product);
+    return true;
   };
   h.sample = [&](const ingest::StreamDef& def, const ingest::Sample& s, std::uint32_t) {
     last_data = std::chrono::steady_clock::now();
-    archive.add_sample(def, s);
+    archive->add_sample(def, s);
   };
   h.image = [&](const ingest::DecodedImage& img, std::uint32_t) {
     last_data = std::chrono::steady_clock::now();
-    archive.add_image(img);
+    archive->add_image(img);
   };
   h.time_correlation = [&](const ingest::TimeCorrelation& fit, std::uint32_t) {
-    archive.set_time_correlation(fit);
+    archive->set_time_correlation(fit);
   };
   h.rejection = [&](ingest::RejectCause cause, const std::string& context, std::int64_t t_ert_ns,
                     std::uint64_t index, std::uint32_t) {
     last_data = std::chrono::steady_clock::now();
-    if (rejections_seen.insert(index).second) archive.add_rejection(cause, context, t_ert_ns);
+    if (rejections_seen.insert(index).second) archive->add_rejection(cause, context, t_ert_ns);
   };
   h.stats = [&](const ingest::DecodeStats& s, const aosat_topics_DecodeStats& raw) {
-    archive.set_stats(s);
+    archive->set_stats(s);
     restarts = raw.restarts;
     if (raw.pass_complete && !pass_complete) {
       pass_complete = true;
@@ -133,12 +188,12 @@ int run(const Config& cfg, const std::atomic<bool>& stop) {
     sub.poll(h, std::chrono::milliseconds(100));
     if (reconstruct) reconstruct->poll();
     const auto now = std::chrono::steady_clock::now();
-    if (now - last_flush >= cfg.flush_interval) {
-      const auto w = archive.flush();
+    if (archive && now - last_flush >= cfg.flush_interval) {
+      const auto w = archive->flush();
       health.set_counter("samples_archived", w.samples);
       health.set_counter("images_archived", w.images);
       health.set_counter("rejections_logged", w.rejections_logged);
-      health.set_counter("duplicates_dropped", archive.duplicates());
+      health.set_counter("duplicates_dropped", archive->duplicates());
       health.set_counter("foreign_dropped", foreign);
       health.set_counter("dds_samples_lost", sub.samples_lost());
       last_flush = now;
@@ -148,22 +203,27 @@ int run(const Config& cfg, const std::atomic<bool>& stop) {
   }
   if (stop.load()) health.event("SIGTERM: finishing the product");
   health.set_state(aosat_topics_STOPPING);
+  if (!archive) {
+    health.event("stopped before any pass arrived: no product written");
+    health.tick(true);
+    return 0;
+  }
 
-  const products::ArchiveResult result = archive.finish(pass_complete);
+  const products::ArchiveResult result = archive->finish(pass_complete);
   try {
-    products::write_missing_report(cfg.missing_report, cfg.pass_name, result, restarts);
+    products::write_missing_report(missing_report, pass_name, result, restarts);
   } catch (const products::ProductError& e) {
     health.event(e.what());
   }
   health.event(
-      "product " + cfg.product + " finished: " + std::to_string(result.samples) + " samples, " +
+      "product " + product + " finished: " + std::to_string(result.samples) + " samples, " +
       std::to_string(result.images) + " images, " + std::to_string(result.duplicates) +
       " duplicates dropped, " + std::to_string(result.missing_packet_count) + " packets and " +
-      std::to_string(result.missing_image_count) + " images missing (" + cfg.missing_report + ")");
+      std::to_string(result.missing_image_count) + " images missing (" + missing_report + ")");
   health.tick(true);
   if (reconstruct) {
     try {
-      health.event(reconstruct->write_into(cfg.product, cfg.reconstruct_wait, stop));
+      health.event(reconstruct->write_into(product, cfg.reconstruct_wait, stop));
     } catch (const std::exception& e) {
       health.set_state(aosat_topics_DEGRADED);
       health.event(std::string("cannot write /reconstruct: ") + e.what());
@@ -177,23 +237,22 @@ int run(const Config& cfg, const std::atomic<bool>& stop) {
   // (anomaly_store.hpp). /reconstruct is written first so that aosat-twind, which replays from
   // the announced product, finds the spin state it needs.
   const bool store_anomalies = cfg.anomalies_wait.count() > 0;
-  anomaly_store.announce(dds_pass_id.value_or(0), cfg.pass_name, cfg.product, cfg.catalogue,
+  anomaly_store.announce(dds_pass_id.value_or(0), pass_name, product, cfg.catalogue,
                          result.complete(), store_anomalies);
   if (store_anomalies) {
     const auto until = std::chrono::steady_clock::now() + cfg.anomalies_wait;
     bool have = false;
-    while (!(have = anomaly_store.poll(cfg.pass_name)) &&
-           std::chrono::steady_clock::now() < until) {
+    while (!(have = anomaly_store.poll(pass_name)) && std::chrono::steady_clock::now() < until) {
       std::this_thread::sleep_for(std::chrono::milliseconds(100));
       health.tick();
     }
     if (have) {
       std::optional<products::Catalogue> catalogue;
       if (!cfg.catalogue.empty()) catalogue.emplace(cfg.catalogue);
-      const std::size_t n = anomaly_store.store(cfg.pass_name, cfg.product,
+      const std::size_t n = anomaly_store.store(pass_name, product,
                                                 catalogue ? &*catalogue : nullptr, tai_minus_utc_s);
       health.set_counter("anomalies_stored", n);
-      health.event("stored " + std::to_string(n) + " anomalies of aosat-checkd in " + cfg.product +
+      health.event("stored " + std::to_string(n) + " anomalies of aosat-checkd in " + product +
                    (catalogue ? " and " + cfg.catalogue : ""));
     } else {
       health.set_state(aosat_topics_DEGRADED);
@@ -201,9 +260,9 @@ int run(const Config& cfg, const std::atomic<bool>& stop) {
           "no final anomalies from aosat-checkd within anomalies_wait_s: /anomalies not written");
     }
     // Done with the product: the stages that write into it (aosat-twind) may open it now.
-    anomaly_store.announce(dds_pass_id.value_or(0), cfg.pass_name, cfg.product, cfg.catalogue,
+    anomaly_store.announce(dds_pass_id.value_or(0), pass_name, product, cfg.catalogue,
                            result.complete(), false);
-    health.event("product " + cfg.product + " announced final (no more writes by the archiver)");
+    health.event("product " + product + " announced final (no more writes by the archiver)");
     health.tick(true);
   }
   anomaly_store.wait_for_acks(std::chrono::seconds(2));

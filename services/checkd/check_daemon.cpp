@@ -9,6 +9,7 @@
 #include "aosat/common/toml_config.hpp"
 #include "aosat/dds/anomaly_bridge.hpp"
 #include "aosat/dds/health.hpp"
+#include "aosat/dds/pass_names.hpp"
 #include "aosat/dds/telemetry_bridge.hpp"
 #include "aosat/products/pass_product.hpp"
 
@@ -92,6 +93,8 @@ int run(const Config& cfg, const std::atomic<bool>& stop) {
                ")");
 
   std::optional<std::uint32_t> pass_id = cfg.pass_id;
+  // "{pass_id}" in pass_name: this pass's (known from the config, else from the first data).
+  std::string pass_name = pass_id ? dds::for_pass(cfg.pass_name, *pass_id) : cfg.pass_name;
   std::vector<products::Anomaly> live_raised;
   // Live ids number each rule's anomalies apart: a rule watches one stream, whose samples come
   // in order, so a restarted daemon (fed the pass again from the writers' history) gives each
@@ -101,12 +104,12 @@ int run(const Config& cfg, const std::atomic<bool>& stop) {
   std::uint64_t write_timeouts = 0;
   const auto publish = [&](const products::Anomaly& a, bool provisional) {
     aosat_topics_Anomaly msg;
-    dds::to_dds(a, pass_id.value_or(0), cfg.pass_name, kName, provisional, msg);
+    dds::to_dds(a, pass_id.value_or(0), pass_name, kName, provisional, msg);
     if (anomaly_writer.write(msg) == dds::WriteResult::kTimeout) ++write_timeouts;
   };
   const auto publish_live = [&]() {
     for (auto& a : live.take()) {
-      a.id = cfg.pass_name + "-live-" + a.rule + "-" + std::to_string(++live_per_rule[a.rule]);
+      a.id = pass_name + "-live-" + a.rule + "-" + std::to_string(++live_per_rule[a.rule]);
       publish(a, true);
       live_raised.push_back(std::move(a));
     }
@@ -117,9 +120,13 @@ int run(const Config& cfg, const std::atomic<bool>& stop) {
   dds::TelemetrySubscriber::Handlers h;
   std::uint64_t foreign = 0;
   h.accept = [&](std::uint32_t pid, bool replay) {
-    const bool ours = replay == cfg.replay && (!cfg.pass_id || pid == *cfg.pass_id);
+    // One pass per run: the configured one, else the first seen (no other pass mixes in).
+    const bool ours = replay == cfg.replay && (!pass_id || pid == *pass_id);
     if (!ours) ++foreign;
-    if (ours && !pass_id) pass_id = pid;
+    if (ours && !pass_id) {
+      pass_id = pid;
+      pass_name = dds::for_pass(cfg.pass_name, pid);
+    }
     return ours;
   };
   h.sample = [&](const ingest::StreamDef& def, const ingest::Sample& s, std::uint32_t) {
@@ -140,7 +147,7 @@ int run(const Config& cfg, const std::atomic<bool>& stop) {
     product_reader.take_each([&](const aosat_topics_ProductStatus& st, const dds_sample_info_t&) {
       // Of our pass: finished after this daemon started, or announced for our pass name (a
       // restart after the announcement: the archiver's history repeats it, and waits for us).
-      if (st.t_utc_ns < started_utc_ns && std::string(st.pass_name) != cfg.pass_name) return;
+      if (st.t_utc_ns < started_utc_ns && std::string(st.pass_name) != pass_name) return;
       if (pass_id && st.pass_id != *pass_id) return;
       product = st;
     });

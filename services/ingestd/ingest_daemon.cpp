@@ -9,6 +9,7 @@
 #include <vector>
 
 #include "aosat/dds/health.hpp"
+#include "aosat/dds/pass_names.hpp"
 #include "aosat/dds/telemetry_bridge.hpp"
 #include "aosat/ingest/byte_source.hpp"
 #include "aosat/ingest/receiver.hpp"
@@ -82,6 +83,30 @@ class Pump {
   std::string error_;
 };
 
+// The pass this run handles when pass_id = "auto": the previous run's pass if it did not end (a
+// crash or a stop mid-pass: resumed from its raw archive, as with a fixed pass id), else a new
+// one numbered by the UTC second now (one more than the last id if that is not later, so two
+// passes never share an id).
+std::uint32_t choose_pass_id(const std::filesystem::path& state) {
+  std::uint32_t last = 0;
+  std::string how;
+  if (!state.empty()) std::ifstream(state) >> last >> how;
+  if (how == "open") return last;
+  const auto now_s = static_cast<std::uint32_t>(dds::utc_now_ns() / 1'000'000'000LL);
+  return now_s > last ? now_s : last + 1;
+}
+
+void write_pass_state(const std::filesystem::path& state, std::uint32_t pass_id, bool ended) {
+  if (state.empty()) return;
+  const auto tmp = state.string() + ".tmp";
+  {
+    std::ofstream out(tmp);
+    out << pass_id << (ended ? " ended\n" : " open\n");
+    if (!out) throw std::runtime_error("cannot write the pass state " + tmp);
+  }
+  std::filesystem::rename(tmp, state);  // whole or not at all: a crash never leaves half a line
+}
+
 std::vector<std::uint8_t> read_all(const std::filesystem::path& p) {
   std::ifstream in(p, std::ios::binary);
   return {std::istreambuf_iterator<char>(in), std::istreambuf_iterator<char>()};
@@ -105,9 +130,14 @@ Config Config::load(const std::filesystem::path& file) {
   c.source = d.string_or("source", c.source);
   if (c.source.rfind("tcp://", 0) != 0) c.source = resolve(c.source);
   c.connect_timeout_s = d.number_in_or("connect_timeout_s", 0.1, 3600.0, c.connect_timeout_s);
-  const std::int64_t pid = d.integer_or("pass_id", 1);
-  if (pid < 0 || pid > 0xFFFFFFFFll) d.fail("pass_id", "must be 0..4294967295");
-  c.pass_id = static_cast<std::uint32_t>(pid);
+  if (d.has("pass_id") && d.raw()["pass_id"].is_string()) {
+    if (d.string("pass_id") != "auto") d.fail("pass_id", "must be \"auto\" or 0..4294967295");
+    c.auto_pass_id = true;
+  } else {
+    const std::int64_t pid = d.integer_or("pass_id", 1);
+    if (pid < 0 || pid > 0xFFFFFFFFll) d.fail("pass_id", "must be \"auto\" or 0..4294967295");
+    c.pass_id = static_cast<std::uint32_t>(pid);
+  }
   c.pass_name = d.string_or("pass_name", c.pass_name);
   c.station = d.string_or("station", c.station);
   c.raw_archive = resolve(d.string_or("raw_archive", ""));
@@ -123,10 +153,34 @@ Config Config::load(const std::filesystem::path& file) {
         static_cast<long>(h->number_in_or("period_ms", 10.0, 60000.0, 1000.0)));
   }
   if (auto dd = t.sub_if("dds")) c.dds = dds::NodeConfig::from_table(*dd, base);
+  if (c.auto_pass_id) {
+    // Every pass its own name and raw archive: one name for all would resume the last pass.
+    if (!dds::names_pass(c.pass_name))
+      d.fail("pass_name", "must contain {pass_id} when pass_id = \"auto\"");
+    if (!c.raw_archive.empty() && !dds::names_pass(c.raw_archive))
+      d.fail("raw_archive", "must contain {pass_id} when pass_id = \"auto\"");
+    if (dds::names_pass(std::filesystem::path(c.raw_archive).parent_path().string()))
+      d.fail("raw_archive", "{pass_id} may name the file only, not its folder");
+  }
   return c;
 }
 
-int run(const Config& cfg, const std::atomic<bool>& stop) {
+std::filesystem::path Config::pass_state() const {
+  if (raw_archive.empty()) return {};
+  return std::filesystem::path(raw_archive).parent_path() / "ingestd.pass";
+}
+
+int run(const Config& configured, const std::atomic<bool>& stop) {
+  // The pass of this run, and its names with "{pass_id}" expanded.
+  Config cfg = configured;
+  if (cfg.auto_pass_id) {
+    if (!cfg.raw_archive.empty())
+      std::filesystem::create_directories(std::filesystem::path(cfg.raw_archive).parent_path());
+    cfg.pass_id = choose_pass_id(cfg.pass_state());
+    write_pass_state(cfg.pass_state(), cfg.pass_id, false);
+  }
+  cfg.pass_name = dds::for_pass(cfg.pass_name, cfg.pass_id);
+  cfg.raw_archive = dds::for_pass(cfg.raw_archive, cfg.pass_id);
   const auto dictionary = cfg.dictionary.empty()
                               ? ingest::TelemetryDictionary::embedded_default()
                               : ingest::TelemetryDictionary::load(cfg.dictionary);
@@ -146,8 +200,9 @@ int run(const Config& cfg, const std::atomic<bool>& stop) {
     health.tick(true);
     return !stop.load();
   });
-  health.event("up: pass " + std::to_string(cfg.pass_id) + " (" + cfg.pass_name + "), source " +
-               cfg.source + ", domain " + std::to_string(cfg.dds.domain_id) +
+  health.event("up: pass " + std::to_string(cfg.pass_id) + " (" + cfg.pass_name +
+               (cfg.auto_pass_id ? ", pass_id auto" : "") + "), source " + cfg.source +
+               ", domain " + std::to_string(cfg.dds.domain_id) +
                (cfg.dds.security.enabled ? ", DDS Security on" : ""));
 
   // Resume: what the raw archive of this pass already holds is decoded and published again.
@@ -232,6 +287,8 @@ int run(const Config& cfg, const std::atomic<bool>& stop) {
       receiver.finish();
       if (raw) raw->sync();
       publish_status(true);
+      // The next run starts a new pass (pass_id = "auto"): this one is whole in its raw archive.
+      if (cfg.auto_pass_id) write_pass_state(cfg.pass_state(), cfg.pass_id, true);
       const auto err = pump.error();
       health.event("pass " + cfg.pass_name +
                    " complete: " + std::to_string(receiver.stats().bytes_in) + " bytes, " +

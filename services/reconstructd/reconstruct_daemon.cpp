@@ -5,6 +5,7 @@
 #include <thread>
 
 #include "aosat/dds/health.hpp"
+#include "aosat/dds/pass_names.hpp"
 #include "aosat/dds/reconstruct_bridge.hpp"
 #include "aosat/dds/telemetry_bridge.hpp"
 #include "aosat/geometry/geometry.hpp"
@@ -130,8 +131,11 @@ int run(const Config& cfg, const std::atomic<bool>& stop) {
   auto last_live = last_data;
 
   dds::TelemetrySubscriber::Handlers h;
+  // One pass per run: the configured one, else the first seen (another pass's data never mix in).
+  std::optional<std::uint32_t> our_pass = cfg.pass_id;
   h.accept = [&](std::uint32_t pid, bool replay) {
-    const bool ours = replay == cfg.replay && (!cfg.pass_id || pid == *cfg.pass_id);
+    const bool ours = replay == cfg.replay && (!our_pass || pid == *our_pass);
+    if (ours && !our_pass) our_pass = pid;
     if (ours) pass_id = pid;
     return ours;
   };
@@ -205,16 +209,18 @@ int run(const Config& cfg, const std::atomic<bool>& stop) {
     return 0;
   }
 
-  // Pass end: the final reconstruction is computed from the archiver's finished product.
+  // Pass end: the final reconstruction is computed from the archiver's finished product (its
+  // name with "{pass_id}" made this pass's, as the archiver names it).
+  const std::string product = dds::for_pass(cfg.product, pass_id);
   health.event("pass end: " + std::to_string(samples) + " samples and " + std::to_string(images) +
                " images received, " + std::to_string(live_states) + " live spin states and " +
                std::to_string(bed_profiles) + " bed profiles published; waiting for the " +
-               "finished product " + cfg.product);
+               "finished product " + product);
   const auto wait_end = std::chrono::steady_clock::now() + cfg.product_wait;
   std::string product_pass;
   for (;;) {
     try {
-      const auto summary = products::read_summary(cfg.product);
+      const auto summary = products::read_summary(product);
       if (summary.complete) {
         product_pass = summary.pass_id;
         break;
@@ -224,7 +230,7 @@ int run(const Config& cfg, const std::atomic<bool>& stop) {
     }
     if (stop.load() || std::chrono::steady_clock::now() >= wait_end) {
       health.set_state(aosat_topics_DEGRADED);
-      health.event("no finished product " + cfg.product + " in time: no final reconstruction");
+      health.event("no finished product " + product + " in time: no final reconstruction");
       health.tick(true);
       return 1;
     }
@@ -232,7 +238,7 @@ int run(const Config& cfg, const std::atomic<bool>& stop) {
     std::this_thread::sleep_for(std::chrono::milliseconds(200));
   }
   const auto t0 = std::chrono::steady_clock::now();
-  const auto data = reconstruction::read_pass(cfg.product);
+  const auto data = reconstruction::read_pass(product);
   const auto r = reconstruction::reconstruct_pass(data, lab, "aosat-reconstructd");
   for (const auto& w : r.warnings) health.event(w);
   if (r.tables.spin) publish_spin(spin_writer, *r.tables.spin, pass_id);
