@@ -69,6 +69,12 @@ foreach(name ingestd archiverd reconstructd checkd twind consoled)
     list(APPEND per_pass_edits
          "\"${AOSAT_STATE_DIR}/pass.h5\"" "\"${AOSAT_STATE_DIR}/products/AOSAT-{pass_id}.h5\"")
   endif()
+  # A station runs every daemon (the units): the archiver writes reconstructd's /reconstruct and
+  # checkd's /anomalies into the product before announcing it final (as deploy/demo_pass_dds.sh).
+  if(name STREQUAL "archiverd")
+    list(APPEND per_pass_edits "reconstruct_wait_s = 0 " "reconstruct_wait_s = 300 "
+         "anomalies_wait_s = 0.0 " "anomalies_wait_s = 120 ")
+  endif()
   if(name MATCHES "^(ingestd|archiverd|checkd)$")
     list(APPEND per_pass_edits "pass_name = \"AOSAT-PASS\"" "pass_name = \"AOSAT-{pass_id}\"")
   endif()

@@ -22,3 +22,22 @@ endforeach()
 # One process for both cases: they share one cpack run (the slow part).
 add_test(NAME debian_package_test COMMAND debian_package_tests)
 set_tests_properties(debian_package_test PROPERTIES TIMEOUT 300 LABELS "no_sanitizer;deploy")
+
+# The package installed with dpkg -i in a throwaway root (overlay over /, chroot, private mount,
+# network and PID namespaces: install_and_run_passes.sh) and two passes run there with the
+# installed programs, configs and user (debian_install_pass_test.cpp). Needs root, unshare and
+# an overlay mount, else it says why and passes; ~40 s (cpack ~20 s, the two passes ~20 s).
+add_executable(debian_install_pass_tests debian_install_pass_test.cpp)
+target_link_libraries(debian_install_pass_tests PRIVATE Catch2::Catch2WithMain aosat_products)
+target_include_directories(debian_install_pass_tests PRIVATE "${PROJECT_SOURCE_DIR}/tests/support")
+target_compile_definitions(debian_install_pass_tests PRIVATE
+  AOSAT_CPACK="${CMAKE_CPACK_COMMAND}"
+  AOSAT_BINARY_DIR="${PROJECT_BINARY_DIR}"
+  AOSAT_DEPLOY_TEST_DIR="${CMAKE_CURRENT_SOURCE_DIR}")
+foreach(t aosat aosat-ingestd aosat-archiverd aosat-reconstructd aosat-checkd aosat-twind aosat-consoled)
+  if(TARGET ${t})
+    add_dependencies(debian_install_pass_tests ${t})
+  endif()
+endforeach()
+add_test(NAME debian_install_pass_test COMMAND debian_install_pass_tests)
+set_tests_properties(debian_install_pass_test PROPERTIES TIMEOUT 400 LABELS "no_sanitizer;deploy")

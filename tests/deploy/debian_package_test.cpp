@@ -4,12 +4,9 @@
 // postinst that makes the aosat user and its state directories (run twice, in a private mount
 // namespace over a copy of /etc, where the machine allows one). systemd-analyze verify checks the
 // units against the unpacked tree when systemd-analyze is here.
-#include <sys/wait.h>
 #include <unistd.h>
 
-#include <array>
 #include <catch2/catch.hpp>
-#include <cstdio>
 #include <filesystem>
 #include <fstream>
 #include <set>
@@ -17,59 +14,22 @@
 #include <string>
 #include <vector>
 
+#include "deb_package.hpp"
 #include "temp_dir.hpp"
 
 namespace fs = std::filesystem;
+using aosat::testing::package;
+using aosat::testing::Package;
+using aosat::testing::read_text;
+using aosat::testing::Result;
+using aosat::testing::run;
 
 namespace {
-
-struct Result {
-  int rc = -1;
-  std::string out;  // stdout and stderr together
-};
-
-Result run(const std::string& command) {
-  Result r;
-  FILE* p = ::popen((command + " 2>&1").c_str(), "r");
-  REQUIRE(p != nullptr);
-  std::array<char, 4096> buf{};
-  while (std::size_t n = std::fread(buf.data(), 1, buf.size(), p)) r.out.append(buf.data(), n);
-  const int status = ::pclose(p);
-  r.rc = WIFEXITED(status) ? WEXITSTATUS(status) : -1;
-  return r;
-}
-
-std::string read_text(const fs::path& p) {
-  std::ifstream in(p);
-  std::stringstream s;
-  s << in.rdbuf();
-  return s.str();
-}
 
 const std::vector<std::string> kDaemons = {"aosat-ingestd", "aosat-archiverd", "aosat-reconstructd",
                                            "aosat-checkd",  "aosat-twind",     "aosat-consoled"};
 const std::vector<std::string> kConfigs = {"ingestd", "archiverd", "reconstructd",
                                            "checkd",  "twind",     "consoled"};
-
-// One package per test process: cpack of ~400 MB of binaries (stripped in the package) is the
-// slow part, so both cases share it.
-struct Package {
-  aosat::testing::TempDir dir{"deb"};
-  fs::path deb;
-  std::string cpack_log;
-  Package() {
-    const Result r = run(std::string("'") + AOSAT_CPACK + "' -G DEB --config '" + AOSAT_BINARY_DIR +
-                         "/CPackConfig.cmake' -B '" + dir.path().string() + "'");
-    cpack_log = r.out;
-    for (const auto& e : fs::directory_iterator(dir.path()))
-      if (e.path().extension() == ".deb") deb = e.path();
-  }
-};
-
-const Package& package() {
-  static const Package p;
-  return p;
-}
 
 }  // namespace
 
@@ -139,8 +99,10 @@ TEST_CASE(
     CHECK(config.find("\"../") == std::string::npos);
     CHECK(config.find("cyclone_config = \"/etc/aosat/cyclonedds.xml\"") != std::string::npos);
   }
-  CHECK(read_text(root / "etc/aosat/archiverd.toml").find("product = \"/var/lib/aosat/pass.h5\"") !=
-        std::string::npos);
+  // One product and raw archive per pass (docs/deploy.md "One pass after another").
+  CHECK(read_text(root / "etc/aosat/archiverd.toml")
+            .find("product = \"/var/lib/aosat/products/AOSAT-{pass_id}.h5\"") != std::string::npos);
+  CHECK(read_text(root / "etc/aosat/ingestd.toml").find("pass_id = \"auto\"") != std::string::npos);
   CHECK(read_text(root / "etc/aosat/consoled.toml")
             .find("web_root = \"/opt/aosat/share/aosat/web\"") != std::string::npos);
   // The installed program runs (stripped, on this machine's libraries).
