@@ -45,3 +45,8 @@ if(TARGET aosat-checkd AND TARGET aosat)
   add_dependencies(daemon_sigkill_test aosat dds_test_station aosat-ingestd aosat-archiverd
                    aosat-checkd)
 endif()
+# Two passes on the archiver's domain at once: the first archived whole, the second refused, logged.
+if(TARGET aosat)
+  aosat_add_test(archiverd_two_passes_test SOURCES archiverd_two_passes_test.cpp LIBS aosat_products)
+  add_dependencies(archiverd_two_passes_test aosat aosat-ingestd aosat-archiverd)
+endif()
