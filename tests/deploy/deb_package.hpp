@@ -22,6 +22,14 @@ struct Result {
   std::string out;  // stdout and stderr together
 };
 
+// Catch2's console reporter takes a tab in a message as a wrap indent and aborts when it lies past
+// the line width: messages from other programs' output have theirs made spaces.
+inline std::string without_tabs(std::string s) {
+  for (char& c : s)
+    if (c == '\t') c = ' ';
+  return s;
+}
+
 inline Result run(const std::string& command) {
   Result r;
   FILE* p = ::popen((command + " 2>&1").c_str(), "r");
@@ -30,6 +38,7 @@ inline Result run(const std::string& command) {
   while (std::size_t n = std::fread(buf.data(), 1, buf.size(), p)) r.out.append(buf.data(), n);
   const int status = ::pclose(p);
   r.rc = WIFEXITED(status) ? WEXITSTATUS(status) : -1;
+  r.out = without_tabs(std::move(r.out));
   return r;
 }
 

@@ -123,7 +123,8 @@ TEST_CASE(
     INFO(name);
     const fs::path station_product = out / "products" / (name + ".h5");
     const fs::path cli_product = out / "cli" / (name + ".h5");
-    INFO("aosat ingest: " << read_text(out / "cli" / (name + ".log")));
+    INFO(
+        "aosat ingest: " << aosat::testing::without_tabs(read_text(out / "cli" / (name + ".log"))));
     REQUIRE(fs::is_regular_file(station_product));
     REQUIRE(fs::is_regular_file(cli_product));
     const auto a = products::read_summary(cli_product);

@@ -47,6 +47,6 @@ if(TARGET aosat-checkd AND TARGET aosat)
 endif()
 # Two passes on the archiver's domain at once: the first archived whole, the second refused, logged.
 if(TARGET aosat)
-  aosat_add_test(archiverd_two_passes_test SOURCES archiverd_two_passes_test.cpp LIBS aosat_products)
+  aosat_add_test(archiverd_two_passes_test SOURCES archiverd_two_passes_test.cpp LIBS aosat_dds aosat_products)
   add_dependencies(archiverd_two_passes_test aosat aosat-ingestd aosat-archiverd)
 endif()

@@ -101,7 +101,8 @@ TEST_CASE(
   // The first pass's bytes, the FIFO held open: the pass is not over until it is closed.
   int fifo = -1;
   for (const auto end = Clock::now() + 60s; fifo < 0 && Clock::now() < end;) {
-    fifo = ::open((d / "link1").c_str(), O_WRONLY | O_NONBLOCK);  // ENXIO until ingestd reads
+    // ENXIO until ingestd reads; not inherited by the children (ingestd B would hold it open)
+    fifo = ::open((d / "link1").c_str(), O_WRONLY | O_NONBLOCK | O_CLOEXEC);
     if (fifo < 0) std::this_thread::sleep_for(20ms);
   }
   INFO("ingestd A: " << ingestd_a.err());
