@@ -50,3 +50,8 @@ if(TARGET aosat)
   aosat_add_test(archiverd_two_passes_test SOURCES archiverd_two_passes_test.cpp LIBS aosat_dds aosat_products)
   add_dependencies(archiverd_two_passes_test aosat aosat-ingestd aosat-archiverd)
 endif()
+# ingestd's automatic pass ids: a killed pass resumed under its id, an ended one followed by a new.
+if(TARGET aosat)
+  aosat_add_test(ingestd_auto_pass_id_test SOURCES ingestd_auto_pass_id_test.cpp LIBS aosat_dds)
+  add_dependencies(ingestd_auto_pass_id_test aosat aosat-ingestd)
+endif()
