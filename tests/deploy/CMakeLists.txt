@@ -26,7 +26,8 @@ set_tests_properties(debian_package_test PROPERTIES TIMEOUT 300 LABELS "no_sanit
 # The package installed with dpkg -i in a throwaway root (overlay over /, chroot, private mount,
 # network and PID namespaces: install_and_run_passes.sh) and two passes run there with the
 # installed programs, configs and user (debian_install_pass_test.cpp). Needs root, unshare and
-# an overlay mount, else it says why and passes; ~40 s (cpack ~20 s, the two passes ~20 s).
+# an overlay mount, else it says why and passes; 36-65 s on 2 busy cores (cpack ~20 s, the two
+# passes ~18 s alone).
 add_executable(debian_install_pass_tests debian_install_pass_test.cpp)
 target_link_libraries(debian_install_pass_tests PRIVATE Catch2::Catch2WithMain aosat_products)
 target_include_directories(debian_install_pass_tests PRIVATE "${PROJECT_SOURCE_DIR}/tests/support")
