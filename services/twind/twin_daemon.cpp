@@ -3,7 +3,9 @@
 #include <cmath>
 #include <cstdlib>
 #include <deque>
+#include <memory>
 #include <mutex>
+#include <set>
 #include <sstream>
 #include <thread>
 
@@ -107,6 +109,16 @@ int run(const Config& cfg, const std::atomic<bool>& stop) {
         " jobs a previous run left unfinished, queued again), preset " + cfg.preset + ", " +
         std::to_string(cfg.workers) + " worker(s)");
   std::atomic<std::uint64_t> done{0}, failed{0}, published{0};
+  // TwinObservable is keyed by the observable's name, so every replay writes the same instances.
+  // Its QoS class (twin, configs/qos.toml) is transient-local so that a console or archiver that
+  // joins late gets the newest replay's series; before a replay publishes, the names the previous
+  // one wrote are unregistered, which drops their history from the writer's cache (Cyclone
+  // deletes an unregistered instance's transient-local index entry). The writer then keeps one
+  // replay, not every replay since the daemon started: in the soak that history grew twind by
+  // about 10 MB a pass until the per-instance durability depth was reached
+  // (bench/results/soak_bench.txt). One replay publishes at a time (workers may replay together).
+  std::mutex publish_mutex;
+  std::set<std::string> previous_names;
   std::atomic<int> running{0};
   // A restart with work left over counts as having seen its product (exit_when_idle).
   bool product_seen = false;
@@ -159,6 +171,13 @@ int run(const Config& cfg, const std::atomic<bool>& stop) {
       std::ostringstream progress;
       const replay::ReplayReport r = replay::replay_experiment(o, progress);
       std::uint64_t n = 0;
+      std::lock_guard publishing(publish_mutex);
+      for (const auto& old_name : previous_names) {
+        aosat_topics_TwinObservable key{};
+        dds::copy_bounded(key.name, old_name);
+        obs_writer.unregister_instance(key);
+      }
+      previous_names.clear();
       for (const auto& s : r.run.series) {
         for (std::size_t i = 0; i < s.t_tai_ns.size(); ++i)
           for (std::size_t ch = 0; ch < s.channels; ++ch) {
@@ -172,6 +191,7 @@ int run(const Config& cfg, const std::atomic<bool>& stop) {
                           "]"
                     : s.name;
             dds::copy_bounded(ob.name, name);
+            previous_names.insert(name);
             ob.pass_id = job.dds_pass_id;
             ob.t_tai_ns = s.t_tai_ns[i];
             ob.observed = s.observed[j];
@@ -215,7 +235,11 @@ int run(const Config& cfg, const std::atomic<bool>& stop) {
           std::to_string(job.attempts) + "): " + message);
   };
 
-  std::deque<std::thread> pool;
+  struct Worker {
+    std::thread thread;
+    std::shared_ptr<std::atomic<bool>> finished;
+  };
+  std::deque<Worker> pool;
   health.set_state(aosat_topics_RUNNING);
   health.tick(true);
   while (!stop.load()) {
@@ -257,10 +281,23 @@ int run(const Config& cfg, const std::atomic<bool>& stop) {
       }
       if (!job) break;
       ++running;
-      pool.emplace_back([&, j = *job]() {
-        work(j);
-        --running;
-      });
+      auto finished = std::make_shared<std::atomic<bool>>(false);
+      pool.push_back({std::thread([&, j = *job, finished]() {
+                        work(j);
+                        --running;
+                        finished->store(true);
+                      }),
+                      finished});
+    }
+    // Join finished workers now, not at exit: an unjoined thread keeps its stack mapped, so a
+    // daemon that replays a pass an orbit for weeks would keep one stack per replay.
+    for (auto it = pool.begin(); it != pool.end();) {
+      if (it->finished->load()) {
+        it->thread.join();
+        it = pool.erase(it);
+      } else {
+        ++it;
+      }
     }
     std::size_t pending = 0, waiting_product = 0;
     {
@@ -287,7 +324,7 @@ int run(const Config& cfg, const std::atomic<bool>& stop) {
   if (stop.load())
     event("SIGTERM: no new replay starts; waiting for the " + std::to_string(running.load()) +
           " running (a replay cannot be interrupted; a SIGKILL leaves it queued for the next run)");
-  for (auto& t : pool) t.join();
+  for (auto& w : pool) w.thread.join();
   {
     std::lock_guard lock(health_mutex);
     health.set_state(aosat_topics_STOPPING);

@@ -1,11 +1,14 @@
 // Durability QoS (configs/qos.toml, DDS 1.4 2.2.3.4): a science reader that joins after samples
 // were written gets all of them from the transient-local writer; a "live" display reader gets
 // only what is written after it joined, and the newest first when it falls behind (keep-last).
+// A twin-class writer that unregisters its instances hands a late joiner only what it wrote
+// after (aosat-twind keeps one replay, not every replay since it started).
 #include <catch2/catch.hpp>
 
 #include <chrono>
 #include <thread>
 
+#include "aosat/dds/health.hpp"
 #include "aosat/dds/qos_config.hpp"
 #include "aosat/dds/topics.hpp"
 #include "dds_test_util.hpp"
@@ -89,4 +92,57 @@ TEST_CASE("late science reader receives the whole history, live reader only new 
   }));
   CHECK(got.front() == kEarly);
   CHECK(got.back() == kEarly + 99);
+}
+
+TEST_CASE("an unregistered instance's history is not handed to a late joiner",
+          "[dds][durability]") {
+  node();
+  Participant pub(test::private_domain_id());
+  Topic<aosat_topics_TwinObservable> pub_topic(pub, topic::kTwinObservable);
+  const Qos wq = node().qos().for_topic(topic::kTwinObservable).writer_qos();
+  Writer<aosat_topics_TwinObservable> writer(pub, pub_topic, &wq);
+  const auto write = [&](const char* name, std::uint32_t pass_id, int i) {
+    aosat_topics_TwinObservable o{};
+    copy_bounded(o.name, std::string(name));
+    o.pass_id = pass_id;
+    o.t_tai_ns = i;
+    REQUIRE(writer.write(o) == WriteResult::kOk);
+  };
+  // The previous replay: two series of 500 points, then its names unregistered.
+  for (int i = 0; i < 500; ++i) {
+    write("pen_force_n", 1, i);
+    write("bed_height_m", 1, i);
+  }
+  for (const char* name : {"pen_force_n", "bed_height_m"}) {
+    aosat_topics_TwinObservable key{};
+    copy_bounded(key.name, std::string(name));
+    writer.unregister_instance(key);
+  }
+  aosat_topics_TwinObservable never_written{};
+  copy_bounded(never_written.name, std::string("not_a_series"));
+  writer.unregister_instance(never_written);  // not an error
+  // The newest replay: one series of 20 points.
+  for (int i = 0; i < 20; ++i) write("pen_force_n", 2, i);
+
+  auto topic = node().topic<aosat_topics_TwinObservable>(topic::kTwinObservable);
+  auto late = node().reader(topic);
+  REQUIRE(wait_until([&] { return writer.matched_readers() == 1; }));
+  std::vector<aosat_topics_TwinObservable> got;
+  const auto take = [&] {
+    late.take_each(
+        [&](const aosat_topics_TwinObservable& o, const dds_sample_info_t&) { got.push_back(o); },
+        100000);
+  };
+  REQUIRE(wait_until([&] {
+    take();
+    return got.size() >= 20;
+  }));
+  std::this_thread::sleep_for(300ms);  // anything more the writer still had would arrive by now
+  take();
+  REQUIRE(got.size() == 20);
+  for (int i = 0; i < 20; ++i) {
+    CHECK(std::string(got[i].name) == "pen_force_n");
+    CHECK(got[i].pass_id == 2);
+    CHECK(got[i].t_tai_ns == i);
+  }
 }

@@ -138,6 +138,16 @@ class Writer : public Entity {
     check(rc, "dds_write " + topic_);
     return WriteResult::kOk;
   }
+  // Ends this writer's instance of sample's key (OMG DDS 1.4 2.2.2.4.2.7 unregister_instance).
+  // Cyclone drops the instance's transient-local history with it (its writer history cache
+  // deletes the instance's index entry on an unregister), so a writer that reuses keys can
+  // bound what it keeps for late joiners; readers see the instance not alive until the next
+  // write. An instance this writer never wrote is not an error.
+  void unregister_instance(const T& sample) {
+    const dds_return_t rc = dds_unregister_instance(handle(), &sample);
+    if (rc == DDS_RETCODE_PRECONDITION_NOT_MET || rc == DDS_RETCODE_BAD_PARAMETER) return;
+    check(rc, "dds_unregister_instance " + topic_);
+  }
   std::uint32_t matched_readers() const {
     dds_publication_matched_status_t st{};
     check(dds_get_publication_matched_status(handle(), &st), "publication_matched " + topic_);
