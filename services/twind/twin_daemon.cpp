@@ -1,5 +1,7 @@
 #include "twin_daemon.hpp"
 
+#include <malloc.h>
+
 #include <cmath>
 #include <cstdlib>
 #include <deque>
@@ -230,6 +232,13 @@ int run(const Config& cfg, const std::atomic<bool>& stop) {
       queue.finish(job.id, ok, message);
     }
     (ok ? done : failed) += 1;
+    // The replay's transient allocations (the DEM engine, the product's tables) are freed by now,
+    // but glibc keeps freed pages inside its arenas mapped: measured with malloc_stats() in the
+    // soak, twind's heap in use stayed at 18.0-18.5 MB from one replay to the next while the
+    // arenas' system bytes grew 21.3 -> 25.9 MB (pass 1 -> 2). malloc_trim(0) hands the free
+    // pages of every arena back to the kernel (glibc >= 2.8 also releases those below the top),
+    // so the RSS between two passes is what the daemon holds, not the replay's high-water mark.
+    malloc_trim(0);
     event(std::string(ok ? "replayed" : "FAILED") + " experiment " +
           std::to_string(job.experiment_id) + " of " + job.product_path + " (attempt " +
           std::to_string(job.attempts) + "): " + message);
