@@ -8,6 +8,7 @@ add_library(aosat_reconstruct
   src/image_stats.cpp
   src/experiment_science.cpp
   src/sparse_lap.cpp
-  src/stereo.cpp)
+  src/stereo.cpp
+  src/tracks3d.cpp)
 target_include_directories(aosat_reconstruct PUBLIC include ${OpenCV_INCLUDE_DIRS} PRIVATE src)
 target_link_libraries(aosat_reconstruct PUBLIC aosat_geometry Eigen3::Eigen ${OpenCV_LIBS})

@@ -27,8 +27,9 @@ double fold(double x, double lo, double hi) {
 }  // namespace
 
 ImageRenderer::ImageRenderer(const geometry::Laboratory& lab, const BedProfile& bed,
-                             std::uint64_t seed, std::uint32_t grains, double t0_s)
-    : lab_(lab), bed_(bed), t0_s_(t0_s) {
+                             std::uint64_t seed, std::uint32_t grains, double t0_s,
+                             const SegregationTruth* segregation)
+    : lab_(lab), bed_(bed), t0_s_(t0_s), segregation_(segregation) {
   std::mt19937_64 rng(seed);
   std::uniform_real_distribution<double> uni(0.0, 1.0);
   std::normal_distribution<double> gauss(0.0, 1.0);
@@ -53,7 +54,8 @@ ImageRenderer::ImageRenderer(const geometry::Laboratory& lab, const BedProfile& 
 }
 
 Eigen::Vector3d ImageRenderer::grain_position_B(const GrainTrack& g, double t_s) const {
-  const Eigen::Vector3d p = g.p0_B + g.v_B * (t_s - t0_s_);
+  Eigen::Vector3d p = g.p0_B + g.v_B * (t_s - t0_s_);
+  if (segregation_) p.z() += segregation_->displacement_m(g.diameter_m, t_s);
   const double r = 0.5 * g.diameter_m;
   const auto& b = lab_.chamber;
   return {fold(p.x(), b.min_B.x() + r, b.max_B.x() - r),

@@ -22,10 +22,12 @@ struct GrainTrack {
 
 class ImageRenderer {
  public:
+  // segregation: the vertical size-segregation drift of a vibration pass (truth.hpp), or null.
   ImageRenderer(const geometry::Laboratory& lab, const BedProfile& bed, std::uint64_t seed,
-                std::uint32_t grains, double t0_s);
+                std::uint32_t grains, double t0_s, const SegregationTruth* segregation = nullptr);
 
-  // Grain centre at t: constant drift, reflected at the chamber walls (elastic), in B.
+  // Grain centre at t: constant drift plus the segregation drift, reflected at the chamber walls
+  // (elastic), in B.
   Eigen::Vector3d grain_position_B(const GrainTrack& g, double t_s) const;
   const std::vector<GrainTrack>& grains() const { return grains_; }
 
@@ -44,6 +46,7 @@ class ImageRenderer {
   const BedProfile& bed_;
   std::vector<GrainTrack> grains_;
   double t0_s_;
+  const SegregationTruth* segregation_;
 };
 
 }  // namespace aosat::emulator

@@ -90,6 +90,9 @@ std::vector<SpinSegment> spin_segments(const PassConfig& cfg) {
 // higher bed (z = -0.075 m) crowds the LED-image grains into less volume above it, and the
 // emulator-truth reconstruction test's centroid RMSE then grows from 0.4 to 2.6 px.
 constexpr double kBedMeanHeightM = -0.09;
+// Size segregation of a vibration pass (truth.hpp SegregationTruth): u(d) = rate ln(d / d_ref),
+// about +-1.2 mm/s at the 1 and 10 mm ends, a few times the grains' random drift.
+constexpr double kSegregationRateMS = 1.0e-3;
 
 }  // namespace
 
@@ -468,19 +471,69 @@ struct PassEmulator::Impl {
     generate_images();
   }
 
+  // A vibration pass (kind 3): the size-segregation drift over the experiment and its truth
+  // (truth.hpp SegregationTruth), sampled every second of the experiment from every grain.
+  void plan_segregation(const ImageRenderer& renderer) {
+    auto& seg = truth.segregation;
+    const ExperimentPlan plan = plan_experiment(cfg);
+    seg.active = true;
+    seg.t_on_s = plan.start_s;
+    seg.t_off_s = plan.stop_s;
+    seg.rate_m_s = kSegregationRateMS;
+    seg.d_ref_m = std::sqrt(lab.grain_diameter_min_m * lab.grain_diameter_max_m);
+    // About 56 %, 29 % and 15 % of the 1-10 mm d^-3 population (enough large grains to average).
+    seg.class_edges_m = {lab.grain_diameter_min_m, 0.0015, 0.0025, lab.grain_diameter_max_m};
+    const std::size_t classes = seg.class_edges_m.size() - 1;
+    seg.class_grains.assign(classes, 0);
+    seg.class_rate_m_s.assign(classes, 0.0);
+    for (const auto& g : renderer.grains()) {
+      const std::size_t c = seg.size_class(g.diameter_m);
+      ++seg.class_grains[c];
+      seg.class_rate_m_s[c] += g.v_B.z() + seg.rate_m_s * std::log(g.diameter_m / seg.d_ref_m);
+    }
+    for (std::size_t c = 0; c < classes; ++c)
+      seg.class_rate_m_s[c] =
+          seg.class_grains[c] ? seg.class_rate_m_s[c] / seg.class_grains[c] : NAN;
+    seg.drift_trend_m_s = seg.class_rate_m_s.back() - seg.class_rate_m_s.front();
+    const int steps = std::max(1, static_cast<int>(std::floor(seg.t_off_s - seg.t_on_s)));
+    double st = 0, sd = 0, stt = 0, std_ = 0;
+    for (int i = 0; i <= steps; ++i) {
+      const double t = seg.t_on_s + (seg.t_off_s - seg.t_on_s) * i / steps;
+      std::vector<double> sum(classes, 0.0);
+      for (const auto& g : renderer.grains())
+        sum[seg.size_class(g.diameter_m)] += renderer.grain_position_B(g, t).z();
+      for (std::size_t c = 0; c < classes; ++c)
+        seg.mean_height_m.push_back(seg.class_grains[c] ? sum[c] / seg.class_grains[c] : NAN);
+      seg.t_s.push_back(t);
+      seg.t_tai_ns.push_back(truth.clock.tai_ns(t));
+      const double d =
+          seg.mean_height_m[i * classes + classes - 1] - seg.mean_height_m[i * classes];
+      st += t, sd += d, stt += t * t, std_ += t * d;
+    }
+    const double n = steps + 1.0;
+    seg.trend_m_s = (n * std_ - st * sd) / (n * stt - st * st);
+  }
+
   void generate_images() {
-    ImageRenderer renderer(lab, truth.bed, cfg.seed ^ 0xA5A5A5A5ull, cfg.grains, rec_begin);
+    ImageRenderer renderer(lab, truth.bed, cfg.seed ^ 0xA5A5A5A5ull, cfg.grains, rec_begin,
+                           cfg.experiment_kind == 3 ? &truth.segregation : nullptr);
+    if (cfg.experiment_kind == 3) plan_segregation(renderer);
     struct Shot {
       int camera;
       std::uint8_t illumination;
     };
     // LED images of grains and laser-line images of the bed: laser 2 (plane y = 0) seen by
-    // camera 0, laser 1 (plane x = 0) seen by camera 2 (ICD 5).
+    // camera 0, laser 1 (plane x = 0) seen by camera 2 (ICD 5). A vibration pass takes camera
+    // 2's LED image together with camera 0's (one trigger): the stereo pair that puts grains in
+    // 3D for the segregation product.
     const Shot cycle[] = {{0, 0x01}, {0, 0x04}, {1, 0x01}, {2, 0x02}, {2, 0x01}, {3, 0x01}};
+    const Shot stereo_cycle[] = {{0, 0x01}, {2, 0x01}, {0, 0x04}, {1, 0x01}, {2, 0x02}, {3, 0x01}};
+    const bool stereo = cfg.experiment_kind == 3;
     const int n = static_cast<int>(std::floor(cfg.recorded_s * cfg.image_rate_hz));
     for (int k = 0; k < n; ++k) {
-      const double t = rec_begin + (k + 0.5) / cfg.image_rate_hz;
-      const Shot shot = cycle[k % 6];
+      const int slot = stereo && k % 6 == 1 ? k - 1 : k;
+      const double t = rec_begin + (slot + 0.5) / cfg.image_rate_hz;
+      const Shot shot = stereo ? stereo_cycle[k % 6] : cycle[k % 6];
       if (shot.camera == cfg.lost_camera && t >= cfg.lost_camera_from_s && t < cfg.lost_camera_to_s)
         continue;  // lost on board: never downlinked
       const geometry::Camera& cam = lab.camera(shot.camera);

@@ -113,4 +113,16 @@ std::int64_t ClockModel::tai_ns(double t_s) const {
   return pass_start_tai_ns + static_cast<std::int64_t>(std::llround(t_s * 1e9));
 }
 
+double SegregationTruth::displacement_m(double diameter_m, double t_s) const {
+  if (!active || !(diameter_m > 0) || !(d_ref_m > 0)) return 0.0;
+  const double dt = std::clamp(t_s, t_on_s, t_off_s) - t_on_s;
+  return rate_m_s * std::log(diameter_m / d_ref_m) * dt;
+}
+
+std::size_t SegregationTruth::size_class(double diameter_m) const {
+  if (class_edges_m.size() < 3) return 0;
+  const auto it = std::upper_bound(class_edges_m.begin() + 1, class_edges_m.end() - 1, diameter_m);
+  return static_cast<std::size_t>(it - (class_edges_m.begin() + 1));
+}
+
 }  // namespace aosat::emulator

@@ -415,4 +415,162 @@ Settling analyse_settling(const std::vector<TimedTrack>& tracks, double t_start_
   return out;
 }
 
+namespace {
+
+struct LineFit {
+  bool ok = false;
+  double slope = NAN, slope_sigma = NAN;
+};
+
+// Weighted least squares y = a + b t; sigma(b) from the weights, scaled by sqrt(chi^2 / dof)
+// where the scatter exceeds the weights (the per-bin errors leave something out).
+LineFit fit_line(const std::vector<double>& t, const std::vector<double>& y,
+                 const std::vector<double>& sigma) {
+  double sw = 0, st = 0, sy = 0, stt = 0, sty = 0;
+  std::size_t n = 0;
+  for (std::size_t i = 0; i < t.size(); ++i) {
+    if (!std::isfinite(y[i]) || !(sigma[i] > 0)) continue;
+    const double w = 1.0 / (sigma[i] * sigma[i]);
+    sw += w, st += w * t[i], sy += w * y[i], stt += w * t[i] * t[i], sty += w * t[i] * y[i];
+    ++n;
+  }
+  LineFit f;
+  const double det = sw * stt - st * st;
+  if (n < 2 || !(det > 0)) return f;
+  f.slope = (sw * sty - st * sy) / det;
+  const double a = (sy - f.slope * st) / sw;
+  double chi2 = 0;
+  for (std::size_t i = 0; i < t.size(); ++i) {
+    if (!std::isfinite(y[i]) || !(sigma[i] > 0)) continue;
+    const double r = (y[i] - a - f.slope * t[i]) / sigma[i];
+    chi2 += r * r;
+  }
+  const double scale = n > 2 ? std::max(1.0, chi2 / static_cast<double>(n - 2)) : 1.0;
+  f.slope_sigma = std::sqrt(sw / det * scale);
+  f.ok = true;
+  return f;
+}
+
+}  // namespace
+
+Segregation analyse_segregation(const std::vector<SizedGrainPoint>& points, double t_start_s,
+                                double t_stop_s, const SegregationDef& def) {
+  const auto& edges = def.class_edges_m;
+  if (edges.size() < 2) throw std::invalid_argument("segregation: fewer than two class edges");
+  for (std::size_t i = 1; i < edges.size(); ++i)
+    if (!(edges[i] > edges[i - 1]))
+      throw std::invalid_argument("segregation: class edges must be strictly ascending");
+  Segregation out;
+  out.class_edges_m = edges;
+  out.classes = edges.size() - 1;
+  const std::size_t nc = out.classes;
+  const double span = t_stop_s - t_start_s;
+  out.bin_s = def.bin_s > 0 ? def.bin_s : span / 8.0;
+  if (!(span > 0) || !(out.bin_s > 0)) {
+    out.note = "empty time range";
+    return out;
+  }
+  const std::size_t bins =
+      std::max<std::size_t>(1, static_cast<std::size_t>(std::ceil(span / out.bin_s - 1e-9)));
+  std::vector<double> sum(bins * nc, 0.0), sum2(bins * nc, 0.0);
+  out.count.assign(bins * nc, 0);
+  std::size_t used = 0;
+  for (const auto& p : points) {
+    if (!(p.t_s >= t_start_s && p.t_s <= t_stop_s) || !std::isfinite(p.z_m) || !(p.diameter_m > 0))
+      continue;
+    const std::size_t b =
+        std::min(bins - 1, static_cast<std::size_t>((p.t_s - t_start_s) / out.bin_s));
+    const auto it = std::upper_bound(edges.begin() + 1, edges.end() - 1, p.diameter_m);
+    const std::size_t c = static_cast<std::size_t>(it - (edges.begin() + 1));
+    sum[b * nc + c] += p.z_m;
+    sum2[b * nc + c] += p.z_m * p.z_m;
+    ++out.count[b * nc + c];
+    ++used;
+  }
+  out.mean_height_m.assign(bins * nc, NAN);
+  out.mean_height_sigma_m.assign(bins * nc, NAN);
+  for (std::size_t k = 0; k < bins * nc; ++k) {
+    const double n = static_cast<double>(out.count[k]);
+    if (out.count[k] < std::max<std::size_t>(def.min_per_cell, 2)) continue;
+    const double m = sum[k] / n;
+    const double var = std::max(0.0, (sum2[k] - n * m * m) / (n - 1));
+    out.mean_height_m[k] = m;
+    out.mean_height_sigma_m[k] = std::sqrt(var / n);
+  }
+  for (std::size_t b = 0; b < bins; ++b) {
+    out.t_s.push_back(t_start_s + (b + 0.5) * span / static_cast<double>(bins));
+    const double lo = out.mean_height_m[b * nc], hi = out.mean_height_m[b * nc + nc - 1];
+    const double slo = out.mean_height_sigma_m[b * nc],
+                 shi = out.mean_height_sigma_m[b * nc + nc - 1];
+    out.height_difference_m.push_back(hi - lo);  // NaN where either is
+    out.height_difference_sigma_m.push_back(std::hypot(slo, shi));
+  }
+  for (std::size_t c = 0; c < nc; ++c) {
+    std::vector<double> y, sy;
+    for (std::size_t b = 0; b < bins; ++b) {
+      y.push_back(out.mean_height_m[b * nc + c]);
+      sy.push_back(out.mean_height_sigma_m[b * nc + c]);
+    }
+    const LineFit f = fit_line(out.t_s, y, sy);
+    out.class_rate_m_s.push_back(f.slope);
+    out.class_rate_sigma_m_s.push_back(f.slope_sigma);
+  }
+  std::size_t both = 0;
+  for (double d : out.height_difference_m) both += std::isfinite(d);
+  if (nc < 2) {
+    out.note = "one size class: no segregation trend";
+  } else if (both < def.min_bins_for_fit) {
+    out.note = std::to_string(both) + " time bins hold both the smallest and the largest class (" +
+               std::to_string(used) + " grain positions in 3D); the trend needs " +
+               std::to_string(def.min_bins_for_fit);
+  } else {
+    const LineFit f = fit_line(out.t_s, out.height_difference_m, out.height_difference_sigma_m);
+    out.fitted = f.ok;
+    out.trend_m_s = f.slope;
+    out.trend_sigma_m_s = f.slope_sigma;
+    if (!f.ok) out.note = "the trend fit is singular";
+  }
+  return out;
+}
+
+void add_track_rates(Segregation& s, const std::vector<Track3d>& tracks, double t_start_s,
+                     double t_stop_s, std::size_t min_track_points, double min_span_s) {
+  const auto& edges = s.class_edges_m;
+  if (edges.size() < 2) throw std::invalid_argument("segregation: fewer than two class edges");
+  const std::size_t nc = edges.size() - 1;
+  std::vector<double> sum(nc, 0.0), sum2(nc, 0.0);
+  s.track_class_tracks.assign(nc, 0);
+  for (const auto& t : tracks) {
+    Track3d w;
+    for (const auto& p : t.points)
+      if (p.t_s >= t_start_s && p.t_s <= t_stop_s) w.points.push_back(p);
+    if (w.points.size() < std::max<std::size_t>(2, min_track_points) ||
+        w.points.back().t_s - w.points.front().t_s < min_span_s)
+      continue;
+    fit_track_velocity(w);
+    if (!w.has_velocity) continue;
+    const auto it = std::upper_bound(edges.begin() + 1, edges.end() - 1, w.diameter_m);
+    const std::size_t c = static_cast<std::size_t>(it - (edges.begin() + 1));
+    sum[c] += w.v_B_m_s.z();
+    sum2[c] += w.v_B_m_s.z() * w.v_B_m_s.z();
+    ++s.track_class_tracks[c];
+  }
+  s.track_class_rate_m_s.assign(nc, NAN);
+  s.track_class_rate_sigma_m_s.assign(nc, NAN);
+  for (std::size_t c = 0; c < nc; ++c) {
+    const double n = static_cast<double>(s.track_class_tracks[c]);
+    if (n < 2) continue;
+    const double m = sum[c] / n;
+    s.track_class_rate_m_s[c] = m;
+    s.track_class_rate_sigma_m_s[c] = std::sqrt(std::max(0.0, (sum2[c] - n * m * m) / (n - 1)) / n);
+  }
+  s.track_fitted = nc >= 2 && std::isfinite(s.track_class_rate_m_s.front()) &&
+                   std::isfinite(s.track_class_rate_m_s.back());
+  if (s.track_fitted) {
+    s.track_trend_m_s = s.track_class_rate_m_s.back() - s.track_class_rate_m_s.front();
+    s.track_trend_sigma_m_s =
+        std::hypot(s.track_class_rate_sigma_m_s.back(), s.track_class_rate_sigma_m_s.front());
+  }
+}
+
 }  // namespace aosat::reconstruct

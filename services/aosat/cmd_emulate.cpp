@@ -169,10 +169,25 @@ nlohmann::json truth_json(const emulator::PassTruth& t, const emulator::PassConf
                             {"plate_area_m2", pen.plate_area_m2},
                             {"plate_diameter_m", pen.plate_diameter_m},
                             {"surface_z_m", pen.surface_z_m}};
+  // A vibration pass: the size segregation (truth.hpp SegregationTruth), null otherwise.
+  json segregation = nullptr;
+  if (const auto& sg = t.segregation; sg.active)
+    segregation = {{"t_on_tai_ns", t.clock.tai_ns(sg.t_on_s)},
+                   {"t_off_tai_ns", t.clock.tai_ns(sg.t_off_s)},
+                   {"rate_m_s", sg.rate_m_s},
+                   {"d_ref_m", sg.d_ref_m},
+                   {"class_edges_m", sg.class_edges_m},
+                   {"class_grains", sg.class_grains},
+                   {"time_tai_ns", sg.t_tai_ns},
+                   {"mean_height_m", sg.mean_height_m},
+                   {"trend_m_s", sg.trend_m_s},
+                   {"class_rate_m_s", sg.class_rate_m_s},
+                   {"drift_trend_m_s", sg.drift_trend_m_s}};
   return {{"pass_number", t.pass_number},
           {"seed", cfg.seed},
           {"craters", craters},
           {"penetration", penetration},
+          {"segregation", segregation},
           {"duration_s", cfg.duration_s},
           {"bit_rate_bps", cfg.bit_rate_bps},
           {"apids", apids},

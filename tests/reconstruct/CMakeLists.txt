@@ -19,3 +19,11 @@ target_include_directories(reconstruct_experiment_science_tests PRIVATE ${CMAKE_
 aosat_add_test(reconstruct_stereo_tests SOURCES stereo_test.cpp LIBS aosat_reconstruct aosat_geometry)
 aosat_add_test(reconstruct_sparse_lap_tests SOURCES sparse_lap_test.cpp LIBS aosat_reconstruct)
 target_include_directories(reconstruct_sparse_lap_tests PRIVATE ${PROJECT_SOURCE_DIR}/reconstruct/src)
+if(TARGET aosat_emulator)
+  aosat_add_test(reconstruct_segregation_tests SOURCES segregation_test.cpp
+                 LIBS aosat_reconstruct aosat_emulator aosat_geometry)
+  target_include_directories(reconstruct_segregation_tests PRIVATE ${CMAKE_CURRENT_SOURCE_DIR})
+  aosat_add_test(reconstruct_tracks3d_tests SOURCES tracks3d_test.cpp
+                 LIBS aosat_reconstruct aosat_emulator aosat_geometry)
+  target_include_directories(reconstruct_tracks3d_tests PRIVATE ${CMAKE_CURRENT_SOURCE_DIR})
+endif()

@@ -163,12 +163,46 @@ struct PenetrationTruth {
   double surface_z_m = 0.0;  // the bed surface at the plate axis (before any crater)
 };
 
+// Size segregation of the vibrated bed (a pass whose experiment is of kind 3, vibration, ICD
+// 0x050): while the experiment runs, each grain gains a vertical drift u(d) = rate ln(d / d_ref)
+// on top of its slow random drift (walls still reflect it), so grains larger than d_ref rise and
+// smaller ones sink: the sign of the Brazil-nut effect under vibration (Rosato, Strandburg, Prinz
+// & Swendsen 1987, PRL 58:1038; Knight, Jaeger & Nagel 1993, PRL 70:3728, where large grains rise
+// with the convection and fines sink). The logarithmic size dependence and the rate are the
+// emulator's choice (a smooth monotonic law over the 1-10 mm range), not a result of those papers.
+// The truth: mean height z_B of every grain of each size class (class_edges_m; grains outside
+// them go to the end classes) against time, and the segregation trend.
+struct SegregationTruth {
+  bool active = false;    // kind-3 pass: the drift applies and the tables below are filled
+  double t_on_s = 0.0;    // EXPERIMENT start, s from the emulator's origin
+  double t_off_s = 0.0;   // EXPERIMENT stop
+  double rate_m_s = 0.0;  // u(d) = rate ln(d / d_ref)
+  double d_ref_m = 0.0;   // neither rises nor sinks
+  std::vector<double> class_edges_m;  // ascending, classes = edges - 1
+  std::vector<double> t_s;            // sample times (emulator time)
+  std::vector<std::int64_t> t_tai_ns;
+  std::vector<double> mean_height_m;        // (t_s, classes) row-major: mean z_B of all grains
+  std::vector<std::uint32_t> class_grains;  // grains per class
+  // Least-squares slope of (mean height of the largest class - that of the smallest) against
+  // time over the samples: > 0 for the Brazil-nut sign.
+  double trend_m_s = 0.0;
+  // Per class, the mean vertical drift of its grains (u(d) plus their random drift): their rise
+  // rate before the walls reflect any; and the largest class's minus the smallest's.
+  std::vector<double> class_rate_m_s;
+  double drift_trend_m_s = 0.0;
+  // Vertical displacement the segregation gave a grain of diameter d by time t.
+  double displacement_m(double diameter_m, double t_s) const;
+  // The class of a diameter (0 .. classes - 1).
+  std::size_t size_class(double diameter_m) const;
+};
+
 struct PassTruth {
   int pass_number = 1;
   ClockModel clock;
   SpinProfile spin;
   BedProfile bed;
   PenetrationTruth penetration;
+  SegregationTruth segregation;
   std::vector<TruthSample>
       samples;  // every decoded-stream sample in the order its packet was queued
   std::vector<TruthImage> images;

@@ -9,7 +9,9 @@
 //  - bead impact (kind 5): crater depth, diameter and rim height from the laser profiles before
 //    and after the BEAD event (measure_crater, surface_change);
 //  - settling (kind 1): the fraction of moving grains and their mean image speed against time from
-//    the tracks, and the settling time (the fraction falls below a threshold) with its uncertainty.
+//    the tracks, and the settling time (the fraction falls below a threshold) with its uncertainty;
+//  - size segregation (kind 3, vibration): mean height by size class against time from grains
+//    placed in 3D (two cameras, or a laser sheet), and the segregation trend.
 #pragma once
 
 #include <Eigen/Core>
@@ -20,6 +22,7 @@
 
 #include "aosat/geometry/geometry.hpp"
 #include "aosat/reconstruct/laser_profile.hpp"
+#include "aosat/reconstruct/tracks3d.hpp"
 
 namespace aosat::reconstruct {
 
@@ -140,5 +143,63 @@ struct Settling {
 
 Settling analyse_settling(const std::vector<TimedTrack>& tracks, double t_start_s, double t_stop_s,
                           const SettlingDef& def = {});
+
+// ---- Size segregation --------------------------------------------------------------------
+// One grain seen in 3D at one time: its height z_B (chamber frame, +Z up from the floor) and its
+// diameter, both from the reconstruction (stereo.hpp StereoGrain, or a laser-lit track point).
+struct SizedGrainPoint {
+  double t_s = 0.0;
+  double z_m = 0.0;
+  double diameter_m = 0.0;
+};
+
+struct SegregationDef {
+  // Size classes (ascending edges; grains outside go to the end classes): about 56 %, 29 % and
+  // 15 % of the chamber's 1-10 mm d^-3 population, so the largest class still holds grains.
+  std::vector<double> class_edges_m = {0.001, 0.0015, 0.0025, 0.010};
+  double bin_s = 0.0;                // time bins; 0: the span / 8
+  std::size_t min_per_cell = 3;      // grains a (bin, class) mean needs
+  std::size_t min_bins_for_fit = 3;  // bins with both end classes for the trend
+};
+
+// Mean heights per (time bin, size class) with the standard error of each mean (the spread of
+// the grains' heights over sqrt n); per class, the weighted least-squares rate of its mean height;
+// the segregation trend: the rate of (mean height of the largest class - that of the smallest),
+// > 0 when large grains rise relative to small ones (the Brazil-nut sign under vibration: Rosato
+// et al. 1987, PRL 58:1038; Knight, Jaeger & Nagel 1993, PRL 70:3728). Its sigma is the fit's,
+// scaled by sqrt(reduced chi^2) where that exceeds 1.
+struct Segregation {
+  std::vector<double> class_edges_m;
+  double bin_s = 0.0;
+  std::vector<double> t_s;  // bin centres
+  std::size_t classes = 0;
+  // (bins, classes) row-major; NaN where a cell has fewer than min_per_cell grains.
+  std::vector<double> mean_height_m, mean_height_sigma_m;
+  std::vector<std::size_t> count;
+  std::vector<double> height_difference_m,
+      height_difference_sigma_m;                             // largest - smallest, per bin
+  std::vector<double> class_rate_m_s, class_rate_sigma_m_s;  // NaN without a fit
+  bool fitted = false;
+  double trend_m_s = 0.0, trend_sigma_m_s = 0.0;
+  // From 3D tracks (add_track_rates): per class the mean vertical velocity of the tracks of at
+  // least min_track_points points in the window (their constant-velocity fits), with its
+  // standard error (the grains' own spread of velocities over sqrt n). Unlike the mean height in
+  // a camera's limited view, it does not see grains leave the view as a change of height.
+  std::vector<double> track_class_rate_m_s, track_class_rate_sigma_m_s;
+  std::vector<std::size_t> track_class_tracks;
+  bool track_fitted = false;
+  double track_trend_m_s = 0.0, track_trend_sigma_m_s = 0.0;  // largest - smallest class
+  std::string note;
+};
+
+// Throws std::invalid_argument for fewer than two class edges or edges not ascending.
+Segregation analyse_segregation(const std::vector<SizedGrainPoint>& points, double t_start_s,
+                                double t_stop_s, const SegregationDef& def = {});
+
+// Adds the track-based class rates and trend to `s` (its class edges and window [t_start_s,
+// t_stop_s]): each track's points in the window refitted (fit_track_velocity), tracks of fewer
+// than min_track_points points or spanning less than min_span_s left out.
+void add_track_rates(Segregation& s, const std::vector<Track3d>& tracks, double t_start_s,
+                     double t_stop_s, std::size_t min_track_points = 3, double min_span_s = 0.0);
 
 }  // namespace aosat::reconstruct
