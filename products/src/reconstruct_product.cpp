@@ -98,6 +98,24 @@ void write_camera(const Writer& w, hid_t root, const CameraTables& c) {
   w.f64(g, at, "bed_image_no", c.bed_image_no, 1, "1", "image number");
 }
 
+void write_tracks3d(const Writer& w, hid_t root, const Tracks3dTable& t) {
+  const std::string at = std::string(kGroup) + "/tracks3d";
+  h5::Handle g = w.group(root, "tracks3d");
+  h5::write_attr_i64(g, "camera_a", t.camera_a);
+  h5::write_attr_i64(g, "camera_b", t.camera_b);
+  h5::write_attr_string(g, "method", t.method);
+  w.i64(g, "time_tai_ns", t.time_tai_ns, "image time of each track point (the pair's)");
+  w.f64(g, at, "track_id", t.track_id, 1, "1", "track of each point");
+  w.f64(g, at, "r_B", t.r_B, 3, "m", "grain centre, chamber frame B");
+  w.f64(g, at, "cov_B", t.cov_B, 9, "m^2", "covariance of r_B, 3 x 3 row-major");
+  w.f64(g, at, "diameter", t.diameter, 1, "m", "grain diameter from the two views");
+  w.f64(g, at, "velocity_track_id", t.velocity_track_id, 1, "1", "track of each velocity row");
+  w.f64(g, at, "velocity_B", t.velocity_B, 3, "m/s",
+        "constant-velocity fit of the track, chamber frame B (NaN: one point)");
+  w.f64(g, at, "velocity_cov_B", t.velocity_cov_B, 9, "m^2/s^2",
+        "covariance of velocity_B, 3 x 3 row-major");
+}
+
 // Reads what Writer wrote: a dataset of `cols` values a row (rank 1 when cols is 1).
 struct Reader {
   std::string file;
@@ -193,6 +211,28 @@ CameraTables read_camera(const Reader& r, hid_t root, const std::string& name, i
   return c;
 }
 
+Tracks3dTable read_tracks3d(const Reader& r, hid_t root) {
+  const std::string at = std::string(kGroup) + "/tracks3d";
+  h5::Handle g = h5::group_handle(H5Gopen2(root, "tracks3d", H5P_DEFAULT), r.file + ": " + at);
+  Tracks3dTable t;
+  t.camera_a = static_cast<int>(h5::read_attr_i64(g, "camera_a"));
+  t.camera_b = static_cast<int>(h5::read_attr_i64(g, "camera_b"));
+  t.method = h5::read_attr_string(g, "method");
+  t.time_tai_ns = r.i64(g, at, "time_tai_ns");
+  t.track_id = r.f64(g, at, "track_id", 1);
+  t.r_B = r.f64(g, at, "r_B", 3);
+  t.cov_B = r.f64(g, at, "cov_B", 9);
+  t.diameter = r.f64(g, at, "diameter", 1);
+  t.velocity_track_id = r.f64(g, at, "velocity_track_id", 1);
+  t.velocity_B = r.f64(g, at, "velocity_B", 3);
+  t.velocity_cov_B = r.f64(g, at, "velocity_cov_B", 9);
+  const std::size_t n = t.time_tai_ns.size(), m = t.velocity_track_id.size();
+  if (t.track_id.size() != n || t.r_B.size() != 3 * n || t.cov_B.size() != 9 * n ||
+      t.diameter.size() != n || t.velocity_B.size() != 3 * m || t.velocity_cov_B.size() != 9 * m)
+    throw ProductError(r.file + ": " + at + ": tables of unequal rows");
+  return t;
+}
+
 }  // namespace
 
 std::optional<ReconstructTables> read_reconstruct(const std::filesystem::path& pass_h5) {
@@ -210,6 +250,8 @@ std::optional<ReconstructTables> read_reconstruct(const std::filesystem::path& p
     std::smatch m;
     if (name == "spin") {
       t.spin = read_spin(r, root);
+    } else if (name == "tracks3d") {
+      t.tracks3d = read_tracks3d(r, root);
     } else if (std::regex_match(name, m, kCamera)) {
       t.cameras.push_back(read_camera(r, root, name, std::stoi(m[1].str())));
     }
@@ -233,6 +275,7 @@ void write_reconstruct(const std::filesystem::path& pass_h5, const ReconstructTa
   h5::write_attr_string(root, "spin_state", t.spin_state);
   if (t.spin) write_spin(w, root, *t.spin);
   for (const CameraTables& c : t.cameras) write_camera(w, root, c);
+  if (t.tracks3d) write_tracks3d(w, root, *t.tracks3d);
   h5::check_status(H5Fflush(f, H5F_SCOPE_GLOBAL), w.file + ": cannot flush");
 }
 

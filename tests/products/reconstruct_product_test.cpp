@@ -63,6 +63,21 @@ ReconstructTables tables() {
                   {9, 2, 1100, {-0.02, 0.0, -0.119}}};
     t.cameras.push_back(c);
   }
+  Tracks3dTable k;
+  k.camera_a = 0;
+  k.camera_b = 2;
+  k.method = "stereo + LAP";
+  k.time_tai_ns = {1000, 4000, 1000};
+  k.track_id = {0, 0, 1};
+  k.r_B = {0.01, 0.02, -0.05, 0.011, 0.021, -0.049, -0.03, 0.0, -0.1};
+  for (int i = 0; i < 3; ++i)
+    for (int j = 0; j < 9; ++j) k.cov_B.push_back(j % 4 == 0 ? 1e-8 * (i + 1) : 1e-10);
+  k.diameter = {0.002, 0.0021, 0.006};
+  k.velocity_track_id = {0, 1};
+  k.velocity_B = {3.3e-4, 3.3e-4, 3.3e-4, NAN, NAN, NAN};
+  for (int j = 0; j < 9; ++j) k.velocity_cov_B.push_back(j % 4 == 0 ? 2e-9 : 0.0);
+  for (int j = 0; j < 9; ++j) k.velocity_cov_B.push_back(NAN);
+  t.tracks3d = k;
   return t;
 }
 
@@ -123,6 +138,20 @@ TEST_CASE("read_reconstruct gives back what write_reconstruct stored", "[product
     CHECK(c.profiles[1].points_B_m == x.profiles[0].points_B_m);
   }
 
+  REQUIRE(r->tracks3d);
+  const Tracks3dTable &ka = *r->tracks3d, &kb = *w.tracks3d;
+  CHECK(ka.camera_a == 0);
+  CHECK(ka.camera_b == 2);
+  CHECK(ka.method == kb.method);
+  CHECK(ka.time_tai_ns == kb.time_tai_ns);
+  CHECK(ka.track_id == kb.track_id);
+  CHECK(ka.r_B == kb.r_B);
+  CHECK(ka.cov_B == kb.cov_B);
+  CHECK(ka.diameter == kb.diameter);
+  CHECK(ka.velocity_track_id == kb.velocity_track_id);
+  CHECK(same_nan(ka.velocity_B, kb.velocity_B));
+  CHECK(same_nan(ka.velocity_cov_B, kb.velocity_cov_B));
+
   // An images-only pass: no spin table.
   ReconstructTables images_only = w;
   images_only.spin.reset();
@@ -130,6 +159,7 @@ TEST_CASE("read_reconstruct gives back what write_reconstruct stored", "[product
   const auto r2 = read_reconstruct(p);
   REQUIRE(r2);
   CHECK_FALSE(r2->spin);
+  CHECK(r2->tracks3d);
   CHECK(r2->cameras.size() == 2);
 }
 

@@ -281,3 +281,30 @@ TEST_CASE("settling on the emulator's drift model: grains never settle, and the 
   CHECK(std::isnan(f.attr(e, "settling_time_s")));
   CHECK(f.text(e, "summary").rfind("settling: not settled", 0) == 0);
 }
+
+TEST_CASE("a vibration pass: 3D tracks from cameras 0 and 2 and the size segregation product",
+          "[reconstruct_cli]") {
+  // The emulator's vibration pass segregates its grains by size (large ones rise) and takes the
+  // LED images of cameras 0 and 2 together; truth.json "segregation" holds the true drift.
+  const auto p = make_pass("reconstruct-vibration",
+                           pass_toml("experiment_kind = 3\ngrains = 200\n", 2.0, 60.0));
+  File f(p->h5);
+  const auto r_B = f.doubles("/reconstruct/tracks3d/r_B");
+  const auto ids = f.doubles("/reconstruct/tracks3d/track_id");
+  const auto cov = f.doubles("/reconstruct/tracks3d/cov_B");
+  REQUIRE(ids.size() > 100);
+  CHECK(r_B.size() == 3 * ids.size());
+  CHECK(cov.size() == 9 * ids.size());
+  const std::string e = experiment_group(*p);
+  INFO(f.text(e, "status") << " | " << f.text(e, "summary"));
+  CHECK(f.text(e, "analysis") == "segregation");
+  CHECK(f.doubles(e + "/mean_height_m").size() == 8 * 3);
+  const double trend = f.attr(e, "track_trend_m_s"), sigma = f.attr(e, "track_trend_sigma_m_s");
+  const double truth = p->truth.at("segregation").at("drift_trend_m_s").get<double>();
+  CHECK(truth > 0);
+  CHECK(trend > 0);  // the Brazil-nut sign
+  CHECK(std::abs(trend - truth) < std::max(3 * sigma, 0.1 * truth));
+  WARN("vibration pass: track trend " << trend * 1e3 << " +- " << sigma * 1e3
+                                      << " mm/s against the true drift " << truth * 1e3 << " mm/s; "
+                                      << ids.size() << " 3D track points");
+}

@@ -19,6 +19,8 @@
 #include "aosat/reconstruct/grains.hpp"
 #include "aosat/reconstruct/laser_profile.hpp"
 #include "aosat/reconstruct/spin_smoother.hpp"
+#include "aosat/reconstruct/stereo.hpp"
+#include "aosat/reconstruct/tracks3d.hpp"
 
 namespace aosat::reconstruction {
 
@@ -155,7 +157,24 @@ struct ImageScienceInputs {
   };
   std::vector<Track> tracks;
   std::vector<std::pair<std::int64_t, reconstruct::SurfaceProfile>> profiles;
+  // LED detections of the stereo pair's cameras (ICD 5: cameras 0 and 2 at right angles) by
+  // image time, for the 3D tracks.
+  std::map<std::int64_t, std::vector<reconstruct::Detection>> stereo_detections[2];
+  // Laser-lit track points: grains placed in 3D by a sheet, with the diameter their image radius
+  // implies at that depth.
+  struct SheetPoint {
+    std::int64_t t_tai_ns = 0;
+    double z_m = 0.0, diameter_m = 0.0;
+  };
+  std::vector<SheetPoint> sheet_points;
+  // The 3D tracks of the stereo pair (empty without simultaneous images), their time origin.
+  std::vector<reconstruct::Track3d> tracks3d;
+  std::int64_t tracks3d_origin_tai_ns = 0;
 };
+
+constexpr int kStereoCameras[2] = {0, 2};
+// Images of the two cameras within this of each other count as one stereo pair (one trigger).
+constexpr std::int64_t kStereoPairToleranceNs = 1'000'000;
 
 void reconstruct_images(const PassData& d, const geometry::Laboratory& lab, Reconstruction& out,
                         ImageScienceInputs& science) {
@@ -180,7 +199,10 @@ void reconstruct_images(const PassData& d, const geometry::Laboratory& lab, Reco
         frame_time[frame] = img.t_tai_ns;
         for (int l = 1; l <= 2; ++l)
           if (illum & (1 << l)) lit[l].push_back(frame);
-        tracker.push(frame++, reconstruct::detect_grains(dec.image));
+        auto det = reconstruct::detect_grains(dec.image);
+        for (int k = 0; k < 2; ++k)
+          if (cam == kStereoCameras[k]) science.stereo_detections[k][img.t_tai_ns] = det;
+        tracker.push(frame++, std::move(det));
       } else {
         for (int l = 1; l <= 2; ++l) {
           if (!(illum & (1 << l))) continue;
@@ -222,6 +244,12 @@ void reconstruct_images(const PassData& d, const geometry::Laboratory& lab, Reco
         ct.track_pixel.push_back(p.y_px);
         ct.track_radius.push_back(p.radius_px);
         for (int c = 0; c < 3; ++c) ct.track_r_B.push_back(p.r_B_m ? (*p.r_B_m)[c] : NAN);
+        if (p.r_B_m) {
+          const double depth = lab.camera(cam).to_camera(*p.r_B_m).z();
+          if (depth > 0)
+            science.sheet_points.push_back({frame_time[p.frame], (*p.r_B_m).z(),
+                                            2.0 * p.radius_px * depth / lab.camera(cam).fx_px});
+        }
       }
       science.tracks.push_back(std::move(st));
     }
@@ -255,6 +283,52 @@ std::string fmt(const char* f, double a, double b = 0, double c = 0, double d = 
 
 double seconds(std::int64_t t, std::int64_t origin) {
   return static_cast<double>(t - origin) * 1e-9;
+}
+
+// The stereo pairs (camera 0 and camera 2 LED images taken together) matched, triangulated and
+// linked into 3D tracks (stereo.hpp, tracks3d.hpp): /reconstruct/tracks3d.
+void reconstruct_tracks3d(const geometry::Laboratory& lab, ImageScienceInputs& science,
+                          Reconstruction& out) {
+  const auto& a = science.stereo_detections[0];
+  const auto& b = science.stereo_detections[1];
+  std::vector<reconstruct::StereoFrame> frames;
+  std::vector<std::int64_t> frame_t;
+  for (const auto& [t, det_a] : a) {
+    auto it = b.lower_bound(t - kStereoPairToleranceNs);
+    if (it == b.end() || it->first > t + kStereoPairToleranceNs) continue;
+    if (frames.empty()) science.tracks3d_origin_tai_ns = t;
+    frames.push_back({seconds(t, science.tracks3d_origin_tai_ns),
+                      reconstruct::match_stereo(lab.camera(kStereoCameras[0]), det_a,
+                                                lab.camera(kStereoCameras[1]), it->second)});
+    frame_t.push_back(t);
+  }
+  if (frames.empty()) return;
+  science.tracks3d = reconstruct::link_tracks_3d(frames);
+  products::Tracks3dTable tab;
+  tab.camera_a = kStereoCameras[0];
+  tab.camera_b = kStereoCameras[1];
+  tab.method =
+      "epipolar matching and DLT triangulation of simultaneous LED images with first-order "
+      "covariance (Hartley & Zisserman 2004), frame-to-frame LAP linking on the Mahalanobis "
+      "distance to a constant-velocity prediction (Jaqaman et al. 2008), generalised least-squares "
+      "velocity; docs/reconstruct.md";
+  for (const auto& tr : science.tracks3d) {
+    for (const auto& p : tr.points) {
+      tab.time_tai_ns.push_back(frame_t[p.frame]);
+      tab.track_id.push_back(tr.id);
+      for (int i = 0; i < 3; ++i) tab.r_B.push_back(p.r_B_m[i]);
+      for (int i = 0; i < 3; ++i)
+        for (int j = 0; j < 3; ++j) tab.cov_B.push_back(p.cov_B_m2(i, j));
+      tab.diameter.push_back(p.diameter_m);
+    }
+    tab.velocity_track_id.push_back(tr.id);
+    for (int i = 0; i < 3; ++i) tab.velocity_B.push_back(tr.has_velocity ? tr.v_B_m_s[i] : NAN);
+    for (int i = 0; i < 3; ++i)
+      for (int j = 0; j < 3; ++j)
+        tab.velocity_cov_B.push_back(tr.has_velocity ? tr.v_cov_m2_s2(i, j) : NAN);
+  }
+  out.counts.tracks3d = science.tracks3d.size();
+  out.tables.tracks3d = std::move(tab);
 }
 
 // Everything the experiment products are computed from, and what is known of the spin.
@@ -479,6 +553,88 @@ void settling_science(const ScienceContext& c, const products::Experiment& e,
   }
 }
 
+void segregation_science(const ScienceContext& c, const products::Experiment& e,
+                         products::ExperimentScience& out) {
+  out.analysis = "segregation";
+  out.method =
+      "mean height z_B by size class against time of the grains placed in 3D by the stereo pair "
+      "or a laser sheet (their size from the detections), standard error of each mean; class "
+      "rise rates from the 3D tracks' velocity fits; trend = rate of the largest class minus the "
+      "smallest (> 0: large grains rise, the Brazil-nut sign, Rosato et al. 1987, Knight et al. "
+      "1993); docs/reconstruct.md 5";
+  const auto& im = c.images;
+  std::vector<reconstruct::SizedGrainPoint> pts;
+  std::set<std::int64_t> stereo_times;
+  for (const auto& tr : im.tracks3d)
+    for (const auto& p : tr.points) {
+      const std::int64_t t =
+          im.tracks3d_origin_tai_ns + static_cast<std::int64_t>(std::llround(p.t_s * 1e9));
+      stereo_times.insert(t);
+      pts.push_back({seconds(t, e.start_tai_ns), p.r_B_m.z(), p.diameter_m});
+    }
+  std::size_t sheet = 0;
+  for (const auto& p : im.sheet_points)  // a sheet's points where no stereo pair placed them
+    if (!stereo_times.count(p.t_tai_ns)) {
+      pts.push_back({seconds(p.t_tai_ns, e.start_tai_ns), p.z_m, p.diameter_m});
+      ++sheet;
+    }
+  const double span = seconds(e.stop_tai_ns, e.start_tai_ns);
+  const reconstruct::SegregationDef def;
+  auto r = reconstruct::analyse_segregation(pts, 0.0, span, def);
+  // The tracks on the experiment's clock.
+  std::vector<reconstruct::Track3d> tracks = im.tracks3d;
+  const double shift = seconds(im.tracks3d_origin_tai_ns, e.start_tai_ns);
+  for (auto& t : tracks)
+    for (auto& p : t.points) p.t_s += shift;
+  reconstruct::add_track_rates(r, tracks, 0.0, span);
+  for (double t : r.t_s)
+    out.time_tai_ns.push_back(e.start_tai_ns + static_cast<std::int64_t>(std::llround(t * 1e9)));
+  std::vector<double> counts(r.count.begin(), r.count.end());
+  std::vector<double> track_counts(r.track_class_tracks.begin(), r.track_class_tracks.end());
+  out.series = {
+      {"mean_height_m", "m", "mean z_B of the grains of each size class (columns)", r.mean_height_m,
+       r.classes},
+      {"mean_height_sigma_m", "m", "standard error of mean_height_m", r.mean_height_sigma_m,
+       r.classes},
+      {"grains", "1", "grain positions in each (time bin, size class)", counts, r.classes},
+      {"height_difference_m", "m", "largest class mean height minus the smallest's",
+       r.height_difference_m},
+      {"height_difference_sigma_m", "m", "1 sigma", r.height_difference_sigma_m},
+      {"class_edges_m", "m", "size class edges (classes = edges - 1)", r.class_edges_m, 1, false},
+      {"class_rate_m_s", "m/s", "rate of each class's mean height (weighted line fit)",
+       r.class_rate_m_s, 1, false},
+      {"class_rate_sigma_m_s", "m/s", "1 sigma", r.class_rate_sigma_m_s, 1, false},
+      {"track_class_rate_m_s", "m/s", "mean vertical velocity of each class's 3D tracks",
+       r.track_class_rate_m_s, 1, false},
+      {"track_class_rate_sigma_m_s", "m/s", "standard error", r.track_class_rate_sigma_m_s, 1,
+       false},
+      {"track_class_tracks", "1", "3D tracks in each class", track_counts, 1, false}};
+  out.scalars = {{"grain_positions", static_cast<double>(pts.size())},
+                 {"sheet_positions", static_cast<double>(sheet)},
+                 {"bin_s", r.bin_s},
+                 {"trend_m_s", r.fitted ? r.trend_m_s : NAN},
+                 {"trend_sigma_m_s", r.fitted ? r.trend_sigma_m_s : NAN},
+                 {"track_trend_m_s", r.track_fitted ? r.track_trend_m_s : NAN},
+                 {"track_trend_sigma_m_s", r.track_fitted ? r.track_trend_sigma_m_s : NAN}};
+  if (pts.empty()) {
+    out.status =
+        "skipped: no grain placed in 3D (no simultaneous camera 0 and 2 LED images, "
+        "no laser-lit grain) during the experiment";
+    out.summary = "segregation: " + out.status.substr(9);
+  } else if (!r.fitted && !r.track_fitted) {
+    out.status = "partial: " + r.note;
+    out.summary = "segregation: mean heights only; " + r.note;
+  } else {
+    out.status = r.fitted && r.track_fitted ? "ok" : "partial: " + r.note;
+    out.summary =
+        fmt("segregation: large minus small rise %.2f +- %.2f mm/s (3D tracks), mean "
+            "height trend in view %.2f +- %.2f mm/s",
+            r.track_fitted ? r.track_trend_m_s * 1e3 : NAN,
+            r.track_fitted ? r.track_trend_sigma_m_s * 1e3 : NAN,
+            r.fitted ? r.trend_m_s * 1e3 : NAN, r.fitted ? r.trend_sigma_m_s * 1e3 : NAN);
+  }
+}
+
 std::vector<products::ExperimentScience> experiment_science(
     const ScienceContext& c, const std::vector<products::Experiment>& experiments) {
   std::vector<products::ExperimentScience> out;
@@ -498,6 +654,9 @@ std::vector<products::ExperimentScience> experiment_science(
         break;
       case 2:
         penetration_science(c, e, x);
+        break;
+      case 3:
+        segregation_science(c, e, x);
         break;
       case 5:
         bead_science(c, e, x);
@@ -586,6 +745,7 @@ Reconstruction reconstruct_pass(const PassData& data, const geometry::Laboratory
   }
   ImageScienceInputs images;
   reconstruct_images(data, lab, r, images);
+  reconstruct_tracks3d(lab, images, r);
   const PenInputs pen = pen_inputs(data);
   const ScienceContext ctx{lab, images, pen, in, in.any ? &sol : nullptr};
   r.science = experiment_science(ctx, data.experiments);

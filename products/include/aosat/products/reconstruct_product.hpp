@@ -52,11 +52,29 @@ struct CameraTables {
   std::vector<ProfilePoints> profiles;
 };
 
+// /reconstruct/tracks3d: grains in 3D over time from a camera pair's simultaneous LED images
+// (stereo matching, triangulation, linking: docs/reconstruct.md), chamber frame B.
+struct Tracks3dTable {
+  int camera_a = 0, camera_b = 2;  // attributes
+  std::string method;              // attribute: models and sources
+  // One row per track point.
+  std::vector<std::int64_t> time_tai_ns;
+  std::vector<double> track_id;
+  std::vector<double> r_B;       // (n, 3) m
+  std::vector<double> cov_B;     // (n, 9) m^2, the 3 x 3 covariance row-major
+  std::vector<double> diameter;  // m, from the two views' sizes
+  // One row per track (its constant-velocity fit; NaN for a one-point track).
+  std::vector<double> velocity_track_id;
+  std::vector<double> velocity_B;      // (m, 3) m/s
+  std::vector<double> velocity_cov_B;  // (m, 9) m^2/s^2
+};
+
 struct ReconstructTables {
   std::string software;           // root attribute "software"
   std::string spin_state;         // root attribute "spin_state": what was done and why
   std::optional<SpinTable> spin;  // absent: an images-only pass
   std::vector<CameraTables> cameras;
+  std::optional<Tracks3dTable> tracks3d;  // absent: no simultaneous camera pair in the pass
 };
 
 // Replaces /reconstruct of the finished pass product at pass_h5 with these tables. Throws

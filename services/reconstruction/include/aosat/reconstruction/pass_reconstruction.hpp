@@ -41,6 +41,7 @@ void sort_like_product(PassData& data);
 struct Counts {
   std::size_t spin_states = 0, imu_samples[2] = {0, 0}, adcs_samples = 0, spin_commands = 0;
   std::size_t tracks = 0, profiles = 0, images_skipped = 0;
+  std::size_t tracks3d = 0;  // /reconstruct/tracks3d (the stereo pair of cameras 0 and 2)
 };
 
 struct Reconstruction {
