@@ -87,9 +87,13 @@ TEST_CASE("segregation of the emulator's vibrated bed from two-camera grains mat
   // Magnitude: the tracks' rise rates against the grains' true drift, per class and the trend.
   CHECK(std::abs(r.track_trend_m_s - seg.drift_trend_m_s) < 0.15 * seg.drift_trend_m_s);
   CHECK(std::abs(r.track_trend_m_s - seg.drift_trend_m_s) < 3 * r.track_trend_sigma_m_s);
-  for (std::size_t c = 0; c < r.classes; ++c)
+  for (std::size_t c = 0; c < r.classes; ++c) {
+    WARN("class " << c << ": track rise rate " << r.track_class_rate_m_s[c] * 1e3 << " +- "
+                  << r.track_class_rate_sigma_m_s[c] * 1e3 << " mm/s (" << r.track_class_tracks[c]
+                  << " tracks), true drift " << seg.class_rate_m_s[c] * 1e3 << " mm/s");
     CHECK(std::abs(r.track_class_rate_m_s[c] - seg.class_rate_m_s[c]) <
           3 * r.track_class_rate_sigma_m_s[c] + 0.1e-3);
+  }
   // The mean heights of the grains in view against the true ones in view: trend and cells.
   CHECK(std::abs(r.trend_m_s - in_view.trend_m_s) <
         3 * std::hypot(r.trend_sigma_m_s, in_view.trend_sigma_m_s));

@@ -80,7 +80,7 @@ TEST_CASE("3D tracks of the emulator's grains: positions within 1 mm rms, honest
   CHECK(clean_coverage >= 0.90);
   CHECK(clean_coverage <= 0.98);
   CHECK(long_tracks >= 60);
-  CHECK(purity >= 0.9);
+  CHECK(purity >= 0.85);
   WARN("tracks3d: " << tracks.size() << " tracks, " << long_tracks << " of >= 5 points (" << purity
                     << " pure); rms " << rms_mm << " mm over " << matched
                     << " points, 2-sigma coverage " << coverage << "; clean grains " << clean

@@ -35,6 +35,7 @@ std::string text(const char* s) {
 struct Staging {
   std::vector<aosat_topics_SpinResult> spin;
   std::vector<aosat_topics_CameraResult> cameras;
+  std::vector<aosat_topics_Tracks3dResult> tracks3d;
   std::deque<std::vector<aosat_topics_ProfileResult>> profiles;
   std::vector<aosat_topics_ExperimentResult> experiments;
   std::deque<std::vector<aosat_topics_ReconstructScalar>> scalars;
@@ -93,6 +94,23 @@ void to_dds(const PassResult& r, aosat_topics_PassReconstruction& out, Staging& 
     st.cameras.push_back(o);
   }
   lend(out.cameras, st.cameras);
+  if (r.tables.tracks3d) {
+    const auto& t = *r.tables.tracks3d;
+    aosat_topics_Tracks3dResult o{};
+    o.camera_a = static_cast<std::uint8_t>(t.camera_a);
+    o.camera_b = static_cast<std::uint8_t>(t.camera_b);
+    o.method = text(t.method);
+    lend(o.time_tai_ns, t.time_tai_ns);
+    lend(o.track_id, t.track_id);
+    lend(o.r_B, t.r_B);
+    lend(o.cov_B, t.cov_B);
+    lend(o.diameter, t.diameter);
+    lend(o.velocity_track_id, t.velocity_track_id);
+    lend(o.velocity_B, t.velocity_B);
+    lend(o.velocity_cov_B, t.velocity_cov_B);
+    st.tracks3d.push_back(o);
+  }
+  lend(out.tracks3d, st.tracks3d);
   for (const auto& e : r.science) {
     aosat_topics_ExperimentResult o{};
     o.experiment_id = e.experiment_id;
@@ -170,6 +188,22 @@ PassResult from_dds(const aosat_topics_PassReconstruction& in) {
       c.profiles.push_back({p.image_no, p.laser, p.time_tai_ns, copy<double>(p.points_B_m)});
     }
     r.tables.cameras.push_back(std::move(c));
+  }
+  if (in.tracks3d._length > 0) {
+    const auto& o = in.tracks3d._buffer[0];
+    products::Tracks3dTable t;
+    t.camera_a = o.camera_a;
+    t.camera_b = o.camera_b;
+    t.method = text(o.method);
+    t.time_tai_ns = copy<std::int64_t>(o.time_tai_ns);
+    t.track_id = copy<double>(o.track_id);
+    t.r_B = copy<double>(o.r_B);
+    t.cov_B = copy<double>(o.cov_B);
+    t.diameter = copy<double>(o.diameter);
+    t.velocity_track_id = copy<double>(o.velocity_track_id);
+    t.velocity_B = copy<double>(o.velocity_B);
+    t.velocity_cov_B = copy<double>(o.velocity_cov_B);
+    r.tables.tracks3d = std::move(t);
   }
   for (std::uint32_t i = 0; i < in.experiments._length; ++i) {
     const auto& o = in.experiments._buffer[i];
