@@ -21,20 +21,8 @@ const char* kName = "reconstructd";
 // The smoothed spin table as SpinState samples, one per smoother step.
 void publish_spin(dds::Writer<aosat_topics_SpinState>& w, const products::SpinTable& s,
                   std::uint32_t pass_id) {
-  for (std::size_t i = 0; i < s.time_tai_ns.size(); ++i) {
-    aosat_topics_SpinState o{};
-    o.pass_id = pass_id;
-    o.t_tai_ns = s.time_tai_ns[i];
-    for (int k = 0; k < 4; ++k) o.q_BN[k] = s.q_BN[4 * i + k];
-    for (int k = 0; k < 3; ++k) {
-      o.omega_BN_B_rad_s[k] = s.omega_BN_B[3 * i + k];
-      o.omega_dot_BN_B_rad_s2[k] = s.omega_dot_BN_B[3 * i + k];
-      o.sigma_omega_rad_s[k] = s.omega_BN_B_sigma[3 * i + k];
-    }
-    const double* a = &s.floor_acceleration_B[3 * i];
-    o.g_floor_m_s2 = std::sqrt(a[0] * a[0] + a[1] * a[1] + a[2] * a[2]);
-    w.write(o);
-  }
+  for (std::size_t i = 0; i < s.time_tai_ns.size(); ++i)
+    w.write(dds::spin_state_of(s, i, pass_id, false));
 }
 
 // One GrainTrack per track of a camera's table (rows grouped by track id, in row order).

@@ -1,5 +1,6 @@
 #include "aosat/dds/reconstruct_bridge.hpp"
 
+#include <cmath>
 #include <deque>
 #include <type_traits>
 
@@ -280,6 +281,23 @@ std::vector<PassResult> ReconstructSubscriber::take(std::chrono::milliseconds ti
     out.push_back(from_dds(in));
   });
   return out;
+}
+
+aosat_topics_SpinState spin_state_of(const products::SpinTable& s, std::size_t i,
+                                     std::uint32_t pass_id, bool replay) {
+  aosat_topics_SpinState o{};
+  o.pass_id = pass_id;
+  o.replay = replay;
+  o.t_tai_ns = s.time_tai_ns[i];
+  for (int k = 0; k < 4; ++k) o.q_BN[k] = s.q_BN[4 * i + k];
+  for (int k = 0; k < 3; ++k) {
+    o.omega_BN_B_rad_s[k] = s.omega_BN_B[3 * i + k];
+    o.omega_dot_BN_B_rad_s2[k] = s.omega_dot_BN_B[3 * i + k];
+    o.sigma_omega_rad_s[k] = s.omega_BN_B_sigma[3 * i + k];
+  }
+  const double* a = &s.floor_acceleration_B[3 * i];
+  o.g_floor_m_s2 = std::sqrt(a[0] * a[0] + a[1] * a[1] + a[2] * a[2]);
+  return o;
 }
 
 }  // namespace aosat::dds

@@ -205,21 +205,8 @@ struct PassPlayback::Impl {
   void publish_result(const ResultEvent& e) {
     switch (e.kind) {
       case ResultKind::kSpin: {
-        const products::SpinTable& s = *results.reconstruct->spin;
-        const std::size_t i = e.index;
-        aosat_topics_SpinState o{};
-        o.pass_id = opt.pass_id;
-        o.replay = true;
-        o.t_tai_ns = s.time_tai_ns[i];
-        for (int k = 0; k < 4; ++k) o.q_BN[k] = s.q_BN[4 * i + k];
-        for (int k = 0; k < 3; ++k) {
-          o.omega_BN_B_rad_s[k] = s.omega_BN_B[3 * i + k];
-          o.omega_dot_BN_B_rad_s2[k] = s.omega_dot_BN_B[3 * i + k];
-          o.sigma_omega_rad_s[k] = s.omega_BN_B_sigma[3 * i + k];
-        }
-        const double* a = &s.floor_acceleration_B[3 * i];
-        o.g_floor_m_s2 = std::sqrt(a[0] * a[0] + a[1] * a[1] + a[2] * a[2]);
-        spin_writer.write(o);
+        spin_writer.write(
+            dds::spin_state_of(*results.reconstruct->spin, e.index, opt.pass_id, true));
         break;
       }
       case ResultKind::kTrack: {

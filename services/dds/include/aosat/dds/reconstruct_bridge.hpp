@@ -25,6 +25,11 @@ struct PassResult {
   std::vector<products::ExperimentScience> science;
 };
 
+// Row `row` of a smoothed spin table as a SpinState sample: aosat-reconstructd publishes its
+// pass-end result this way, and aosat replay a stored one (replay = true).
+aosat_topics_SpinState spin_state_of(const products::SpinTable& spin, std::size_t row,
+                                     std::uint32_t pass_id, bool replay);
+
 class ReconstructPublisher {
  public:
   explicit ReconstructPublisher(const Node& node);
