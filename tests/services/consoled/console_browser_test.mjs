@@ -8,7 +8,7 @@
 // image coordinates); the twin view draws the residual curve and force against depth; pause,
 // seek, resume, speed and range move the playback as asked; an anomaly acknowledged on the page
 // reaches the catalogue (SQLite, read back with `aosat anomalies --json`); frame times in the
-// browser and the daemon's RSS over 30 s at 10x with images (median growth < 15 %). Screenshots and a
+// browser and the daemon's RSS over 30 s at 10x with images (peak growth < 15 %). Screenshots and a
 // metrics JSON go to the artefact folder.
 // Skips (exit 77) only when chromium or puppeteer-core is missing and CI is not "true".
 // Usage: node console_browser_test.mjs BUILD_DIR SOURCE_DIR ARTEFACT_DIR
@@ -278,22 +278,23 @@ async function main() {
         JSON.stringify(results.frame_ms));
   check(m10.lat.length > 0 && results.latency_10x_ms.max < 1000, 'samples within 1 s of publication at 10x', JSON.stringify(results.latency_10x_ms));
   check(m10.img.length > 0, 'camera frames arrive on the page', JSON.stringify(results.image_latency_ms));
-  // Flat: the pass (about 50 s) loops every 5 s at 10x, and RSS swings by 30-40 % within a
-  // round (JSON views built and freed, per-thread malloc arenas of the HTTP threads), so a peak
-  // read twice a second is mostly sampling phase (peak against peak failed on a flat daemon). The
-  // medians are compared: the second half of the window against the first (after a 5 s warm-up:
-  // one round filling every ring and view). On two cores shared with other tests the median
-  // still drifts by up to ~6 % in 15 s (seen under ctest -j2 beside the twin tests), so the bound
-  // is 15 %: a leak of ~1 MB/s or more. Flatness over hours is the soak bench's (consoled in
-  // bench/results/soak_bench.txt), not this window's.
+  // Flat: the pass (about 50 s) loops every 5 s at 10x, and RSS moves between plateaus 30-50 %
+  // apart within a round (JSON views built and freed, images, per-thread malloc arenas of the
+  // HTTP threads). Neither peak against peak at 5 % nor median against median held on a flat
+  // daemon: the median of a half is whichever plateau it caught (+18.7 % in one CI run whose
+  // peaks differed by 6.3 %). What a leak does that the plateaus do not is raise the ceiling, so
+  // the highest RSS of the second 15 s is compared with the highest of the first (after a 5 s
+  // warm-up: one round filling every ring and view), at 15 %: peaks differed by -4 % to +6.3 %
+  // over this session's runs, loaded or not. Flatness over hours is the soak bench's
+  // (consoled in bench/results/soak_bench.txt: +4.0 % over 50 passes), not this window's.
   const warm = 10, half = Math.floor(rss.length / 2);
-  const median = (a) => pct(a, 0.5);
-  const first = median(rss.slice(warm, half)), second = median(rss.slice(half));
-  results.rss_growth_pct = 100 * (second - first) / first;
-  results.rss_peak_growth_pct = 100 * (Math.max(...rss.slice(half)) - Math.max(...rss.slice(warm, half))) / Math.max(...rss.slice(warm, half));
+  const peak1 = Math.max(...rss.slice(warm, half)), peak2 = Math.max(...rss.slice(half));
+  results.rss_peak_growth_pct = 100 * (peak2 - peak1) / peak1;
+  results.rss_median_growth_pct = 100 * (pct(rss.slice(half), 0.5) - pct(rss.slice(warm, half), 0.5)) / pct(rss.slice(warm, half), 0.5);
+  results.rss_growth_pct = results.rss_peak_growth_pct;
   results.rss_swing_pct = 100 * (Math.max(...rss.slice(warm)) - Math.min(...rss.slice(warm))) / Math.min(...rss.slice(warm));
-  check(results.rss_growth_pct < 15, 'daemon memory flat over ' + RSS_WINDOW_S + ' s at 10x with images (median RSS growth < 15 %)',
-        results.rss_growth_pct.toFixed(2) + ' % (peak ' + results.rss_peak_growth_pct.toFixed(1) + ' %, swing ' +
+  check(results.rss_peak_growth_pct < 15, 'daemon memory flat over ' + RSS_WINDOW_S + ' s at 10x with images (peak RSS growth < 15 %)',
+        results.rss_peak_growth_pct.toFixed(2) + ' % (median ' + results.rss_median_growth_pct.toFixed(1) + ' %, swing ' +
         results.rss_swing_pct.toFixed(1) + ' %); kB: ' + rss.join(' '));
   await page.screenshot({ path: path.join(artefacts, 'console_03_10x.png') });
 
